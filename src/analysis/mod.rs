@@ -1,0 +1,3 @@
+//! Reference values and fits the measurements are compared with.
+
+pub mod eos;

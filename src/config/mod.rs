@@ -1,0 +1,288 @@
+//! Run configuration: TOML files, `--set key=value` overrides, validation.
+//!
+//! Every field has a default (the paper's value where the paper has one). Unknown keys,
+//! wrong types and impossible values are refused before any work, naming the dotted field.
+
+mod validate;
+
+use std::path::Path;
+
+use anyhow::{anyhow, bail, Context, Result};
+use serde::{Deserialize, Serialize};
+
+pub use validate::validate;
+
+use crate::engine::EngineKind;
+
+/// The box example compiled into the binary (the default scene until the pan lands).
+pub const DEFAULT_CONFIG: &str = include_str!("../../configs/box.toml");
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SceneKind {
+    /// Periodic cube of hard spheres, reduced units σ = m = kT = 1.
+    Box,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CollisionModel {
+    /// No tangential force, no spin.
+    Smooth,
+    /// Constant tangential restitution `β = collisions.beta0`, no friction limit.
+    Rough,
+    /// Walton: `β = min(β₀, −1 + 3.5 μ (1+e) v_n/v_t)`.
+    Walton,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum InitKind {
+    Fcc,
+    Random,
+    File,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    pub scene: SceneKind,
+    pub run: RunConfig,
+    pub particles: ParticlesConfig,
+    #[serde(rename = "box")]
+    pub box_: BoxConfig,
+    pub collisions: CollisionConfig,
+    pub engine: EngineConfig,
+    pub init: InitConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Base seed of the run's random numbers.
+    pub seed: u64,
+    /// Stop after this many events in total (0: no limit).
+    pub max_events: u64,
+    /// Time run before averaging starts (τ in the box).
+    pub equilibrate: f64,
+    /// Averaging time after equilibration.
+    pub duration: f64,
+    /// Blocks for the block-average standard errors.
+    pub blocks: u32,
+    /// Clock of the temperature samples.
+    pub sample_every: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ParticlesConfig {
+    pub n: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoxConfig {
+    /// η = N π σ³ / (6 L³).
+    pub packing_fraction: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CollisionConfig {
+    pub model: CollisionModel,
+    /// Constant normal restitution `e` (1: elastic).
+    pub restitution: f64,
+    /// Friction coefficient of the Walton model.
+    pub mu: f64,
+    /// Rolling tangential restitution `β₀` (Walton), or the constant `β` (rough).
+    pub beta0: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EngineConfig {
+    pub kind: EngineKind,
+    /// Cell width in contact diameters (≥ 1).
+    pub cell_size: f64,
+    /// Calendar buckets per year (0: next power of two ≥ N).
+    pub n_buckets: usize,
+    /// Calendar bucket width (0: from the initial event rate).
+    pub bucket_width: f64,
+    /// Target events per bucket when the width is chosen or re-tuned.
+    pub events_per_bucket: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitConfig {
+    pub kind: InitKind,
+    /// Extended XYZ file for `kind = "file"`.
+    pub file: String,
+    /// Lubachevsky–Stillinger growth rate of the diameter, σ per τ, for `kind = "random"`.
+    pub compress_rate: f64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            scene: SceneKind::Box,
+            run: RunConfig::default(),
+            particles: ParticlesConfig::default(),
+            box_: BoxConfig::default(),
+            collisions: CollisionConfig::default(),
+            engine: EngineConfig::default(),
+            init: InitConfig::default(),
+        }
+    }
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig { seed: 1, max_events: 0, equilibrate: 2.0, duration: 1.0, blocks: 20, sample_every: 0.001 }
+    }
+}
+
+impl Default for ParticlesConfig {
+    fn default() -> Self {
+        ParticlesConfig { n: 2175 }
+    }
+}
+
+impl Default for BoxConfig {
+    fn default() -> Self {
+        BoxConfig { packing_fraction: 0.3 }
+    }
+}
+
+impl Default for CollisionConfig {
+    fn default() -> Self {
+        CollisionConfig { model: CollisionModel::Walton, restitution: 1.0, mu: 0.5, beta0: 0.35 }
+    }
+}
+
+impl Default for EngineConfig {
+    fn default() -> Self {
+        EngineConfig { kind: EngineKind::Lazy, cell_size: 1.0, n_buckets: 0, bucket_width: 0.0, events_per_bucket: 2.0 }
+    }
+}
+
+impl Default for InitConfig {
+    fn default() -> Self {
+        InitConfig { kind: InitKind::Fcc, file: String::new(), compress_rate: 0.02 }
+    }
+}
+
+impl Config {
+    /// Parse TOML text, apply `key=value` overrides, check names, types and ranges.
+    pub fn from_toml(text: &str, overrides: &[String]) -> Result<Config> {
+        let mut table: toml::Table = toml::from_str(text).context("config is not valid TOML")?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        check_known_keys(&table)?;
+        // serde_path_to_error names the dotted field whose value has the wrong type.
+        let cfg: Config = serde_path_to_error::deserialize(toml::Value::Table(table))
+            .map_err(|e| anyhow!("config field `{}`: {}", e.path(), e.inner().message()))?;
+        validate(&cfg)?;
+        Ok(cfg)
+    }
+
+    pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Config> {
+        let text = match path {
+            Some(p) => std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            None => DEFAULT_CONFIG.to_string(),
+        };
+        Config::from_toml(&text, overrides)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("config serialises")
+    }
+}
+
+/// `a.b.c=value`: the value is read as TOML (numbers, booleans, quoted strings), and as
+/// a bare string when it is not valid TOML (so `engine.kind=reference` works).
+fn apply_override(table: &mut toml::Table, o: &str) -> Result<()> {
+    let (key, raw) = o.split_once('=').ok_or_else(|| anyhow!("--set {o:?}: expected key=value"))?;
+    let key = key.trim();
+    let raw = raw.trim();
+    let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").expect("parsed key"),
+        Err(_) => toml::Value::String(raw.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        bail!("--set {o:?}: malformed key");
+    }
+    let mut cur = table;
+    for p in &parts[..parts.len() - 1] {
+        cur = cur
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| anyhow!("--set {key}: `{p}` is not a table"))?;
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+/// Refuse keys the config does not have, naming them by their dotted path.
+fn check_known_keys(table: &toml::Table) -> Result<()> {
+    let known = toml::Value::try_from(Config::default()).expect("default config serialises");
+    fn walk(user: &toml::Table, known: &toml::Table, prefix: &str) -> Result<()> {
+        for (k, v) in user {
+            let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+            match known.get(k) {
+                None => {
+                    let mut names: Vec<&String> = known.keys().collect();
+                    names.sort();
+                    bail!("unknown config field `{path}` (known here: {})", names.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", "))
+                }
+                Some(toml::Value::Table(kt)) => match v {
+                    toml::Value::Table(ut) => walk(ut, kt, &path)?,
+                    _ => bail!("config field `{path}` must be a table"),
+                },
+                Some(_) => {
+                    if v.is_table() {
+                        bail!("config field `{path}` is a value, not a table");
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+    walk(table, known.as_table().expect("table"), "")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn embedded_default_parses() {
+        Config::load(None, &[]).unwrap();
+    }
+
+    #[test]
+    fn overrides_and_unknown_keys() {
+        let c = Config::from_toml("", &["engine.kind=reference".into(), "particles.n=500".into()]).unwrap();
+        assert_eq!(c.engine.kind, EngineKind::Reference);
+        assert_eq!(c.particles.n, 500);
+        let e = Config::from_toml("", &["engine.knd=lazy".into()]).unwrap_err().to_string();
+        assert!(e.contains("engine.knd"), "{e}");
+        let e = Config::from_toml("[run]\nsede = 3\n", &[]).unwrap_err().to_string();
+        assert!(e.contains("run.sede"), "{e}");
+    }
+
+    #[test]
+    fn wrong_types_and_ranges_name_the_field() {
+        let e = Config::from_toml("", &["box.packing_fraction=0.9".into()]).unwrap_err().to_string();
+        assert!(e.contains("box.packing_fraction"), "{e}");
+        let e = Config::from_toml("", &["run.duration=abc".into()]).unwrap_err().to_string();
+        assert!(e.contains("duration"), "{e}");
+        let e = Config::from_toml("", &["run.duration=nan".into()]).unwrap_err().to_string();
+        assert!(e.contains("run.duration"), "{e}");
+        let e = Config::from_toml("", &["particles.n=-4".into()]).unwrap_err().to_string();
+        assert!(e.contains("n"), "{e}");
+    }
+}

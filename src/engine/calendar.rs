@@ -1,0 +1,406 @@
+//! Bucketed calendar queue with one live entry per particle (Marín, Risso & Cordero 1993;
+//! Paul, J. Comput. Phys. 221, 615 (2007)).
+//!
+//! Time is cut into `n_buckets` buckets of width `width`, together a *year*. Future buckets
+//! are unsorted intrusive doubly linked lists (O(1) insert and remove); the current bucket
+//! is an indexed binary heap (sorted on entry); events past the year wait unsorted in an
+//! overflow list that is redistributed when the year turns. Because the nodes are indexed
+//! by particle, rescheduling a particle removes its old entry in O(1): there are no stale
+//! entries to skip, and stale *partners* are caught by counters in the event loop.
+//!
+//! At each year boundary the width is re-tuned from the event rate of the year just
+//! finished (`events_per_bucket` per bucket); nothing is in the buckets then, so re-tuning
+//! is free.
+
+const NIL: u32 = u32::MAX;
+/// Location codes for `loc[id]` besides a bucket index.
+const IN_HEAP: u32 = u32::MAX - 1;
+const IN_OVERFLOW: u32 = u32::MAX - 2;
+const ABSENT: u32 = u32::MAX - 3;
+
+/// Where inserts went; used to show the bucketed path carries the load.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CalendarStats {
+    pub to_heap: u64,
+    pub to_bucket: u64,
+    pub to_overflow: u64,
+    pub max_heap_len: usize,
+    pub years: u64,
+    pub retunes: u64,
+}
+
+#[derive(Clone, Debug)]
+pub struct Calendar {
+    width: f64,
+    inv_width: f64,
+    events_per_bucket: f64,
+    year_start: f64,
+    current: usize,
+    heads: Vec<u32>,
+    overflow: u32,
+    next: Vec<u32>,
+    prev: Vec<u32>,
+    loc: Vec<u32>,
+    key: Vec<f64>,
+    heap: Vec<(f64, u32)>,
+    heap_pos: Vec<u32>,
+    len: usize,
+    finite: usize,
+    pops_this_year: u64,
+    stats: CalendarStats,
+}
+
+impl Calendar {
+    /// A calendar for ids `0..n`, starting at time `t0`. `width` is the bucket width;
+    /// `n_buckets` the buckets per year.
+    pub fn new(n: usize, n_buckets: usize, width: f64, t0: f64, events_per_bucket: f64) -> Self {
+        assert!(n_buckets >= 1 && width > 0.0 && width.is_finite());
+        Calendar {
+            width,
+            inv_width: 1.0 / width,
+            events_per_bucket,
+            year_start: t0,
+            current: 0,
+            heads: vec![NIL; n_buckets],
+            overflow: NIL,
+            next: vec![NIL; n],
+            prev: vec![NIL; n],
+            loc: vec![ABSENT; n],
+            key: vec![f64::INFINITY; n],
+            heap: Vec::with_capacity(64),
+            heap_pos: vec![NIL; n],
+            len: 0,
+            finite: 0,
+            pops_this_year: 0,
+            stats: CalendarStats::default(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn width(&self) -> f64 {
+        self.width
+    }
+
+    pub fn n_buckets(&self) -> usize {
+        self.heads.len()
+    }
+
+    pub fn stats(&self) -> CalendarStats {
+        self.stats
+    }
+
+    /// The scheduled time of `id` (∞ if absent).
+    pub fn time_of(&self, id: u32) -> f64 {
+        if self.loc[id as usize] == ABSENT { f64::INFINITY } else { self.key[id as usize] }
+    }
+
+    /// Schedule `id` at `t`, replacing its previous entry.
+    pub fn schedule(&mut self, id: u32, t: f64) {
+        self.remove(id);
+        self.insert(id, t);
+    }
+
+    fn insert(&mut self, id: u32, t: f64) {
+        debug_assert!(!t.is_nan());
+        let i = id as usize;
+        self.key[i] = t;
+        self.len += 1;
+        if t.is_finite() {
+            self.finite += 1;
+        }
+        let rel = (t - self.year_start) * self.inv_width;
+        if rel < (self.current + 1) as f64 {
+            self.stats.to_heap += 1;
+            self.heap_push(id, t);
+        } else if rel < self.heads.len() as f64 {
+            self.stats.to_bucket += 1;
+            self.list_push(rel as u32, id);
+        } else {
+            self.stats.to_overflow += 1;
+            self.list_push(IN_OVERFLOW, id);
+        }
+    }
+
+    /// Remove `id` if scheduled.
+    pub fn remove(&mut self, id: u32) {
+        let i = id as usize;
+        match self.loc[i] {
+            ABSENT => return,
+            IN_HEAP => self.heap_remove(id),
+            _ => self.list_unlink(id),
+        }
+        self.loc[i] = ABSENT;
+        self.len -= 1;
+        if self.key[i].is_finite() {
+            self.finite -= 1;
+        }
+    }
+
+    /// The earliest entry, without removing it; `None` when no finite time is scheduled.
+    pub fn peek(&mut self) -> Option<(u32, f64)> {
+        if self.finite == 0 {
+            return None;
+        }
+        while self.heap.is_empty() {
+            self.advance_bucket();
+        }
+        let (t, id) = self.heap[0];
+        Some((id, t))
+    }
+
+    /// Remove and return the earliest entry.
+    pub fn pop(&mut self) -> Option<(u32, f64)> {
+        let (id, t) = self.peek()?;
+        self.remove(id);
+        self.pops_this_year += 1;
+        Some((id, t))
+    }
+
+    fn advance_bucket(&mut self) {
+        self.current += 1;
+        if self.current == self.heads.len() {
+            self.new_year();
+        }
+        let mut id = self.heads[self.current];
+        self.heads[self.current] = NIL;
+        while id != NIL {
+            let nx = self.next[id as usize];
+            self.heap_push(id, self.key[id as usize]);
+            id = nx;
+        }
+    }
+
+    /// All buckets are empty: move the year forward (re-tuning the width), jump over empty
+    /// years, and distribute the overflow list.
+    fn new_year(&mut self) {
+        self.stats.years += 1;
+        let span = self.width * self.heads.len() as f64;
+        let year_end = self.year_start + span;
+        if self.pops_this_year > 0 && self.events_per_bucket > 0.0 {
+            let rate = self.pops_this_year as f64 / span;
+            let w = self.events_per_bucket / rate;
+            // Retune only on a real change, so a steady run keeps a steady layout.
+            if w.is_finite() && w > 0.0 && !(0.7..1.4).contains(&(w / self.width)) {
+                self.width = w;
+                self.inv_width = 1.0 / w;
+                self.stats.retunes += 1;
+            }
+        }
+        self.pops_this_year = 0;
+        // Earliest pending time decides where the new year starts.
+        let mut tmin = f64::INFINITY;
+        let mut id = self.overflow;
+        while id != NIL {
+            tmin = tmin.min(self.key[id as usize]);
+            id = self.next[id as usize];
+        }
+        self.year_start = if tmin.is_finite() && tmin > year_end { tmin } else { year_end };
+        self.current = 0;
+        let mut id = self.overflow;
+        self.overflow = NIL;
+        while id != NIL {
+            let nx = self.next[id as usize];
+            let t = self.key[id as usize];
+            let rel = (t - self.year_start) * self.inv_width;
+            if rel < 1.0 {
+                self.heap_push(id, t);
+            } else if rel < self.heads.len() as f64 {
+                self.list_push(rel as u32, id);
+            } else {
+                self.list_push(IN_OVERFLOW, id);
+            }
+            id = nx;
+        }
+    }
+
+    fn list_push(&mut self, bucket: u32, id: u32) {
+        let head = if bucket == IN_OVERFLOW { &mut self.overflow } else { &mut self.heads[bucket as usize] };
+        let old = *head;
+        *head = id;
+        self.next[id as usize] = old;
+        self.prev[id as usize] = NIL;
+        if old != NIL {
+            self.prev[old as usize] = id;
+        }
+        self.loc[id as usize] = bucket;
+    }
+
+    fn list_unlink(&mut self, id: u32) {
+        let i = id as usize;
+        let (p, n) = (self.prev[i], self.next[i]);
+        if p != NIL {
+            self.next[p as usize] = n;
+        } else if self.loc[i] == IN_OVERFLOW {
+            self.overflow = n;
+        } else {
+            self.heads[self.loc[i] as usize] = n;
+        }
+        if n != NIL {
+            self.prev[n as usize] = p;
+        }
+    }
+
+    fn heap_push(&mut self, id: u32, t: f64) {
+        self.loc[id as usize] = IN_HEAP;
+        self.heap.push((t, id));
+        let k = self.heap.len() - 1;
+        self.heap_pos[id as usize] = k as u32;
+        self.sift_up(k);
+        self.stats.max_heap_len = self.stats.max_heap_len.max(self.heap.len());
+    }
+
+    fn heap_remove(&mut self, id: u32) {
+        let k = self.heap_pos[id as usize] as usize;
+        let last = self.heap.len() - 1;
+        self.heap.swap(k, last);
+        self.heap.pop();
+        if k < self.heap.len() {
+            self.heap_pos[self.heap[k].1 as usize] = k as u32;
+            self.sift_down(k);
+            self.sift_up(k);
+        }
+    }
+
+    #[inline]
+    fn less(a: (f64, u32), b: (f64, u32)) -> bool {
+        // Ties broken by id so the order is a total, reproducible one.
+        a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+    }
+
+    fn sift_up(&mut self, mut k: usize) {
+        let item = self.heap[k];
+        while k > 0 {
+            let parent = (k - 1) / 2;
+            if !Self::less(item, self.heap[parent]) {
+                break;
+            }
+            self.heap[k] = self.heap[parent];
+            self.heap_pos[self.heap[k].1 as usize] = k as u32;
+            k = parent;
+        }
+        self.heap[k] = item;
+        self.heap_pos[item.1 as usize] = k as u32;
+    }
+
+    fn sift_down(&mut self, mut k: usize) {
+        let n = self.heap.len();
+        let item = self.heap[k];
+        loop {
+            let l = 2 * k + 1;
+            if l >= n {
+                break;
+            }
+            let r = l + 1;
+            let c = if r < n && Self::less(self.heap[r], self.heap[l]) { r } else { l };
+            if !Self::less(self.heap[c], item) {
+                break;
+            }
+            self.heap[k] = self.heap[c];
+            self.heap_pos[self.heap[k].1 as usize] = k as u32;
+            k = c;
+        }
+        self.heap[k] = item;
+        self.heap_pos[item.1 as usize] = k as u32;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// xorshift for reproducible test times.
+    fn times(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed | 1;
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s >> 11) as f64 / (1u64 << 53) as f64
+            })
+            .collect()
+    }
+
+    #[test]
+    fn pops_in_time_order_through_reschedules_and_years() {
+        let n = 500;
+        let mut cal = Calendar::new(n, 64, 0.01, 0.0, 2.0);
+        let mut now = 0.0;
+        let ts = times(200_000, 7);
+        let mut k = 0;
+        for id in 0..n as u32 {
+            cal.schedule(id, now + 3.0 * ts[k]);
+            k += 1;
+        }
+        for _ in 0..50_000 {
+            let (id, t) = cal.pop().unwrap();
+            assert!(t >= now, "time went backwards: {t} < {now}");
+            now = t;
+            // Reschedule the popped one and disturb a random other one.
+            cal.schedule(id, now + 3.0 * ts[k] * ts[k + 1]);
+            let other = (ts[k + 2] * n as f64) as u32;
+            cal.schedule(other, now + 5.0 * ts[k + 3]);
+            k += 4;
+            if k + 4 >= ts.len() {
+                k = 0;
+            }
+        }
+        assert_eq!(cal.len(), n);
+        assert!(cal.stats().years > 1 && cal.stats().to_overflow > 0);
+    }
+
+    #[test]
+    fn bucketed_path_carries_the_load() {
+        // One event per id spread over time: the bulk must go through the unsorted buckets,
+        // with a small sorted current bucket — not degenerate into one big heap.
+        let n = 4096;
+        // Mean offset 0.5, so n/0.5 events per unit time: width 2/n holds ~4 per bucket.
+        let mut cal = Calendar::new(n, 4096, 2.0 / 4096.0, 0.0, 2.0);
+        let ts = times(4 * n, 3);
+        for id in 0..n as u32 {
+            cal.schedule(id, ts[id as usize]);
+        }
+        let mut now = 0.0;
+        for step in 0..3 * n {
+            let (id, t) = cal.pop().unwrap();
+            assert!(t >= now);
+            now = t;
+            cal.schedule(id, now + ts[n + step]);
+        }
+        let s = cal.stats();
+        let total = s.to_heap + s.to_bucket + s.to_overflow;
+        assert!(s.to_bucket as f64 > 0.7 * total as f64, "{s:?}");
+        assert!(s.max_heap_len < 32, "current bucket grew to {}", s.max_heap_len);
+    }
+
+    #[test]
+    fn infinite_entries_never_pop_and_empty_years_are_skipped() {
+        let mut cal = Calendar::new(3, 8, 1.0, 0.0, 0.0);
+        cal.schedule(0, f64::INFINITY);
+        cal.schedule(1, 1e9);
+        assert_eq!(cal.pop(), Some((1, 1e9)));
+        assert_eq!(cal.pop(), None);
+        assert!(cal.stats().years < 10);
+    }
+
+    #[test]
+    fn remove_from_every_location() {
+        let mut cal = Calendar::new(4, 4, 1.0, 0.0, 0.0);
+        cal.schedule(0, 0.5); // heap
+        cal.schedule(1, 2.5); // bucket
+        cal.schedule(2, 100.0); // overflow
+        cal.schedule(3, 0.7);
+        cal.remove(0);
+        cal.remove(1);
+        cal.remove(2);
+        assert_eq!(cal.pop(), Some((3, 0.7)));
+        assert!(cal.is_empty());
+    }
+}

@@ -1,0 +1,280 @@
+//! Spatial cell grid: which particles can be touched within one cell-crossing time.
+//!
+//! Cells are at least one contact distance wide, so a particle can only collide with
+//! particles in the 27 cells around its own. Membership is by the cell *index* a particle
+//! carries, changed only by cell-crossing events, never recomputed from a position:
+//! round-off can then never make a particle and its cell disagree. On a periodic axis the
+//! grid wraps (and a neighbour across the seam carries the image shift); on a bounded
+//! axis the outermost cells extend to ±∞, so no particle is ever outside the grid.
+
+use glam::DVec3;
+
+const NONE: u32 = u32::MAX;
+
+/// A neighbour along one axis: cell coordinate and the image shift to add to its members.
+#[derive(Clone, Copy, Debug)]
+struct AxisNeighbour {
+    index: u32,
+    shift: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct CellGrid {
+    dims: [u32; 3],
+    origin: DVec3,
+    width: DVec3,
+    periodic: [bool; 3],
+    period: DVec3,
+    cap: usize,
+    slots: Vec<u32>,
+    count: Vec<u16>,
+    nbr: [Vec<[AxisNeighbour; 3]>; 3],
+}
+
+impl CellGrid {
+    /// A grid over `[origin, origin + extent)` with cells at least `min_width` wide.
+    /// Periodic axes need at least three cells so the 27 neighbours are distinct.
+    pub fn new(origin: DVec3, extent: DVec3, min_width: f64, periodic: [bool; 3]) -> Result<Self, String> {
+        let mut dims = [0u32; 3];
+        let mut width = DVec3::ZERO;
+        for a in 0..3 {
+            // A hair of margin: a cell exactly σ wide would let round-off at a face hide a
+            // partner two cells away.
+            let n = ((extent[a] / (min_width * (1.0 + 1e-9))).floor() as u32).max(1);
+            if periodic[a] && n < 3 {
+                return Err(format!(
+                    "periodic length {:.4} along axis {a} holds fewer than 3 cells of width {min_width}",
+                    extent[a]
+                ));
+            }
+            dims[a] = n;
+            width[a] = extent[a] / n as f64;
+        }
+        let ncell = dims.iter().map(|&d| d as usize).product::<usize>();
+        let nbr = std::array::from_fn(|a| {
+            let n = dims[a];
+            (0..n)
+                .map(|k| {
+                    let mut out = [AxisNeighbour { index: NONE, shift: 0.0 }; 3];
+                    for (slot, d) in [-1i64, 0, 1].into_iter().enumerate() {
+                        let j = k as i64 + d;
+                        out[slot] = if (0..n as i64).contains(&j) {
+                            AxisNeighbour { index: j as u32, shift: 0.0 }
+                        } else if periodic[a] {
+                            let wrapped = j.rem_euclid(n as i64) as u32;
+                            AxisNeighbour { index: wrapped, shift: d as f64 * extent[a] }
+                        } else {
+                            AxisNeighbour { index: NONE, shift: 0.0 }
+                        };
+                    }
+                    out
+                })
+                .collect()
+        });
+        let cap = 8;
+        Ok(CellGrid {
+            dims,
+            origin,
+            width,
+            periodic,
+            period: extent,
+            cap,
+            slots: vec![NONE; ncell * cap],
+            count: vec![0; ncell],
+            nbr,
+        })
+    }
+
+    pub fn dims(&self) -> [u32; 3] {
+        self.dims
+    }
+
+    pub fn n_cells(&self) -> usize {
+        self.count.len()
+    }
+
+    pub fn cell_width(&self) -> DVec3 {
+        self.width
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.slots.len() * 4 + self.count.len() * 2
+    }
+
+    #[inline(always)]
+    pub fn coords(&self, c: u32) -> [u32; 3] {
+        let nx = self.dims[0];
+        let ny = self.dims[1];
+        [c % nx, (c / nx) % ny, c / (nx * ny)]
+    }
+
+    #[inline(always)]
+    fn linear(&self, k: [u32; 3]) -> u32 {
+        k[0] + self.dims[0] * (k[1] + self.dims[1] * k[2])
+    }
+
+    /// The cell containing `pos` (clamped into the grid on bounded axes).
+    pub fn cell_of(&self, pos: DVec3) -> u32 {
+        let mut k = [0u32; 3];
+        for a in 0..3 {
+            let f = ((pos[a] - self.origin[a]) / self.width[a]).floor();
+            k[a] = f.clamp(0.0, (self.dims[a] - 1) as f64) as u32;
+        }
+        self.linear(k)
+    }
+
+    /// Faces of cell `c`; outer faces on bounded axes are at ±∞.
+    #[inline(always)]
+    pub fn bounds(&self, c: u32) -> (DVec3, DVec3) {
+        let k = self.coords(c);
+        let mut lo = DVec3::ZERO;
+        let mut hi = DVec3::ZERO;
+        for a in 0..3 {
+            lo[a] = self.origin[a] + k[a] as f64 * self.width[a];
+            hi[a] = self.origin[a] + (k[a] + 1) as f64 * self.width[a];
+            if !self.periodic[a] {
+                if k[a] == 0 {
+                    lo[a] = f64::NEG_INFINITY;
+                }
+                if k[a] + 1 == self.dims[a] {
+                    hi[a] = f64::INFINITY;
+                }
+            }
+        }
+        (lo, hi)
+    }
+
+    #[inline(always)]
+    pub fn members(&self, c: u32) -> &[u32] {
+        let base = c as usize * self.cap;
+        &self.slots[base..base + self.count[c as usize] as usize]
+    }
+
+    pub fn insert(&mut self, c: u32, id: u32) {
+        if self.count[c as usize] as usize == self.cap {
+            self.grow();
+        }
+        let k = self.count[c as usize] as usize;
+        self.slots[c as usize * self.cap + k] = id;
+        self.count[c as usize] += 1;
+    }
+
+    pub fn remove(&mut self, c: u32, id: u32) {
+        let base = c as usize * self.cap;
+        let n = self.count[c as usize] as usize;
+        let s = &mut self.slots[base..base + n];
+        let k = s.iter().position(|&x| x == id).expect("particle not in its cell");
+        s[k] = s[n - 1];
+        self.count[c as usize] -= 1;
+    }
+
+    fn grow(&mut self) {
+        let cap = self.cap * 2;
+        let mut slots = vec![NONE; self.count.len() * cap];
+        for (c, &n) in self.count.iter().enumerate() {
+            let n = n as usize;
+            slots[c * cap..c * cap + n].copy_from_slice(&self.slots[c * self.cap..c * self.cap + n]);
+        }
+        self.slots = slots;
+        self.cap = cap;
+    }
+
+    /// Cell entered by leaving `c` through face `dir` (`2·axis + positive`), and the image
+    /// shift to add to the position (non-zero only across a periodic seam).
+    #[inline(always)]
+    pub fn neighbour_through(&self, c: u32, dir: u8) -> (u32, DVec3) {
+        let axis = (dir >> 1) as usize;
+        let slot = if dir & 1 == 1 { 2 } else { 0 };
+        let mut k = self.coords(c);
+        let n = self.nbr[axis][k[axis] as usize][slot];
+        debug_assert!(n.index != NONE, "crossing an unbounded face");
+        k[axis] = n.index;
+        // Members of the wrapped cell are seen at +shift; the particle itself moves by −shift.
+        let mut shift = DVec3::ZERO;
+        shift[axis] = -n.shift;
+        (self.linear(k), shift)
+    }
+
+    /// Visit every particle in the 27 cells around `c` with the image shift of its cell.
+    #[inline(always)]
+    pub fn for_each_neighbour(&self, c: u32, mut f: impl FnMut(u32, DVec3)) {
+        let k = self.coords(c);
+        let nx = self.dims[0];
+        let nxy = nx * self.dims[1];
+        for z in &self.nbr[2][k[2] as usize] {
+            if z.index == NONE {
+                continue;
+            }
+            for y in &self.nbr[1][k[1] as usize] {
+                if y.index == NONE {
+                    continue;
+                }
+                let row = z.index * nxy + y.index * nx;
+                for x in &self.nbr[0][k[0] as usize] {
+                    if x.index == NONE {
+                        continue;
+                    }
+                    let shift = DVec3::new(x.shift, y.shift, z.shift);
+                    for &j in self.members(row + x.index) {
+                        f(j, shift);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Minimum-image separation on periodic axes (used outside the hot loop).
+    pub fn min_image(&self, mut d: DVec3) -> DVec3 {
+        for a in 0..3 {
+            if self.periodic[a] {
+                d[a] -= self.period[a] * (d[a] / self.period[a]).round();
+            }
+        }
+        d
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn periodic_neighbours_are_27_distinct_with_shifts() {
+        let g = CellGrid::new(DVec3::ZERO, DVec3::splat(3.5), 1.0, [true; 3]).unwrap();
+        assert_eq!(g.dims(), [3, 3, 3]);
+        let mut g = g;
+        for c in 0..27 {
+            g.insert(c, c);
+        }
+        let mut seen = vec![];
+        g.for_each_neighbour(0, |j, s| seen.push((j, s)));
+        seen.sort_by_key(|x| x.0);
+        assert_eq!(seen.len(), 27);
+        assert!(seen.windows(2).all(|w| w[0].0 != w[1].0));
+        // Cell 2 is at x-index 2, reached from cell 0 across the −x seam: shift −3.5.
+        assert_eq!(seen[2].1, DVec3::new(-3.5, 0.0, 0.0));
+    }
+
+    #[test]
+    fn crossing_wraps_on_periodic_axes_and_bounded_edges_are_infinite() {
+        let g = CellGrid::new(DVec3::ZERO, DVec3::new(3.3, 3.3, 3.3), 1.0, [true, true, false]).unwrap();
+        let c = g.cell_of(DVec3::new(2.5, 0.5, 0.5));
+        let (c2, shift) = g.neighbour_through(c, 1);
+        assert_eq!(g.coords(c2), [0, 0, 0]);
+        assert_eq!(shift, DVec3::new(-3.3, 0.0, 0.0));
+        let (lo, hi) = g.bounds(c);
+        assert_eq!(lo.z, f64::NEG_INFINITY);
+        assert!(hi.z.is_finite());
+    }
+
+    #[test]
+    fn full_cells_grow() {
+        let mut g = CellGrid::new(DVec3::ZERO, DVec3::splat(3.3), 1.0, [true; 3]).unwrap();
+        for id in 0..20 {
+            g.insert(4, id);
+        }
+        g.remove(4, 7);
+        assert_eq!(g.members(4).len(), 19);
+        assert!(!g.members(4).contains(&7));
+    }
+}

@@ -1,0 +1,23 @@
+//! What every run reports: events by kind, stale pops, overlaps, clamps.
+
+use serde::Serialize;
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Counters {
+    pub events: u64,
+    pub pair: u64,
+    pub cell: u64,
+    pub wall: u64,
+    pub stale: u64,
+    /// Collisions found at a centre distance below contact (resolved at once, per the
+    /// stable rule) and the deepest such overlap, in units of the contact distance.
+    pub overlapped_collisions: u64,
+    pub overlap_max: f64,
+}
+
+impl Counters {
+    /// Collisions of any kind (pair and wall).
+    pub fn collisions(&self) -> u64 {
+        self.pair + self.wall
+    }
+}

@@ -1,0 +1,33 @@
+//! Free flight between events: how a particle's state extrapolates in time.
+
+use glam::DVec3;
+
+use crate::predict::{exit_linear, CellExit};
+
+/// A motion law between events, chosen once per scene (monomorphised).
+pub trait FreeFlight: Copy + Send + Sync + 'static {
+    const GRAVITY: bool;
+    fn position(&self, pos: DVec3, vel: DVec3, dt: f64) -> DVec3;
+    fn velocity(&self, vel: DVec3, dt: f64) -> DVec3;
+    fn cell_exit(&self, pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit;
+}
+
+/// Straight lines: no external field.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Straight;
+
+impl FreeFlight for Straight {
+    const GRAVITY: bool = false;
+    #[inline(always)]
+    fn position(&self, pos: DVec3, vel: DVec3, dt: f64) -> DVec3 {
+        pos + vel * dt
+    }
+    #[inline(always)]
+    fn velocity(&self, vel: DVec3, _dt: f64) -> DVec3 {
+        vel
+    }
+    #[inline(always)]
+    fn cell_exit(&self, pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit {
+        exit_linear(pos, vel, lo, hi)
+    }
+}

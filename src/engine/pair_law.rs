@@ -1,0 +1,112 @@
+//! Sphere–sphere interaction rules (DynamO's "interactions"): prediction and collision of
+//! a pair, chosen once per scene. Each is a thin wrapper over the pure kernels in
+//! `predict/` and `collide/`; what a law does not use (spin, a restitution law) costs
+//! nothing in the event loop because the loop is monomorphised over the law.
+
+use glam::DVec3;
+
+use crate::collide::restitution::NormalRestitution;
+use crate::collide::{walton_pair, PairImpulse, Tangential};
+use crate::predict::{pair_time, pair_time_growing};
+
+pub trait PairLaw: Copy + Send + Sync + 'static {
+    /// Whether collisions read and change spins.
+    const SPIN: bool;
+    /// Contact distance (diameter) at absolute time `t`.
+    fn contact(&self, t: f64) -> f64;
+    /// Offset to contact from `now`, for relative position and velocity at `now`.
+    fn predict(&self, dr: DVec3, dv: DVec3, now: f64) -> Option<f64>;
+    /// Collision of `i` and `j` in contact at `now`; `n` is the unit vector from `i` to `j`.
+    fn collide(&self, n: DVec3, vi: DVec3, vj: DVec3, wi: DVec3, wj: DVec3, now: f64) -> PairImpulse;
+}
+
+/// Smooth spheres (no tangential force, no spin) with a normal restitution law.
+#[derive(Clone, Copy, Debug)]
+pub struct Smooth<R> {
+    pub sigma: f64,
+    pub restitution: R,
+}
+
+/// Smooth, elastic: the fastest path (`e ≡ 1` folds away at compile time).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Elastic;
+
+impl NormalRestitution for Elastic {
+    #[inline(always)]
+    fn e(&self, _v: f64) -> f64 {
+        1.0
+    }
+}
+
+impl<R: NormalRestitution + 'static> PairLaw for Smooth<R> {
+    const SPIN: bool = false;
+    #[inline(always)]
+    fn contact(&self, _t: f64) -> f64 {
+        self.sigma
+    }
+    #[inline(always)]
+    fn predict(&self, dr: DVec3, dv: DVec3, _now: f64) -> Option<f64> {
+        pair_time(dr, dv, self.sigma * self.sigma)
+    }
+    #[inline(always)]
+    fn collide(&self, n: DVec3, vi: DVec3, vj: DVec3, _wi: DVec3, _wj: DVec3, _now: f64) -> PairImpulse {
+        let gn = (vi - vj).dot(n);
+        let e = self.restitution.e(gn.abs());
+        let jn = 0.5 * (1.0 + e) * gn;
+        PairImpulse { dv_i: -jn * n, dw: DVec3::ZERO, jn: jn.abs(), e, gn }
+    }
+}
+
+/// Rough spheres: Walton's operator with a normal restitution law and a tangential rule.
+#[derive(Clone, Copy, Debug)]
+pub struct Rough<R> {
+    pub sigma: f64,
+    pub restitution: R,
+    pub tangential: Tangential,
+}
+
+impl<R: NormalRestitution + 'static> PairLaw for Rough<R> {
+    const SPIN: bool = true;
+    #[inline(always)]
+    fn contact(&self, _t: f64) -> f64 {
+        self.sigma
+    }
+    #[inline(always)]
+    fn predict(&self, dr: DVec3, dv: DVec3, _now: f64) -> Option<f64> {
+        pair_time(dr, dv, self.sigma * self.sigma)
+    }
+    #[inline]
+    fn collide(&self, n: DVec3, vi: DVec3, vj: DVec3, wi: DVec3, wj: DVec3, _now: f64) -> PairImpulse {
+        let gn = (vi - vj).dot(n);
+        let e = self.restitution.e(gn.abs());
+        walton_pair(n, vi, vj, wi, wj, self.sigma, e, self.tangential)
+    }
+}
+
+/// Lubachevsky–Stillinger growth: smooth elastic spheres whose diameter grows as
+/// `d(t) = d0 + rate · t`. A collision sends the pair apart faster than the contact grows:
+/// the normal separation speed `s` becomes `2·rate − s`.
+#[derive(Clone, Copy, Debug)]
+pub struct Growing {
+    pub d0: f64,
+    pub rate: f64,
+}
+
+impl PairLaw for Growing {
+    const SPIN: bool = false;
+    #[inline(always)]
+    fn contact(&self, t: f64) -> f64 {
+        self.d0 + self.rate * t
+    }
+    #[inline]
+    fn predict(&self, dr: DVec3, dv: DVec3, now: f64) -> Option<f64> {
+        pair_time_growing(dr, dv, self.contact(now), self.rate)
+    }
+    #[inline]
+    fn collide(&self, n: DVec3, vi: DVec3, vj: DVec3, _wi: DVec3, _wj: DVec3, _now: f64) -> PairImpulse {
+        // Separation speed s = (v_j − v_i)·n; the new one is 2a − s.
+        let s = (vj - vi).dot(n);
+        let ds = 2.0 * (self.rate - s).max(0.0);
+        PairImpulse { dv_i: -0.5 * ds * n, dw: DVec3::ZERO, jn: 0.5 * ds, e: 1.0, gn: -s }
+    }
+}

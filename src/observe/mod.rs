@@ -1,0 +1,6 @@
+//! Observers: quantities sampled from the engine on a fixed clock, without perturbing it.
+
+pub mod blocks;
+pub mod thermo;
+
+pub use blocks::BlockStats;

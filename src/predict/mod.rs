@@ -1,0 +1,11 @@
+//! Pure prediction kernels: when does the next event of one kind happen?
+//!
+//! Every kernel takes relative quantities at a common time origin and returns the
+//! time *offset* from that origin, never a negative number. Each kernel file states the
+//! error bound of its result.
+
+pub mod cell_exit;
+pub mod sphere_sphere;
+
+pub use cell_exit::{exit_linear, CellExit};
+pub use sphere_sphere::{pair_time, pair_time_growing};

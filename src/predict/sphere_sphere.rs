@@ -1,0 +1,111 @@
+//! Time of contact of two spheres in linear relative motion.
+//!
+//! Gravity acts identically on both spheres, so relative motion is linear even in the pan:
+//! `dr(t) = dr + dv t`. Contact is the smaller root of `|dr + dv t|² = d²`, written as
+//! `t = c / (−b + √(b² − v²c))` with `b = dr·dv`, `c = dr² − d²`, `v² = dv²`. For an
+//! approaching pair (`b < 0`) the denominator is a sum of two non-negative terms, so no
+//! cancellation occurs and the relative error of `t` is a few ulps of the inputs' error;
+//! the textbook `(−b − √disc)/v²` loses all digits for grazing or nearly touching pairs.
+//!
+//! The stable rule (design.md §3): an approaching pair that overlaps by round-off
+//! (`c < 0`, `b < 0`) collides now (`t = 0`); a receding pair (`b ≥ 0`) never collides.
+
+use glam::DVec3;
+
+/// Offset to contact of two spheres at centre distance `d`, or `None` if they never touch.
+///
+/// `dr = r_j − r_i`, `dv = v_j − v_i`, both at the same time origin.
+#[inline(always)]
+pub fn pair_time(dr: DVec3, dv: DVec3, d2: f64) -> Option<f64> {
+    let b = dr.dot(dv);
+    if b >= 0.0 {
+        return None;
+    }
+    let c = dr.length_squared() - d2;
+    if c <= 0.0 {
+        return Some(0.0);
+    }
+    let v2 = dv.length_squared();
+    let disc = b * b - v2 * c;
+    if disc < 0.0 {
+        return None;
+    }
+    Some(c / (-b + disc.sqrt()))
+}
+
+/// Contact offset for spheres whose common diameter grows linearly, `d(t) = d + a t`
+/// (Lubachevsky–Stillinger compression). Solves `|dr + dv t|² = (d + a t)²`:
+/// `(v² − a²) t² + 2(b − a d) t + (dr² − d²) = 0`, smaller positive root in the same
+/// cancellation-free form. When the growth outruns the relative speed (`v² < a²`) the
+/// pair always meets, approaching or not.
+#[inline]
+pub fn pair_time_growing(dr: DVec3, dv: DVec3, d: f64, a: f64) -> Option<f64> {
+    let qa = dv.length_squared() - a * a;
+    let qb = dr.dot(dv) - a * d;
+    let qc = dr.length_squared() - d * d;
+    if qb >= 0.0 && qa >= 0.0 {
+        return None;
+    }
+    if qc <= 0.0 && qb < 0.0 {
+        return Some(0.0);
+    }
+    let disc = qb * qb - qa * qc;
+    if disc < 0.0 {
+        return None;
+    }
+    let den = -qb + disc.sqrt();
+    if den <= 0.0 {
+        return None;
+    }
+    Some((qc / den).max(0.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn head_on_contact_time_is_exact() {
+        // Centres 3 apart closing at speed 2: contact at distance 1 after exactly 1.
+        let t = pair_time(DVec3::new(3.0, 0.0, 0.0), DVec3::new(-2.0, 0.0, 0.0), 1.0).unwrap();
+        assert_eq!(t, 1.0);
+    }
+
+    #[test]
+    fn receding_pair_never_collides_even_when_overlapping() {
+        assert!(pair_time(DVec3::new(0.9, 0.0, 0.0), DVec3::new(1.0, 0.0, 0.0), 1.0).is_none());
+    }
+
+    #[test]
+    fn approaching_overlapping_pair_collides_now() {
+        let t = pair_time(DVec3::new(1.0 - 1e-13, 0.0, 0.0), DVec3::new(-1.0, 0.1, 0.0), 1.0);
+        assert_eq!(t, Some(0.0));
+    }
+
+    #[test]
+    fn miss_and_graze() {
+        // Impact parameter 1.5 > 1: miss.
+        assert!(pair_time(DVec3::new(5.0, 1.5, 0.0), DVec3::new(-1.0, 0.0, 0.0), 1.0).is_none());
+        // Impact parameter exactly 1: grazing touch at x = 0, i.e. after 5.
+        let t = pair_time(DVec3::new(5.0, 1.0, 0.0), DVec3::new(-1.0, 0.0, 0.0), 1.0).unwrap();
+        assert!((t - 5.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn nearly_touching_pair_keeps_relative_accuracy() {
+        // Gap 1e-12 closed at speed 1 takes 1e-12; the naive formula returns round-off noise.
+        let gap = 1e-12;
+        let t = pair_time(DVec3::new(1.0 + gap, 0.0, 0.0), DVec3::new(-1.0, 0.0, 0.0), 1.0).unwrap();
+        assert!((t - gap).abs() / gap < 1e-3, "t = {t:e}");
+    }
+
+    #[test]
+    fn growing_spheres_meet_even_when_receding_slowly() {
+        // Receding at 0.1 while the diameter grows at 0.5: gap 1 closes at 0.4.
+        let t = pair_time_growing(DVec3::new(2.0, 0.0, 0.0), DVec3::new(0.1, 0.0, 0.0), 1.0, 0.5)
+            .unwrap();
+        let dist = 2.0 + 0.1 * t;
+        assert!((dist - (1.0 + 0.5 * t)).abs() < 1e-14);
+        assert!((t - 1.0 / 0.4).abs() < 1e-12);
+    }
+}

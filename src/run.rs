@@ -1,0 +1,226 @@
+//! One state point from a config: build the scene, run, observe, write the outputs.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use serde_json::{json, Value};
+
+use crate::analysis::eos;
+use crate::collide::restitution::Constant;
+use crate::collide::Tangential;
+use crate::config::{CollisionModel, Config, SceneKind};
+use crate::engine::{Elastic, Engine, NoWalls, PairLaw, QueueParams, Rough, Smooth, State, Straight};
+use crate::io::{hash::state_hash, resources, xyz};
+use crate::observe::thermo::{collision_rate, compressibility, temperatures, Mark};
+use crate::observe::BlockStats;
+use crate::scene::periodic_box::{self, SIGMA};
+
+/// What a finished run reports (also written as `summary.json`).
+pub struct RunOutput {
+    pub summary: Value,
+    pub out_dir: PathBuf,
+}
+
+pub fn queue_params(cfg: &Config) -> QueueParams {
+    QueueParams {
+        n_buckets: cfg.engine.n_buckets,
+        bucket_width: cfg.engine.bucket_width,
+        events_per_bucket: cfg.engine.events_per_bucket,
+    }
+}
+
+/// Run the configured scene and write `summary.json` and the final state into `out`.
+pub fn run(cfg: &Config, out: &Path) -> Result<RunOutput> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join("config.toml"), cfg.to_toml())?;
+    let summary = match cfg.scene {
+        SceneKind::Box => run_box(cfg, out)?,
+    };
+    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
+    Ok(RunOutput { summary, out_dir: out.to_path_buf() })
+}
+
+fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
+    let (states, length) = periodic_box::initial_state(cfg)?;
+    let c = &cfg.collisions;
+    // One monomorphised loop per law: the smooth elastic box carries no spin and no
+    // restitution law.
+    match c.model {
+        CollisionModel::Smooth if c.restitution == 1.0 => {
+            box_with(cfg, out, Smooth { sigma: SIGMA, restitution: Elastic }, &states, length)
+        }
+        CollisionModel::Smooth => {
+            box_with(cfg, out, Smooth { sigma: SIGMA, restitution: Constant(c.restitution) }, &states, length)
+        }
+        CollisionModel::Rough => box_with(
+            cfg,
+            out,
+            Rough { sigma: SIGMA, restitution: Constant(c.restitution), tangential: Tangential::Constant(c.beta0) },
+            &states,
+            length,
+        ),
+        CollisionModel::Walton => box_with(
+            cfg,
+            out,
+            Rough {
+                sigma: SIGMA,
+                restitution: Constant(c.restitution),
+                tangential: Tangential::Coulomb { mu: c.mu, beta0: c.beta0 },
+            },
+            &states,
+            length,
+        ),
+    }
+}
+
+/// Overlap depth (in σ) beyond which a run is failed, not reported.
+pub const OVERLAP_TOLERANCE: f64 = 1e-10;
+
+fn box_with<P: PairLaw>(cfg: &Config, out: &Path, law: P, states: &[State], length: f64) -> Result<Value> {
+    let n = states.len();
+    let grid = periodic_box::grid(length, cfg.engine.cell_size)?;
+    let mut e = Engine::new(Straight, law, NoWalls, grid, states, 0.0, cfg.engine.kind, queue_params(cfg));
+    let initial_overlap = e.overlap_scan();
+    if initial_overlap > OVERLAP_TOLERANCE {
+        bail!("the initial state overlaps by {initial_overlap:.3e} σ (tolerance {OVERLAP_TOLERANCE:e})");
+    }
+    let max_events = if cfg.run.max_events == 0 { u64::MAX } else { cfg.run.max_events };
+    let wall0 = Instant::now();
+    let cpu0 = resources::cpu_seconds();
+
+    e.run_until(cfg.run.equilibrate, max_events);
+
+    // Averaging: blocks for Z and the collision rate, a clock for temperatures.
+    let t0 = e.time();
+    let t1 = t0 + cfg.run.duration;
+    let nb = cfg.run.blocks as usize;
+    let mut z_blocks = Vec::with_capacity(nb);
+    let mut rate_blocks = Vec::with_capacity(nb);
+    let (mut kt_sum, mut ktr_sum, mut samples) = (0.0, 0.0, 0usize);
+    let mut next_sample = t0;
+    let mut mark = Mark::take(&e);
+    let mut block_kt = (0.0, 0usize);
+    for b in 1..=nb {
+        let t_block = t0 + cfg.run.duration * b as f64 / nb as f64;
+        loop {
+            let t_stop = next_sample.min(t_block);
+            let budget = max_events.saturating_sub(e.counters().events);
+            if budget == 0 || e.run_until(t_stop, budget) == crate::engine::Stop::Events {
+                break;
+            }
+            if e.time() >= next_sample {
+                let (kt, ktr) = temperatures(&e);
+                kt_sum += kt;
+                ktr_sum += ktr;
+                samples += 1;
+                block_kt.0 += kt;
+                block_kt.1 += 1;
+                next_sample += cfg.run.sample_every;
+            }
+            if e.time() >= t_block {
+                break;
+            }
+        }
+        let now = Mark::take(&e);
+        if now.time <= mark.time {
+            break; // event budget exhausted
+        }
+        let kt = if block_kt.1 > 0 { block_kt.0 / block_kt.1 as f64 } else { temperatures(&e).0 };
+        z_blocks.push(compressibility(mark, now, n, kt));
+        rate_blocks.push(collision_rate(mark, now, n));
+        mark = now;
+        block_kt = (0.0, 0);
+        if e.time() < t_block {
+            break;
+        }
+    }
+    let _ = t1;
+    let wall = wall0.elapsed().as_secs_f64();
+    let cpu = resources::cpu_seconds() - cpu0;
+
+    e.sync_all();
+    let final_states = e.states_at(e.time());
+    let overlap_max = e.counters().overlap_max.max(e.overlap_scan());
+    let hash = state_hash(&final_states);
+    let final_path = out.join("final_state.xyz");
+    xyz::write(
+        &final_path,
+        &xyz::Frame { states: final_states, radius: 0.5 * SIGMA, time: e.time(), lattice: Some(glam::DVec3::splat(length)), pbc: [true; 3] },
+    )?;
+    let c = e.counters();
+    let (kt_end, ktr_end) = temperatures(&e);
+    let eta = n as f64 * std::f64::consts::PI / (6.0 * length.powi(3));
+    let z = BlockStats::from_blocks(&z_blocks);
+    let rate = BlockStats::from_blocks(&rate_blocks);
+    let summary = json!({
+        "scene": "box",
+        "engine": e.kind(),
+        "n": n,
+        "packing_fraction": eta,
+        "box_length": length,
+        "sim_time": e.time(),
+        "events": c.events,
+        "collisions": c.collisions(),
+        "cell_crossings": c.cell,
+        "stale_pops": c.stale,
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "collisions_per_cpu_second": c.collisions() as f64 / cpu,
+        "events_per_cpu_second": c.events as f64 / cpu,
+        "overlap_max": overlap_max,
+        "overlapped_collisions": c.overlapped_collisions,
+        "final_state_hash": hash,
+        "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
+        "pressure_z": z,
+        "collision_rate": rate,
+        "temperature": if samples > 0 { kt_sum / samples as f64 } else { kt_end },
+        "temperature_rot": if samples > 0 { ktr_sum / samples as f64 } else { ktr_end },
+        "temperature_end": kt_end,
+        "reference": {
+            "z_hansen_goos": eos::z_hansen_goos(eta),
+            "collision_rate_enskog": eos::enskog_rate(eta, SIGMA, kt_end),
+        },
+        "calendar": {
+            "buckets": e.calendar().n_buckets(),
+            "bucket_width": e.calendar().width(),
+            "stats": format!("{:?}", e.calendar_stats()),
+        },
+        "peak_rss_bytes": resources::peak_rss_bytes(),
+    });
+    if overlap_max > OVERLAP_TOLERANCE {
+        std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
+        bail!("overlap of {overlap_max:.3e} σ exceeds the tolerance {OVERLAP_TOLERANCE:e}: the run failed (summary written)");
+    }
+    Ok(summary)
+}
+
+/// A few lines for a person: what ran, what came out, how fast.
+pub fn human_summary(s: &Value) -> String {
+    let f = |k: &str| s[k].as_f64().unwrap_or(f64::NAN);
+    let mut out = format!(
+        "{} ({} engine), N = {}, t = {:.3}: {} events, {} collisions, {:.3} M collisions/CPU-s, overlap_max {:.1e}",
+        s["scene"].as_str().unwrap_or("?"),
+        s["engine"].as_str().unwrap_or("?"),
+        s["n"],
+        f("sim_time"),
+        s["events"],
+        s["collisions"],
+        f("collisions_per_cpu_second") / 1e6,
+        f("overlap_max"),
+    );
+    if s["scene"] == "box" {
+        out += &format!(
+            "\n  Z = {:.5} ± {:.5} (Hansen-Goos {:.5}); collision rate {:.4} ± {:.4} (Enskog {:.4}); kT = {:.6}, kT_rot = {:.6}",
+            s["pressure_z"]["mean"].as_f64().unwrap_or(f64::NAN),
+            s["pressure_z"]["stderr"].as_f64().unwrap_or(f64::NAN),
+            s["reference"]["z_hansen_goos"].as_f64().unwrap_or(f64::NAN),
+            s["collision_rate"]["mean"].as_f64().unwrap_or(f64::NAN),
+            s["collision_rate"]["stderr"].as_f64().unwrap_or(f64::NAN),
+            s["reference"]["collision_rate_enskog"].as_f64().unwrap_or(f64::NAN),
+            f("temperature"),
+            f("temperature_rot"),
+        );
+    }
+    out
+}

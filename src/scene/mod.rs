@@ -1,0 +1,4 @@
+//! Scenes: geometry, motion and collision laws, chosen once per run.
+
+pub mod init;
+pub mod periodic_box;

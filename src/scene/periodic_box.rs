@@ -1,0 +1,49 @@
+//! The periodic box: hard spheres without gravity, reduced units σ = m = kT = 1.
+
+use anyhow::{bail, Context, Result};
+use glam::DVec3;
+
+use super::init;
+use crate::config::{Config, InitKind};
+use crate::engine::{CellGrid, State};
+use crate::io::xyz;
+
+pub const SIGMA: f64 = 1.0;
+
+/// Side of the cube holding `n` spheres of diameter σ at packing fraction `eta`.
+pub fn box_length(n: usize, eta: f64) -> f64 {
+    (n as f64 * std::f64::consts::PI * SIGMA.powi(3) / (6.0 * eta)).cbrt()
+}
+
+/// Initial positions, velocities and spins, and the box side.
+pub fn initial_state(cfg: &Config) -> Result<(Vec<State>, f64)> {
+    let mut r = init::rng(cfg.run.seed);
+    let n = cfg.particles.n;
+    match cfg.init.kind {
+        InitKind::Fcc => {
+            let l = box_length(n, cfg.box_.packing_fraction);
+            let pos = init::fcc(n, l, SIGMA)?;
+            let vel = init::maxwell_velocities(n, 1.0, &mut r);
+            Ok((pos.into_iter().zip(vel).map(|(p, v)| State { pos: p, vel: v, spin: DVec3::ZERO }).collect(), l))
+        }
+        InitKind::Random => {
+            let l = box_length(n, cfg.box_.packing_fraction);
+            let s = init::compress_random(n, l, SIGMA, cfg.init.compress_rate, cfg.engine.cell_size, &mut r)?;
+            Ok((s, l))
+        }
+        InitKind::File => {
+            let f = xyz::read(std::path::Path::new(&cfg.init.file))?;
+            let l = f.lattice.context("a box start file needs a cubic Lattice")?;
+            if (l.x - l.y).abs() > 1e-12 * l.x || (l.x - l.z).abs() > 1e-12 * l.x {
+                bail!("the box scene is a cube; {} has Lattice {l}", cfg.init.file);
+            }
+            let states = f.states.into_iter().map(|s| State { pos: init::wrap(s.pos, l.x), ..s }).collect();
+            Ok((states, l.x))
+        }
+    }
+}
+
+/// The periodic cell grid of a box of side `length`.
+pub fn grid(length: f64, cell_size: f64) -> Result<CellGrid> {
+    CellGrid::new(DVec3::ZERO, DVec3::splat(length), SIGMA * cell_size, [true; 3]).map_err(anyhow::Error::msg)
+}
