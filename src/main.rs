@@ -8,7 +8,11 @@ use clap::{Parser, Subcommand};
 use panflow::config::Config;
 
 #[derive(Parser)]
-#[command(name = "panflow", version, about = "Event-driven MD of granular flow in a vibrating pan")]
+#[command(
+    name = "panflow",
+    version,
+    about = "Event-driven MD of granular flow in a vibrating pan"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -37,7 +41,11 @@ enum Command {
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
-    match cli.command.unwrap_or(Command::Run { config: None, set: vec![], out: PathBuf::from("panflow-out") }) {
+    match cli.command.unwrap_or(Command::Run {
+        config: None,
+        set: vec![],
+        out: PathBuf::from("panflow-out"),
+    }) {
         Command::Run { config, set, out } => {
             let cfg = Config::load(config.as_deref(), &set)?;
             let r = panflow::run::run(&cfg, &out)?;

@@ -3,17 +3,19 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
-use serde_json::{json, Value};
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
 
 use crate::analysis::eos;
-use crate::collide::restitution::Constant;
 use crate::collide::Tangential;
+use crate::collide::restitution::Constant;
 use crate::config::{CollisionModel, Config, SceneKind};
-use crate::engine::{Elastic, Engine, NoWalls, PairLaw, QueueParams, Rough, Smooth, State, Straight};
+use crate::engine::{
+    Elastic, Engine, EngineParams, NoWalls, PairLaw, QueueParams, Rough, Smooth, State, Straight,
+};
 use crate::io::{hash::state_hash, resources, xyz};
-use crate::observe::thermo::{collision_rate, compressibility, temperatures, Mark};
 use crate::observe::BlockStats;
+use crate::observe::thermo::{Mark, collision_rate, compressibility, temperatures};
 use crate::scene::periodic_box::{self, SIGMA};
 
 /// What a finished run reports (also written as `summary.json`).
@@ -22,11 +24,15 @@ pub struct RunOutput {
     pub out_dir: PathBuf,
 }
 
-pub fn queue_params(cfg: &Config) -> QueueParams {
-    QueueParams {
-        n_buckets: cfg.engine.n_buckets,
-        bucket_width: cfg.engine.bucket_width,
-        events_per_bucket: cfg.engine.events_per_bucket,
+pub fn engine_params(cfg: &Config) -> EngineParams {
+    EngineParams {
+        kind: cfg.engine.kind,
+        queue: QueueParams {
+            n_buckets: cfg.engine.n_buckets,
+            bucket_width: cfg.engine.bucket_width,
+            events_per_bucket: cfg.engine.events_per_bucket,
+        },
+        shell: cfg.engine.shell,
     }
 }
 
@@ -37,8 +43,14 @@ pub fn run(cfg: &Config, out: &Path) -> Result<RunOutput> {
     let summary = match cfg.scene {
         SceneKind::Box => run_box(cfg, out)?,
     };
-    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
-    Ok(RunOutput { summary, out_dir: out.to_path_buf() })
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)? + "\n",
+    )?;
+    Ok(RunOutput {
+        summary,
+        out_dir: out.to_path_buf(),
+    })
 }
 
 fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
@@ -47,16 +59,34 @@ fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
     // One monomorphised loop per law: the smooth elastic box carries no spin and no
     // restitution law.
     match c.model {
-        CollisionModel::Smooth if c.restitution == 1.0 => {
-            box_with(cfg, out, Smooth { sigma: SIGMA, restitution: Elastic }, &states, length)
-        }
-        CollisionModel::Smooth => {
-            box_with(cfg, out, Smooth { sigma: SIGMA, restitution: Constant(c.restitution) }, &states, length)
-        }
+        CollisionModel::Smooth if c.restitution == 1.0 => box_with(
+            cfg,
+            out,
+            Smooth {
+                sigma: SIGMA,
+                restitution: Elastic,
+            },
+            &states,
+            length,
+        ),
+        CollisionModel::Smooth => box_with(
+            cfg,
+            out,
+            Smooth {
+                sigma: SIGMA,
+                restitution: Constant(c.restitution),
+            },
+            &states,
+            length,
+        ),
         CollisionModel::Rough => box_with(
             cfg,
             out,
-            Rough { sigma: SIGMA, restitution: Constant(c.restitution), tangential: Tangential::Constant(c.beta0) },
+            Rough {
+                sigma: SIGMA,
+                restitution: Constant(c.restitution),
+                tangential: Tangential::Constant(c.beta0),
+            },
             &states,
             length,
         ),
@@ -66,7 +96,10 @@ fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
             Rough {
                 sigma: SIGMA,
                 restitution: Constant(c.restitution),
-                tangential: Tangential::Coulomb { mu: c.mu, beta0: c.beta0 },
+                tangential: Tangential::Coulomb {
+                    mu: c.mu,
+                    beta0: c.beta0,
+                },
             },
             &states,
             length,
@@ -77,15 +110,37 @@ fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
 /// Overlap depth (in σ) beyond which a run is failed, not reported.
 pub const OVERLAP_TOLERANCE: f64 = 1e-10;
 
-fn box_with<P: PairLaw>(cfg: &Config, out: &Path, law: P, states: &[State], length: f64) -> Result<Value> {
+fn box_with<P: PairLaw>(
+    cfg: &Config,
+    out: &Path,
+    law: P,
+    states: &[State],
+    length: f64,
+) -> Result<Value> {
     let n = states.len();
-    let grid = periodic_box::grid(length, cfg.engine.cell_size)?;
-    let mut e = Engine::new(Straight, law, NoWalls, grid, states, 0.0, cfg.engine.kind, queue_params(cfg));
+    let geometry = periodic_box::geometry(length);
+    let mut e = Engine::new(
+        Straight,
+        law,
+        NoWalls,
+        geometry,
+        states,
+        0.0,
+        engine_params(cfg),
+    )
+    .map_err(anyhow::Error::msg)?;
     let initial_overlap = e.overlap_scan();
     if initial_overlap > OVERLAP_TOLERANCE {
-        bail!("the initial state overlaps by {initial_overlap:.3e} σ (tolerance {OVERLAP_TOLERANCE:e})");
+        bail!(
+            "the initial state overlaps by {initial_overlap:.3e} σ (tolerance {OVERLAP_TOLERANCE:e})"
+        );
     }
-    let max_events = if cfg.run.max_events == 0 { u64::MAX } else { cfg.run.max_events };
+    let energy0 = total_energy(&e);
+    let max_events = if cfg.run.max_events == 0 {
+        u64::MAX
+    } else {
+        cfg.run.max_events
+    };
     let wall0 = Instant::now();
     let cpu0 = resources::cpu_seconds();
 
@@ -126,7 +181,11 @@ fn box_with<P: PairLaw>(cfg: &Config, out: &Path, law: P, states: &[State], leng
         if now.time <= mark.time {
             break; // event budget exhausted
         }
-        let kt = if block_kt.1 > 0 { block_kt.0 / block_kt.1 as f64 } else { temperatures(&e).0 };
+        let kt = if block_kt.1 > 0 {
+            block_kt.0 / block_kt.1 as f64
+        } else {
+            temperatures(&e).0
+        };
         z_blocks.push(compressibility(mark, now, n, kt));
         rate_blocks.push(collision_rate(mark, now, n));
         mark = now;
@@ -146,7 +205,13 @@ fn box_with<P: PairLaw>(cfg: &Config, out: &Path, law: P, states: &[State], leng
     let final_path = out.join("final_state.xyz");
     xyz::write(
         &final_path,
-        &xyz::Frame { states: final_states, radius: 0.5 * SIGMA, time: e.time(), lattice: Some(glam::DVec3::splat(length)), pbc: [true; 3] },
+        &xyz::Frame {
+            states: final_states,
+            radius: 0.5 * SIGMA,
+            time: e.time(),
+            lattice: Some(glam::DVec3::splat(length)),
+            pbc: [true; 3],
+        },
     )?;
     let c = e.counters();
     let (kt_end, ktr_end) = temperatures(&e);
@@ -162,8 +227,9 @@ fn box_with<P: PairLaw>(cfg: &Config, out: &Path, law: P, states: &[State], leng
         "sim_time": e.time(),
         "events": c.events,
         "collisions": c.collisions(),
-        "cell_crossings": c.cell,
+        "shell_rebuilds": c.shell,
         "stale_pops": c.stale,
+        "stale_fallbacks": c.stale_fallbacks,
         "wall_seconds": wall,
         "cpu_seconds": cpu,
         "collisions_per_cpu_second": c.collisions() as f64 / cpu,
@@ -177,6 +243,7 @@ fn box_with<P: PairLaw>(cfg: &Config, out: &Path, law: P, states: &[State], leng
         "temperature": if samples > 0 { kt_sum / samples as f64 } else { kt_end },
         "temperature_rot": if samples > 0 { ktr_sum / samples as f64 } else { ktr_end },
         "temperature_end": kt_end,
+        "energy_drift": (total_energy(&e) - energy0) / energy0,
         "reference": {
             "z_hansen_goos": eos::z_hansen_goos(eta),
             "collision_rate_enskog": eos::enskog_rate(eta, SIGMA, kt_end),
@@ -189,10 +256,21 @@ fn box_with<P: PairLaw>(cfg: &Config, out: &Path, law: P, states: &[State], leng
         "peak_rss_bytes": resources::peak_rss_bytes(),
     });
     if overlap_max > OVERLAP_TOLERANCE {
-        std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")?;
-        bail!("overlap of {overlap_max:.3e} σ exceeds the tolerance {OVERLAP_TOLERANCE:e}: the run failed (summary written)");
+        std::fs::write(
+            out.join("summary.json"),
+            serde_json::to_string_pretty(&summary)? + "\n",
+        )?;
+        bail!(
+            "overlap of {overlap_max:.3e} σ exceeds the tolerance {OVERLAP_TOLERANCE:e}: the run failed (summary written)"
+        );
     }
     Ok(summary)
+}
+
+/// Kinetic energy, translational plus rotational, per unit mass.
+fn total_energy<P: PairLaw>(e: &Engine<Straight, P, NoWalls>) -> f64 {
+    let (tr, rot) = e.kinetic_energy();
+    tr + rot
 }
 
 /// A few lines for a person: what ran, what came out, how fast.
@@ -217,7 +295,9 @@ pub fn human_summary(s: &Value) -> String {
             s["reference"]["z_hansen_goos"].as_f64().unwrap_or(f64::NAN),
             s["collision_rate"]["mean"].as_f64().unwrap_or(f64::NAN),
             s["collision_rate"]["stderr"].as_f64().unwrap_or(f64::NAN),
-            s["reference"]["collision_rate_enskog"].as_f64().unwrap_or(f64::NAN),
+            s["reference"]["collision_rate_enskog"]
+                .as_f64()
+                .unwrap_or(f64::NAN),
             f("temperature"),
             f("temperature_rot"),
         );

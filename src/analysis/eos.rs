@@ -2,13 +2,23 @@
 //! 164506 (2016)), contact value and Enskog collision rate (design.md §5).
 
 /// Coefficients b₀…b₇ of the Hansen-Goos fit.
-const HG_B: [f64; 8] = [9.0, -19.0, 47.0 / 3.0, -2.635232, -1.265575, 0.041212, 0.248245, -0.096495];
+const HG_B: [f64; 8] = [
+    9.0,
+    -19.0,
+    47.0 / 3.0,
+    -2.635232,
+    -1.265575,
+    0.041212,
+    0.248245,
+    -0.096495,
+];
 
 /// Compressibility factor `Z = PV/NkT` of the hard-sphere fluid at packing fraction `eta`:
 /// `Z = 8 ln(1−η)/η + Σ bᵢ ηⁱ/(1−η)³`.
 pub fn z_hansen_goos(eta: f64) -> f64 {
     let poly: f64 = HG_B.iter().rev().fold(0.0, |acc, &b| acc * eta + b);
-    8.0 * (1.0 - eta).ln() / eta + poly / (1.0 - eta).powi(3)
+    // ln_1p keeps the digits that ln(1 − η) loses at small η (Z − 1 ≈ 4η cancels).
+    8.0 * (-eta).ln_1p() / eta + poly / (1.0 - eta).powi(3)
 }
 
 /// Contact value of the radial distribution function, `g(σ) = (Z − 1)/(4η)`.
@@ -39,8 +49,19 @@ mod tests {
     #[test]
     fn hansen_goos_matches_published_table() {
         // design.md §5, from the paper's Table.
-        for (eta, z) in [(0.1, 1.52165), (0.2, 2.40939), (0.3, 3.98388), (0.4, 6.94503), (0.45, 9.40442), (0.5, 13.01026)] {
-            assert!((z_hansen_goos(eta) - z).abs() < 2e-5, "η = {eta}: {} vs {z}", z_hansen_goos(eta));
+        for (eta, z) in [
+            (0.1, 1.52165),
+            (0.2, 2.40939),
+            (0.3, 3.98388),
+            (0.4, 6.94503),
+            (0.45, 9.40442),
+            (0.5, 13.01026),
+        ] {
+            assert!(
+                (z_hansen_goos(eta) - z).abs() < 2e-5,
+                "η = {eta}: {} vs {z}",
+                z_hansen_goos(eta)
+            );
         }
     }
 

@@ -30,14 +30,22 @@ pub struct VelocityDependent {
 impl VelocityDependent {
     pub fn new(epsilon: f64, g: f64, sigma: f64) -> Self {
         let v0 = (g * sigma).sqrt();
-        Self { epsilon, v0, b: (1.0 - epsilon) * v0.powf(-0.75) }
+        Self {
+            epsilon,
+            v0,
+            b: (1.0 - epsilon) * v0.powf(-0.75),
+        }
     }
 }
 
 impl NormalRestitution for VelocityDependent {
     #[inline]
     fn e(&self, v: f64) -> f64 {
-        if v < self.v0 { 1.0 - self.b * v.powf(0.75) } else { self.epsilon }
+        if v < self.v0 {
+            1.0 - self.b * v.powf(0.75)
+        } else {
+            self.epsilon
+        }
     }
 }
 

@@ -60,15 +60,14 @@ pub struct PairImpulse {
 }
 
 /// Walton operator between two equal spheres of diameter `sigma` (mass drops out: all
-/// results are per unit mass). `n` is the unit vector from `i` to `j`; `e` is the normal
+/// results are per unit mass), each given as (velocity, spin). `n` is the unit vector
+/// from `i` to `j`; `e` is the normal
 /// restitution already evaluated at the approach speed.
 #[inline]
 pub fn walton_pair(
     n: DVec3,
-    vi: DVec3,
-    vj: DVec3,
-    wi: DVec3,
-    wj: DVec3,
+    (vi, wi): (DVec3, DVec3),
+    (vj, wj): (DVec3, DVec3),
     sigma: f64,
     e: f64,
     tangential: Tangential,
@@ -84,7 +83,13 @@ pub fn walton_pair(
     let dv_i = jn_vec + jt_vec;
     // Δω = (σ/2) n × J / I with I/m = q σ²/4.
     let dw = n.cross(dv_i) * (half / (q * half * half));
-    PairImpulse { dv_i, dw, jn: 0.5 * (1.0 + e) * gn.abs(), e, gn }
+    PairImpulse {
+        dv_i,
+        dw,
+        jn: 0.5 * (1.0 + e) * gn.abs(),
+        e,
+        gn,
+    }
 }
 
 /// Walton operator against an infinitely massive wall moving with velocity `u_wall` at the
@@ -140,14 +145,21 @@ mod tests {
         let n = v3(1.0).normalize();
         let vi = v3(2.0) + n;
         let vj = v3(2.0) - n;
-        Case { n, vi, vj, wi: v3(30.0), wj: v3(30.0), ri: v3(5.0) }
+        Case {
+            n,
+            vi,
+            vj,
+            wi: v3(30.0),
+            wj: v3(30.0),
+            ri: v3(5.0),
+        }
     }
 
     const M: f64 = 1.7;
     const S: f64 = 0.9;
 
     fn check_invariants(c: &Case, e: f64, tang: Tangential) {
-        let imp = walton_pair(c.n, c.vi, c.vj, c.wi, c.wj, S, e, tang);
+        let imp = walton_pair(c.n, (c.vi, c.wi), (c.vj, c.wj), S, e, tang);
         let inertia = INERTIA_SHAPE * M * S * S / 4.0;
         let (vi2, vj2) = (c.vi + imp.dv_i, c.vj - imp.dv_i);
         let (wi2, wj2) = (c.wi + imp.dw, c.wj + imp.dw);
@@ -163,7 +175,10 @@ mod tests {
                 beta0.min(-1.0 + 3.5 * mu * (1.0 + e) * gn0.abs() / gt0.length())
             }
         };
-        assert!((gt1 + beta * gt0).length() <= 1e-14 * scale, "g_t' = −β g_t");
+        assert!(
+            (gt1 + beta * gt0).length() <= 1e-14 * scale,
+            "g_t' = −β g_t"
+        );
         // Linear momentum.
         let p0 = M * (c.vi + c.vj);
         let p1 = M * (vi2 + vj2);
@@ -183,15 +198,32 @@ mod tests {
         let de = ke(vi2, vj2, wi2, wj2) - ke(c.vi, c.vj, c.wi, c.wj);
         let expected = -(M / 4.0) * (1.0 - e * e) * gn0 * gn0
             - (M / 14.0) * (1.0 - beta * beta) * gt0.length_squared();
-        assert!((de - expected).abs() <= 1e-12 * ke(c.vi, c.vj, c.wi, c.wj), "{de} vs {expected}");
+        assert!(
+            (de - expected).abs() <= 1e-12 * ke(c.vi, c.vj, c.wi, c.wj),
+            "{de} vs {expected}"
+        );
     }
 
     #[test]
     fn walton_invariants_hold_for_many_inputs() {
         for seed in 1..200 {
             let c = case(seed);
-            check_invariants(&c, 0.6, Tangential::Coulomb { mu: 0.5, beta0: 0.35 });
-            check_invariants(&c, 0.9, Tangential::Coulomb { mu: 0.05, beta0: 0.35 });
+            check_invariants(
+                &c,
+                0.6,
+                Tangential::Coulomb {
+                    mu: 0.5,
+                    beta0: 0.35,
+                },
+            );
+            check_invariants(
+                &c,
+                0.9,
+                Tangential::Coulomb {
+                    mu: 0.05,
+                    beta0: 0.35,
+                },
+            );
             check_invariants(&c, 1.0, Tangential::Constant(1.0));
             check_invariants(&c, 0.8, Tangential::Constant(-1.0));
         }
@@ -204,7 +236,7 @@ mod tests {
         for seed in 1..200 {
             let c = case(seed);
             let tang = Tangential::Coulomb { mu, beta0: 0.35 };
-            let imp = walton_pair(c.n, c.vi, c.vj, c.wi, c.wj, S, 0.6, tang);
+            let imp = walton_pair(c.n, (c.vi, c.wi), (c.vj, c.wj), S, 0.6, tang);
             let g0 = contact_velocity(c.n, c.vi, c.vj, c.wi, c.wj, S);
             let gt0 = g0 - g0.dot(c.n) * c.n;
             let sliding = 1.35 * gt0.length() > 3.5 * mu * 1.6 * g0.dot(c.n).abs();
@@ -224,8 +256,17 @@ mod tests {
         // No spin, purely normal impact with a tiny tangential part: rolling branch.
         let n = DVec3::X;
         let vi = DVec3::new(1.0, 1e-3, 0.0);
-        let imp = walton_pair(n, vi, DVec3::ZERO, DVec3::ZERO, DVec3::ZERO, 1.0, 0.6,
-            Tangential::Coulomb { mu: 0.5, beta0: 0.35 });
+        let imp = walton_pair(
+            n,
+            (vi, DVec3::ZERO),
+            (DVec3::ZERO, DVec3::ZERO),
+            1.0,
+            0.6,
+            Tangential::Coulomb {
+                mu: 0.5,
+                beta0: 0.35,
+            },
+        );
         let g1 = vi + imp.dv_i - (-imp.dv_i) + 0.5 * (2.0 * imp.dw).cross(n);
         assert!((g1.y + 0.35 * 1e-3).abs() < 1e-16);
     }
@@ -234,8 +275,18 @@ mod tests {
     fn wall_operator_reflects_and_obeys_coulomb() {
         let n = DVec3::new(0.0, 0.0, -1.0);
         let v = DVec3::new(5.0, 0.0, -1.0);
-        let (dv, dw) = walton_wall(n, v, DVec3::ZERO, DVec3::ZERO, 1.0, 1.0,
-            Tangential::Coulomb { mu: 0.5, beta0: 0.35 });
+        let (dv, dw) = walton_wall(
+            n,
+            v,
+            DVec3::ZERO,
+            DVec3::ZERO,
+            1.0,
+            1.0,
+            Tangential::Coulomb {
+                mu: 0.5,
+                beta0: 0.35,
+            },
+        );
         let v1 = v + dv;
         assert!((v1.z - 1.0).abs() < 1e-15, "elastic normal reflection");
         // Sliding (1.35·|g_t| = 6.75 > 3.5·0.5·2·1): |J_t| = μ|J_n| = 0.5·2.

@@ -7,7 +7,7 @@ mod validate;
 
 use std::path::Path;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{Context, Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
 pub use validate::validate;
@@ -102,8 +102,8 @@ pub struct CollisionConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct EngineConfig {
     pub kind: EngineKind,
-    /// Cell width in contact diameters (≥ 1).
-    pub cell_size: f64,
+    /// Half-width of the neighbour shell, in particle diameters.
+    pub shell: f64,
     /// Calendar buckets per year (0: next power of two ≥ N).
     pub n_buckets: usize,
     /// Calendar bucket width (0: from the initial event rate).
@@ -138,7 +138,14 @@ impl Default for Config {
 
 impl Default for RunConfig {
     fn default() -> Self {
-        RunConfig { seed: 1, max_events: 0, equilibrate: 2.0, duration: 1.0, blocks: 20, sample_every: 0.001 }
+        RunConfig {
+            seed: 1,
+            max_events: 0,
+            equilibrate: 2.0,
+            duration: 1.0,
+            blocks: 20,
+            sample_every: 0.001,
+        }
     }
 }
 
@@ -150,25 +157,42 @@ impl Default for ParticlesConfig {
 
 impl Default for BoxConfig {
     fn default() -> Self {
-        BoxConfig { packing_fraction: 0.3 }
+        BoxConfig {
+            packing_fraction: 0.3,
+        }
     }
 }
 
 impl Default for CollisionConfig {
     fn default() -> Self {
-        CollisionConfig { model: CollisionModel::Walton, restitution: 1.0, mu: 0.5, beta0: 0.35 }
+        CollisionConfig {
+            model: CollisionModel::Walton,
+            restitution: 1.0,
+            mu: 0.5,
+            beta0: 0.35,
+        }
     }
 }
 
 impl Default for EngineConfig {
     fn default() -> Self {
-        EngineConfig { kind: EngineKind::Lazy, cell_size: 1.0, n_buckets: 0, bucket_width: 0.0, events_per_bucket: 2.0 }
+        EngineConfig {
+            kind: EngineKind::Lazy,
+            shell: crate::engine::DEFAULT_SHELL,
+            n_buckets: 0,
+            bucket_width: 0.0,
+            events_per_bucket: 2.0,
+        }
     }
 }
 
 impl Default for InitConfig {
     fn default() -> Self {
-        InitConfig { kind: InitKind::Fcc, file: String::new(), compress_rate: 0.02 }
+        InitConfig {
+            kind: InitKind::Fcc,
+            file: String::new(),
+            compress_rate: 0.02,
+        }
     }
 }
 
@@ -189,7 +213,9 @@ impl Config {
 
     pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Config> {
         let text = match path {
-            Some(p) => std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            Some(p) => {
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
+            }
             None => DEFAULT_CONFIG.to_string(),
         };
         Config::from_toml(&text, overrides)
@@ -203,7 +229,9 @@ impl Config {
 /// `a.b.c=value`: the value is read as TOML (numbers, booleans, quoted strings), and as
 /// a bare string when it is not valid TOML (so `engine.kind=reference` works).
 fn apply_override(table: &mut toml::Table, o: &str) -> Result<()> {
-    let (key, raw) = o.split_once('=').ok_or_else(|| anyhow!("--set {o:?}: expected key=value"))?;
+    let (key, raw) = o
+        .split_once('=')
+        .ok_or_else(|| anyhow!("--set {o:?}: expected key=value"))?;
     let key = key.trim();
     let raw = raw.trim();
     let value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
@@ -231,12 +259,23 @@ fn check_known_keys(table: &toml::Table) -> Result<()> {
     let known = toml::Value::try_from(Config::default()).expect("default config serialises");
     fn walk(user: &toml::Table, known: &toml::Table, prefix: &str) -> Result<()> {
         for (k, v) in user {
-            let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+            let path = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
             match known.get(k) {
                 None => {
                     let mut names: Vec<&String> = known.keys().collect();
                     names.sort();
-                    bail!("unknown config field `{path}` (known here: {})", names.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", "))
+                    bail!(
+                        "unknown config field `{path}` (known here: {})",
+                        names
+                            .iter()
+                            .map(|s| s.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    )
                 }
                 Some(toml::Value::Table(kt)) => match v {
                     toml::Value::Table(ut) => walk(ut, kt, &path)?,
@@ -265,24 +304,40 @@ mod tests {
 
     #[test]
     fn overrides_and_unknown_keys() {
-        let c = Config::from_toml("", &["engine.kind=reference".into(), "particles.n=500".into()]).unwrap();
+        let c = Config::from_toml(
+            "",
+            &["engine.kind=reference".into(), "particles.n=500".into()],
+        )
+        .unwrap();
         assert_eq!(c.engine.kind, EngineKind::Reference);
         assert_eq!(c.particles.n, 500);
-        let e = Config::from_toml("", &["engine.knd=lazy".into()]).unwrap_err().to_string();
+        let e = Config::from_toml("", &["engine.knd=lazy".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("engine.knd"), "{e}");
-        let e = Config::from_toml("[run]\nsede = 3\n", &[]).unwrap_err().to_string();
+        let e = Config::from_toml("[run]\nsede = 3\n", &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("run.sede"), "{e}");
     }
 
     #[test]
     fn wrong_types_and_ranges_name_the_field() {
-        let e = Config::from_toml("", &["box.packing_fraction=0.9".into()]).unwrap_err().to_string();
+        let e = Config::from_toml("", &["box.packing_fraction=0.9".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("box.packing_fraction"), "{e}");
-        let e = Config::from_toml("", &["run.duration=abc".into()]).unwrap_err().to_string();
+        let e = Config::from_toml("", &["run.duration=abc".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("duration"), "{e}");
-        let e = Config::from_toml("", &["run.duration=nan".into()]).unwrap_err().to_string();
+        let e = Config::from_toml("", &["run.duration=nan".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("run.duration"), "{e}");
-        let e = Config::from_toml("", &["particles.n=-4".into()]).unwrap_err().to_string();
+        let e = Config::from_toml("", &["particles.n=-4".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("n"), "{e}");
     }
 }

@@ -1,6 +1,6 @@
 //! Range checks: each names its dotted field and the allowed range.
 
-use anyhow::{bail, Result};
+use anyhow::{Result, bail};
 
 use super::{Config, InitKind};
 
@@ -16,30 +16,101 @@ fn finite_in(name: &str, v: f64, lo: f64, hi: f64, lo_open: bool, hi_open: bool)
 }
 
 pub fn validate(c: &Config) -> Result<()> {
-    finite_in("run.equilibrate", c.run.equilibrate, 0.0, 1e12, false, false)?;
+    finite_in(
+        "run.equilibrate",
+        c.run.equilibrate,
+        0.0,
+        1e12,
+        false,
+        false,
+    )?;
     finite_in("run.duration", c.run.duration, 0.0, 1e12, false, false)?;
-    finite_in("run.sample_every", c.run.sample_every, 0.0, 1e12, true, false)?;
+    finite_in(
+        "run.sample_every",
+        c.run.sample_every,
+        0.0,
+        1e12,
+        true,
+        false,
+    )?;
     if c.run.blocks < 2 {
-        bail!("config field `run.blocks` = {} must be at least 2", c.run.blocks);
+        bail!(
+            "config field `run.blocks` = {} must be at least 2",
+            c.run.blocks
+        );
     }
     if c.particles.n < 1 || c.particles.n > 100_000_000 {
-        bail!("config field `particles.n` = {} is outside the allowed range [1, 1e8]", c.particles.n);
+        bail!(
+            "config field `particles.n` = {} is outside the allowed range [1, 1e8]",
+            c.particles.n
+        );
     }
     // Random close packing bounds a disordered start; FCC reaches π/√18.
-    let eta_max = if c.init.kind == InitKind::Fcc { std::f64::consts::PI / 18f64.sqrt() } else { 0.64 };
-    finite_in("box.packing_fraction", c.box_.packing_fraction, 0.0, eta_max, true, false)?;
-    finite_in("collisions.restitution", c.collisions.restitution, 0.0, 1.0, false, false)?;
+    let eta_max = if c.init.kind == InitKind::Fcc {
+        std::f64::consts::PI / 18f64.sqrt()
+    } else {
+        0.64
+    };
+    finite_in(
+        "box.packing_fraction",
+        c.box_.packing_fraction,
+        0.0,
+        eta_max,
+        true,
+        false,
+    )?;
+    finite_in(
+        "collisions.restitution",
+        c.collisions.restitution,
+        0.0,
+        1.0,
+        false,
+        false,
+    )?;
     finite_in("collisions.mu", c.collisions.mu, 0.0, 1e6, false, false)?;
-    finite_in("collisions.beta0", c.collisions.beta0, -1.0, 1.0, false, false)?;
-    finite_in("engine.cell_size", c.engine.cell_size, 1.0, 1e6, false, false)?;
-    finite_in("engine.bucket_width", c.engine.bucket_width, 0.0, 1e12, false, false)?;
-    finite_in("engine.events_per_bucket", c.engine.events_per_bucket, 0.0, 1e6, true, false)?;
+    finite_in(
+        "collisions.beta0",
+        c.collisions.beta0,
+        -1.0,
+        1.0,
+        false,
+        false,
+    )?;
+    finite_in("engine.shell", c.engine.shell, 0.0, 10.0, true, false)?;
+    finite_in(
+        "engine.bucket_width",
+        c.engine.bucket_width,
+        0.0,
+        1e12,
+        false,
+        false,
+    )?;
+    finite_in(
+        "engine.events_per_bucket",
+        c.engine.events_per_bucket,
+        0.0,
+        1e6,
+        true,
+        false,
+    )?;
     if c.engine.n_buckets > 1 << 28 {
-        bail!("config field `engine.n_buckets` = {} is above 2^28", c.engine.n_buckets);
+        bail!(
+            "config field `engine.n_buckets` = {} is above 2^28",
+            c.engine.n_buckets
+        );
     }
-    finite_in("init.compress_rate", c.init.compress_rate, 0.0, 10.0, true, false)?;
+    finite_in(
+        "init.compress_rate",
+        c.init.compress_rate,
+        0.0,
+        10.0,
+        true,
+        false,
+    )?;
     if c.init.kind == InitKind::File && c.init.file.is_empty() {
-        bail!("config field `init.file` must name an extended XYZ file when `init.kind = \"file\"`");
+        bail!(
+            "config field `init.file` must name an extended XYZ file when `init.kind = \"file\"`"
+        );
     }
     Ok(())
 }

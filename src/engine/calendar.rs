@@ -92,13 +92,22 @@ impl Calendar {
         self.heads.len()
     }
 
+    /// Heap bytes of the calendar's tables.
+    pub fn bytes(&self) -> usize {
+        self.heads.len() * 4 + self.next.len() * (4 + 4 + 4 + 4 + 8) + self.heap.capacity() * 16
+    }
+
     pub fn stats(&self) -> CalendarStats {
         self.stats
     }
 
     /// The scheduled time of `id` (∞ if absent).
     pub fn time_of(&self, id: u32) -> f64 {
-        if self.loc[id as usize] == ABSENT { f64::INFINITY } else { self.key[id as usize] }
+        if self.loc[id as usize] == ABSENT {
+            f64::INFINITY
+        } else {
+            self.key[id as usize]
+        }
     }
 
     /// Schedule `id` at `t`, replacing its previous entry.
@@ -201,7 +210,11 @@ impl Calendar {
             tmin = tmin.min(self.key[id as usize]);
             id = self.next[id as usize];
         }
-        self.year_start = if tmin.is_finite() && tmin > year_end { tmin } else { year_end };
+        self.year_start = if tmin.is_finite() && tmin > year_end {
+            tmin
+        } else {
+            year_end
+        };
         self.current = 0;
         let mut id = self.overflow;
         self.overflow = NIL;
@@ -221,7 +234,11 @@ impl Calendar {
     }
 
     fn list_push(&mut self, bucket: u32, id: u32) {
-        let head = if bucket == IN_OVERFLOW { &mut self.overflow } else { &mut self.heads[bucket as usize] };
+        let head = if bucket == IN_OVERFLOW {
+            &mut self.overflow
+        } else {
+            &mut self.heads[bucket as usize]
+        };
         let old = *head;
         *head = id;
         self.next[id as usize] = old;
@@ -298,7 +315,11 @@ impl Calendar {
                 break;
             }
             let r = l + 1;
-            let c = if r < n && Self::less(self.heap[r], self.heap[l]) { r } else { l };
+            let c = if r < n && Self::less(self.heap[r], self.heap[l]) {
+                r
+            } else {
+                l
+            };
             if !Self::less(self.heap[c], item) {
                 break;
             }
@@ -377,7 +398,11 @@ mod tests {
         let s = cal.stats();
         let total = s.to_heap + s.to_bucket + s.to_overflow;
         assert!(s.to_bucket as f64 > 0.7 * total as f64, "{s:?}");
-        assert!(s.max_heap_len < 32, "current bucket grew to {}", s.max_heap_len);
+        assert!(
+            s.max_heap_len < 32,
+            "current bucket grew to {}",
+            s.max_heap_len
+        );
     }
 
     #[test]

@@ -1,11 +1,10 @@
 //! Spatial cell grid: which particles can be touched within one cell-crossing time.
 //!
-//! Cells are at least one contact distance wide, so a particle can only collide with
-//! particles in the 27 cells around its own. Membership is by the cell *index* a particle
-//! carries, changed only by cell-crossing events, never recomputed from a position:
-//! round-off can then never make a particle and its cell disagree. On a periodic axis the
-//! grid wraps (and a neighbour across the seam carries the image shift); on a bounded
-//! axis the outermost cells extend to ±∞, so no particle is ever outside the grid.
+//! The grid indexes neighbour-shell centres (see `neighbours`). Cells are at least one
+//! shell-contact distance wide, so two shells can only touch if their centres lie in
+//! neighbouring cells: the 27 around a cell. On a periodic axis the grid wraps (and a
+//! neighbour across the seam carries the image shift); on a bounded axis the outermost
+//! cells extend to ±∞, so no centre is ever outside the grid.
 
 use glam::DVec3;
 
@@ -16,6 +15,8 @@ const NONE: u32 = u32::MAX;
 struct AxisNeighbour {
     index: u32,
     shift: f64,
+    /// Image offset −1, 0, +1 (in periods) of the neighbour's members.
+    image: i8,
 }
 
 #[derive(Clone, Debug)]
@@ -34,7 +35,12 @@ pub struct CellGrid {
 impl CellGrid {
     /// A grid over `[origin, origin + extent)` with cells at least `min_width` wide.
     /// Periodic axes need at least three cells so the 27 neighbours are distinct.
-    pub fn new(origin: DVec3, extent: DVec3, min_width: f64, periodic: [bool; 3]) -> Result<Self, String> {
+    pub fn new(
+        origin: DVec3,
+        extent: DVec3,
+        min_width: f64,
+        periodic: [bool; 3],
+    ) -> Result<Self, String> {
         let mut dims = [0u32; 3];
         let mut width = DVec3::ZERO;
         for a in 0..3 {
@@ -55,16 +61,32 @@ impl CellGrid {
             let n = dims[a];
             (0..n)
                 .map(|k| {
-                    let mut out = [AxisNeighbour { index: NONE, shift: 0.0 }; 3];
+                    let mut out = [AxisNeighbour {
+                        index: NONE,
+                        shift: 0.0,
+                        image: 0,
+                    }; 3];
                     for (slot, d) in [-1i64, 0, 1].into_iter().enumerate() {
                         let j = k as i64 + d;
                         out[slot] = if (0..n as i64).contains(&j) {
-                            AxisNeighbour { index: j as u32, shift: 0.0 }
+                            AxisNeighbour {
+                                index: j as u32,
+                                shift: 0.0,
+                                image: 0,
+                            }
                         } else if periodic[a] {
                             let wrapped = j.rem_euclid(n as i64) as u32;
-                            AxisNeighbour { index: wrapped, shift: d as f64 * extent[a] }
+                            AxisNeighbour {
+                                index: wrapped,
+                                shift: d as f64 * extent[a],
+                                image: d as i8,
+                            }
                         } else {
-                            AxisNeighbour { index: NONE, shift: 0.0 }
+                            AxisNeighbour {
+                                index: NONE,
+                                shift: 0.0,
+                                image: 0,
+                            }
                         };
                     }
                     out
@@ -163,7 +185,10 @@ impl CellGrid {
         let base = c as usize * self.cap;
         let n = self.count[c as usize] as usize;
         let s = &mut self.slots[base..base + n];
-        let k = s.iter().position(|&x| x == id).expect("particle not in its cell");
+        let k = s
+            .iter()
+            .position(|&x| x == id)
+            .expect("particle not in its cell");
         s[k] = s[n - 1];
         self.count[c as usize] -= 1;
     }
@@ -173,31 +198,16 @@ impl CellGrid {
         let mut slots = vec![NONE; self.count.len() * cap];
         for (c, &n) in self.count.iter().enumerate() {
             let n = n as usize;
-            slots[c * cap..c * cap + n].copy_from_slice(&self.slots[c * self.cap..c * self.cap + n]);
+            slots[c * cap..c * cap + n]
+                .copy_from_slice(&self.slots[c * self.cap..c * self.cap + n]);
         }
         self.slots = slots;
         self.cap = cap;
     }
 
-    /// Cell entered by leaving `c` through face `dir` (`2·axis + positive`), and the image
-    /// shift to add to the position (non-zero only across a periodic seam).
-    #[inline(always)]
-    pub fn neighbour_through(&self, c: u32, dir: u8) -> (u32, DVec3) {
-        let axis = (dir >> 1) as usize;
-        let slot = if dir & 1 == 1 { 2 } else { 0 };
-        let mut k = self.coords(c);
-        let n = self.nbr[axis][k[axis] as usize][slot];
-        debug_assert!(n.index != NONE, "crossing an unbounded face");
-        k[axis] = n.index;
-        // Members of the wrapped cell are seen at +shift; the particle itself moves by −shift.
-        let mut shift = DVec3::ZERO;
-        shift[axis] = -n.shift;
-        (self.linear(k), shift)
-    }
-
-    /// Visit every particle in the 27 cells around `c` with the image shift of its cell.
-    #[inline(always)]
-    pub fn for_each_neighbour(&self, c: u32, mut f: impl FnMut(u32, DVec3)) {
+    /// Visit every particle in the 27 cells around `c` with the image shift of its cell
+    /// and that image's code (`(ix+1) + 3(iy+1) + 9(iz+1)` for offsets in periods).
+    pub fn for_each_neighbour(&self, c: u32, mut f: impl FnMut(u32, DVec3, u8)) {
         let k = self.coords(c);
         let nx = self.dims[0];
         let nxy = nx * self.dims[1];
@@ -215,12 +225,45 @@ impl CellGrid {
                         continue;
                     }
                     let shift = DVec3::new(x.shift, y.shift, z.shift);
+                    let code = ((x.image + 1) + 3 * (y.image + 1) + 9 * (z.image + 1)) as u8;
                     for &j in self.members(row + x.index) {
-                        f(j, shift);
+                        f(j, shift, code);
                     }
                 }
             }
         }
+    }
+
+    /// Image shifts by code (see `for_each_neighbour`).
+    pub fn image_shifts(&self) -> [DVec3; 27] {
+        std::array::from_fn(|code| {
+            let d = [
+                (code % 3) as f64 - 1.0,
+                ((code / 3) % 3) as f64 - 1.0,
+                (code / 9) as f64 - 1.0,
+            ];
+            let mut s = DVec3::ZERO;
+            for a in 0..3 {
+                if self.periodic[a] {
+                    s[a] = d[a] * self.period[a];
+                }
+            }
+            s
+        })
+    }
+
+    /// Wrap a position into the grid's periodic range (bounded axes unchanged).
+    pub fn wrap(&self, mut p: DVec3) -> DVec3 {
+        for a in 0..3 {
+            if self.periodic[a] {
+                let lo = self.origin[a];
+                p[a] -= ((p[a] - lo) / self.period[a]).floor() * self.period[a];
+                if p[a] >= lo + self.period[a] {
+                    p[a] = lo;
+                }
+            }
+        }
+        p
     }
 
     /// Minimum-image separation on periodic axes (used outside the hot loop).
@@ -240,14 +283,17 @@ mod tests {
 
     #[test]
     fn periodic_neighbours_are_27_distinct_with_shifts() {
-        let g = CellGrid::new(DVec3::ZERO, DVec3::splat(3.5), 1.0, [true; 3]).unwrap();
+        let mut g = CellGrid::new(DVec3::ZERO, DVec3::splat(3.5), 1.0, [true; 3]).unwrap();
         assert_eq!(g.dims(), [3, 3, 3]);
-        let mut g = g;
         for c in 0..27 {
             g.insert(c, c);
         }
+        let shifts = g.image_shifts();
         let mut seen = vec![];
-        g.for_each_neighbour(0, |j, s| seen.push((j, s)));
+        g.for_each_neighbour(0, |j, s, code| {
+            assert_eq!(shifts[code as usize], s);
+            seen.push((j, s));
+        });
         seen.sort_by_key(|x| x.0);
         assert_eq!(seen.len(), 27);
         assert!(seen.windows(2).all(|w| w[0].0 != w[1].0));
@@ -256,15 +302,25 @@ mod tests {
     }
 
     #[test]
-    fn crossing_wraps_on_periodic_axes_and_bounded_edges_are_infinite() {
-        let g = CellGrid::new(DVec3::ZERO, DVec3::new(3.3, 3.3, 3.3), 1.0, [true, true, false]).unwrap();
+    fn bounded_axes_have_infinite_outer_faces_and_no_wrap() {
+        let g = CellGrid::new(
+            DVec3::ZERO,
+            DVec3::new(3.3, 3.3, 3.3),
+            1.0,
+            [true, true, false],
+        )
+        .unwrap();
         let c = g.cell_of(DVec3::new(2.5, 0.5, 0.5));
-        let (c2, shift) = g.neighbour_through(c, 1);
-        assert_eq!(g.coords(c2), [0, 0, 0]);
-        assert_eq!(shift, DVec3::new(-3.3, 0.0, 0.0));
         let (lo, hi) = g.bounds(c);
         assert_eq!(lo.z, f64::NEG_INFINITY);
         assert!(hi.z.is_finite());
+        assert_eq!(
+            g.wrap(DVec3::new(3.4, -0.1, 7.0)),
+            DVec3::new(3.4 - 3.3, 3.3 - 0.1, 7.0)
+        );
+        let mut n = 0;
+        g.for_each_neighbour(g.cell_of(DVec3::new(0.5, 0.5, 0.5)), |_, _, _| n += 1);
+        assert_eq!(n, 0);
     }
 
     #[test]

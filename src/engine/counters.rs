@@ -6,9 +6,12 @@ use serde::Serialize;
 pub struct Counters {
     pub events: u64,
     pub pair: u64,
-    pub cell: u64,
+    /// Neighbour-shell rebuilds (the particle left its shell).
+    pub shell: u64,
     pub wall: u64,
     pub stale: u64,
+    /// Stale events settled from the stored fallbacks, without a new scan.
+    pub stale_fallbacks: u64,
     /// Collisions found at a centre distance below contact (resolved at once, per the
     /// stable rule) and the deepest such overlap, in units of the contact distance.
     pub overlapped_collisions: u64,

@@ -2,7 +2,7 @@
 
 use glam::DVec3;
 
-use crate::predict::{exit_linear, CellExit};
+use crate::predict::{CellExit, exit_linear};
 
 /// A motion law between events, chosen once per scene (monomorphised).
 pub trait FreeFlight: Copy + Send + Sync + 'static {

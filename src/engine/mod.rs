@@ -15,6 +15,7 @@ pub mod cells;
 pub mod counters;
 pub mod event;
 pub mod flight;
+pub mod neighbours;
 pub mod pair_law;
 pub mod particles;
 pub mod walls;
@@ -24,8 +25,9 @@ use glam::DVec3;
 pub use calendar::{Calendar, CalendarStats};
 pub use cells::CellGrid;
 pub use counters::Counters;
-pub use event::{Cause, Event, LogEntry, Processed, NO_PARTNER};
+pub use event::{Candidate, Cause, Event, LogEntry, NO_PARTNER, Processed};
 pub use flight::{FreeFlight, Straight};
+pub use neighbours::NeighbourLists;
 pub use pair_law::{Elastic, Growing, PairLaw, Rough, Smooth};
 pub use particles::{Particle, ParticleId, State};
 pub use walls::{NoWalls, Walls};
@@ -48,9 +50,44 @@ pub struct QueueParams {
 
 impl Default for QueueParams {
     fn default() -> Self {
-        QueueParams { n_buckets: 0, bucket_width: 0.0, events_per_bucket: 2.0 }
+        QueueParams {
+            n_buckets: 0,
+            bucket_width: 0.0,
+            events_per_bucket: 2.0,
+        }
     }
 }
+
+/// The region the particles live in: a grid over `[origin, origin + extent)`, periodic
+/// or bounded per axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Geometry {
+    pub origin: DVec3,
+    pub extent: DVec3,
+    pub periodic: [bool; 3],
+}
+
+/// Everything about the engine that is not physics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EngineParams {
+    pub kind: EngineKind,
+    pub queue: QueueParams,
+    /// Half-width of the neighbour shell, in contact diameters.
+    pub shell: f64,
+}
+
+impl Default for EngineParams {
+    fn default() -> Self {
+        EngineParams {
+            kind: EngineKind::Lazy,
+            queue: QueueParams::default(),
+            shell: DEFAULT_SHELL,
+        }
+    }
+}
+
+/// Shell half-width chosen from the measurements in `perf/README.md`.
+pub const DEFAULT_SHELL: f64 = 0.2;
 
 /// Why `run_until` returned.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -71,6 +108,15 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     events: Vec<Event>,
     calendar: Calendar,
     cells: CellGrid,
+    lists: NeighbourLists,
+    /// Shell centres (the positions of the last rebuild), indexed by the grid.
+    centres: Vec<DVec3>,
+    half_width: f64,
+    shifts: [DVec3; 27],
+    queue: QueueParams,
+    /// External id of each internal index: particles are stored in cell order so that
+    /// neighbours sit close in memory; every input and output uses external ids.
+    ids: Vec<u32>,
     time: f64,
     counters: Counters,
     /// Σ over pair collisions of `r_ij · Δp_i / m` (the collision virial).
@@ -79,57 +125,115 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
 }
 
 impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
-    /// Build an engine at time `t0` from states; every particle gets its cell and its
-    /// first event. Spins are dropped when the law has none.
+    /// Build an engine at time `t0` from states: every particle gets its shell, its
+    /// neighbour list and its first event. Spins are dropped when the law has none.
     pub fn new(
         flight: F,
         law: P,
         walls: W,
-        mut cells: CellGrid,
+        geometry: Geometry,
         states: &[State],
         t0: f64,
-        kind: EngineKind,
-        queue: QueueParams,
-    ) -> Self {
+        params: EngineParams,
+    ) -> Result<Self, String> {
         let n = states.len();
+        if n as u64 > neighbours::INDEX_MASK as u64 {
+            return Err(format!(
+                "{n} particles exceed the engine's limit of {}",
+                neighbours::INDEX_MASK
+            ));
+        }
+        let d = law.max_contact();
+        let half_width = params.shell * d;
+        let mut cells = CellGrid::new(
+            geometry.origin,
+            geometry.extent,
+            d + 2.0 * half_width,
+            geometry.periodic,
+        )?;
+        let mut ids: Vec<u32> = (0..n as u32).collect();
+        ids.sort_by_key(|&k| cells.cell_of(cells.wrap(states[k as usize].pos)));
+        let states: Vec<State> = ids.iter().map(|&k| states[k as usize]).collect();
         let mut particles = Vec::with_capacity(n);
+        let mut centres = Vec::with_capacity(n);
         for (i, s) in states.iter().enumerate() {
-            let mut p = Particle::new(s.pos, s.vel, t0);
-            p.cell = cells.cell_of(s.pos);
+            let pos = cells.wrap(s.pos);
+            let mut p = Particle::new(pos, s.vel, t0);
+            p.cell = cells.cell_of(pos);
             cells.insert(p.cell, i as u32);
             particles.push(p);
+            centres.push(pos);
         }
-        let spins = if P::SPIN { states.iter().map(|s| s.spin).collect() } else { Vec::new() };
+        let mut lists = NeighbourLists::new(n);
+        for i in 0..n as u32 {
+            let xi = centres[i as usize];
+            cells.for_each_neighbour(particles[i as usize].cell, |j, shift, code| {
+                if j != i
+                    && neighbours::shells_touch(
+                        centres[j as usize] + shift - xi,
+                        2.0 * half_width,
+                        d,
+                    )
+                {
+                    lists.push(i, neighbours::pack(j, code));
+                }
+            });
+        }
+        let spins = if P::SPIN {
+            states.iter().map(|s| s.spin).collect()
+        } else {
+            Vec::new()
+        };
+        let shifts = cells.image_shifts();
         let mut engine = Engine {
             flight,
             law,
             walls,
-            kind,
+            kind: params.kind,
             particles,
             spins,
             events: vec![Event::NEVER; n],
             calendar: Calendar::new(n, 1, 1.0, t0, 0.0),
             cells,
+            lists,
+            centres,
+            half_width,
+            shifts,
+            queue: params.queue,
+            ids,
             time: t0,
             counters: Counters::default(),
             virial: 0.0,
             log: None,
         };
-        engine.rebuild_calendar(queue);
-        engine
+        engine.rebuild_calendar();
+        Ok(engine)
     }
 
     /// Re-predict every event and lay out a fresh calendar (after velocities were changed
     /// from outside, e.g. by a thermostat or a restart).
-    pub fn rebuild_calendar(&mut self, queue: QueueParams) {
+    pub fn rebuild_calendar(&mut self) {
+        let queue = self.queue;
         let n = self.particles.len();
         for i in 0..n as u32 {
             self.events[i as usize] = self.predict(i);
         }
-        let finite: Vec<f64> =
-            self.events.iter().map(|e| e.time - self.time).filter(|d| d.is_finite()).collect();
-        let mean = if finite.is_empty() { 1.0 } else { finite.iter().sum::<f64>() / finite.len() as f64 };
-        let n_buckets = if queue.n_buckets > 0 { queue.n_buckets } else { n.next_power_of_two().max(64) };
+        let finite: Vec<f64> = self
+            .events
+            .iter()
+            .map(|e| e.time - self.time)
+            .filter(|d| d.is_finite())
+            .collect();
+        let mean = if finite.is_empty() {
+            1.0
+        } else {
+            finite.iter().sum::<f64>() / finite.len() as f64
+        };
+        let n_buckets = if queue.n_buckets > 0 {
+            queue.n_buckets
+        } else {
+            n.next_power_of_two().max(64)
+        };
         // One event per particle, each due after about `mean`: the event rate is n/mean.
         let width = if queue.bucket_width > 0.0 {
             queue.bucket_width
@@ -184,8 +288,9 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             + self.spins.capacity() * 24
             + self.events.capacity() * std::mem::size_of::<Event>()
             + self.cells.bytes()
-            + self.particles.len() * 28
-            + self.calendar.n_buckets() * 4
+            + self.lists.bytes()
+            + self.centres.capacity() * 24
+            + self.calendar.bytes()
     }
 
     /// Start recording every processed event.
@@ -207,15 +312,38 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.flight.velocity(p.vel, t - p.time)
     }
     pub fn spin(&self, i: ParticleId) -> DVec3 {
-        if P::SPIN { self.spins[i as usize] } else { DVec3::ZERO }
+        if P::SPIN {
+            self.spins[i as usize]
+        } else {
+            DVec3::ZERO
+        }
     }
 
-    /// Every particle's state at time `t ≥` each particle's own time, without changing
-    /// the engine (observers must not perturb the dynamics).
+    /// Every particle's state at time `t ≥` each particle's own time, in external id
+    /// order, without changing the engine (observers must not perturb the dynamics).
     pub fn states_at(&self, t: f64) -> Vec<State> {
-        (0..self.len() as u32)
-            .map(|i| State { pos: self.position_at(i, t), vel: self.velocity_at(i, t), spin: self.spin(i) })
-            .collect()
+        let mut out = vec![
+            State {
+                pos: DVec3::ZERO,
+                vel: DVec3::ZERO,
+                spin: DVec3::ZERO
+            };
+            self.len()
+        ];
+        for (i, &id) in self.ids.iter().enumerate() {
+            let i = i as u32;
+            out[id as usize] = State {
+                pos: self.position_at(i, t),
+                vel: self.velocity_at(i, t),
+                spin: self.spin(i),
+            };
+        }
+        out
+    }
+
+    /// External id of internal index `i`.
+    pub fn external_id(&self, i: ParticleId) -> u32 {
+        self.ids[i as usize]
     }
 
     /// Bring every particle to the current time (changes the stored state, not the physics).
@@ -225,16 +353,19 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
     }
 
     /// Replace velocities and spins (thermostat, quench): every event is re-predicted.
-    pub fn set_velocities(&mut self, vel: &[DVec3], spin: Option<&[DVec3]>, queue: QueueParams) {
+    /// Velocities and spins are given in external id order.
+    pub fn set_velocities(&mut self, vel: &[DVec3], spin: Option<&[DVec3]>) {
         self.sync_all();
-        for (p, v) in self.particles.iter_mut().zip(vel) {
-            p.vel = *v;
+        for (p, &id) in self.particles.iter_mut().zip(&self.ids) {
+            p.vel = vel[id as usize];
             p.counter = p.counter.wrapping_add(1);
         }
         if let (true, Some(s)) = (P::SPIN, spin) {
-            self.spins.copy_from_slice(s);
+            for (w, &id) in self.spins.iter_mut().zip(&self.ids) {
+                *w = s[id as usize];
+            }
         }
-        self.rebuild_calendar(queue);
+        self.rebuild_calendar();
     }
 
     /// Process events with time ≤ `t_end`, at most `max_events` of them. On a time stop
@@ -287,7 +418,17 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 if self.particles[j as usize].counter != ev.partner_counter {
                     self.counters.stale += 1;
                     self.advance(i, t);
-                    self.schedule(i);
+                    let alt = ev.alt.partner;
+                    let alt_counter =
+                        (alt != NO_PARTNER).then(|| self.particles[alt as usize].counter);
+                    match ev.fallback(alt_counter) {
+                        Some(next) => {
+                            self.counters.stale_fallbacks += 1;
+                            self.events[i as usize] = next;
+                            self.calendar.schedule(i, next.time);
+                        }
+                        None => self.schedule(i),
+                    }
                     Processed::Stale(i)
                 } else {
                     self.collide_pair(i, j, t);
@@ -296,17 +437,21 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                     Processed::Pair(i, j)
                 }
             }
-            Cause::Cell => {
+            Cause::Shell => {
                 self.advance(i, t);
-                self.cross(i, ev.aux);
+                self.rebuild_shell(i);
                 self.schedule(i);
-                Processed::Cell(i, ev.aux)
+                Processed::Shell(i)
             }
             Cause::Wall => {
                 self.advance(i, t);
                 let p = &mut self.particles[i as usize];
                 let mut dummy = DVec3::ZERO;
-                let spin = if P::SPIN { &mut self.spins[i as usize] } else { &mut dummy };
+                let spin = if P::SPIN {
+                    &mut self.spins[i as usize]
+                } else {
+                    &mut dummy
+                };
                 self.walls.collide(p, spin, ev.aux, t);
                 p.counter = p.counter.wrapping_add(1);
                 self.counters.wall += 1;
@@ -316,7 +461,17 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             Cause::None => unreachable!("a never-event was popped"),
         };
         if let Some(log) = self.log.as_mut() {
-            log.push(LogEntry { time: t, what });
+            let id = |k: u32| self.ids[k as usize];
+            let external = match what {
+                Processed::Pair(a, b) => Processed::Pair(id(a), id(b)),
+                Processed::Shell(a) => Processed::Shell(id(a)),
+                Processed::Wall(a, w) => Processed::Wall(id(a), w),
+                Processed::Stale(a) => Processed::Stale(id(a)),
+            };
+            log.push(LogEntry {
+                time: t,
+                what: external,
+            });
         }
         Some(what)
     }
@@ -340,21 +495,43 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         }
     }
 
-    fn cross(&mut self, i: ParticleId, dir: u8) {
-        let p = &mut self.particles[i as usize];
-        let (c2, shift) = self.cells.neighbour_through(p.cell, dir);
-        self.cells.remove(p.cell, i);
-        self.cells.insert(c2, i);
-        p.cell = c2;
-        p.pos += shift;
-        self.counters.cell += 1;
+    /// Re-centre `i`'s shell on its current position and rebuild its list entries (and
+    /// its entries in its partners' lists) from the grid.
+    fn rebuild_shell(&mut self, i: ParticleId) {
+        let iu = i as usize;
+        for k in 0..self.lists.of(i).len() {
+            let (j, _) = neighbours::unpack(self.lists.of(i)[k]);
+            self.lists.remove(j, i);
+        }
+        self.lists.clear(i);
+        let pos = self.cells.wrap(self.particles[iu].pos);
+        self.particles[iu].pos = pos;
+        self.centres[iu] = pos;
+        let c = self.cells.cell_of(pos);
+        if c != self.particles[iu].cell {
+            self.cells.remove(self.particles[iu].cell, i);
+            self.cells.insert(c, i);
+            self.particles[iu].cell = c;
+        }
+        let d = self.law.max_contact();
+        let two_h = 2.0 * self.half_width;
+        let (cells, centres, lists) = (&self.cells, &self.centres, &mut self.lists);
+        cells.for_each_neighbour(c, |j, shift, code| {
+            if j != i && neighbours::shells_touch(centres[j as usize] + shift - pos, two_h, d) {
+                lists.push(i, neighbours::pack(j, code));
+                lists.push(j, neighbours::pack(i, neighbours::mirror(code)));
+            }
+        });
+        self.counters.shell += 1;
     }
 
     fn collide_pair(&mut self, i: ParticleId, j: ParticleId, t: f64) {
         self.advance(i, t);
         self.advance(j, t);
         let (iu, ju) = (i as usize, j as usize);
-        let dr = self.cells.min_image(self.particles[ju].pos - self.particles[iu].pos);
+        let dr = self
+            .cells
+            .min_image(self.particles[ju].pos - self.particles[iu].pos);
         let dist = dr.length();
         let n = dr / dist;
         let d = self.law.contact(t);
@@ -362,8 +539,14 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             self.counters.overlapped_collisions += 1;
             self.counters.overlap_max = self.counters.overlap_max.max((d - dist) / d);
         }
-        let (wi, wj) = if P::SPIN { (self.spins[iu], self.spins[ju]) } else { (DVec3::ZERO, DVec3::ZERO) };
-        let imp = self.law.collide(n, self.particles[iu].vel, self.particles[ju].vel, wi, wj, t);
+        let (wi, wj) = if P::SPIN {
+            (self.spins[iu], self.spins[ju])
+        } else {
+            (DVec3::ZERO, DVec3::ZERO)
+        };
+        let imp = self
+            .law
+            .collide(n, self.particles[iu].vel, self.particles[ju].vel, wi, wj, t);
         self.particles[iu].vel += imp.dv_i;
         self.particles[ju].vel -= imp.dv_i;
         if P::SPIN {
@@ -383,7 +566,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.calendar.schedule(i, ev.time);
     }
 
-    /// Earliest event of particle `i`, which must be at the current time.
+    /// Earliest event of particle `i` from the current time: leaving its shell, a wall,
+    /// or a partner from its neighbour list.
     #[inline]
     fn predict(&self, i: ParticleId) -> Event {
         let now = self.time;
@@ -392,39 +576,86 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             (pi.pos, pi.vel)
         } else {
             let dt = now - pi.time;
-            (self.flight.position(pi.pos, pi.vel, dt), self.flight.velocity(pi.vel, dt))
+            (
+                self.flight.position(pi.pos, pi.vel, dt),
+                self.flight.velocity(pi.vel, dt),
+            )
         };
-        let (lo, hi) = self.cells.bounds(pi.cell);
-        let exit = self.flight.cell_exit(pos, vel, lo, hi);
-        let mut best =
-            Event { time: exit.dt, partner: NO_PARTNER, partner_counter: 0, cause: Cause::Cell, aux: exit.dir };
-        let here = Particle { pos, vel, time: now, ..pi };
+        let x = self.centres[i as usize];
+        let h = DVec3::splat(self.half_width);
+        let exit = self.flight.cell_exit(pos, vel, x - h, x + h);
+        let (mut solo_t, mut solo_cause, mut solo_aux) = (exit.dt, Cause::Shell, exit.dir);
+        let here = Particle {
+            pos,
+            vel,
+            time: now,
+            ..pi
+        };
         if let Some((dt, w)) = self.walls.predict(&here, now)
-            && dt < best.time
+            && dt < solo_t
         {
-            best = Event { time: dt, partner: NO_PARTNER, partner_counter: 0, cause: Cause::Wall, aux: w };
+            (solo_t, solo_cause, solo_aux) = (dt, Cause::Wall, w);
         }
-        let particles = &self.particles;
-        let flight = self.flight;
-        let law = self.law;
-        self.cells.for_each_neighbour(pi.cell, |j, shift| {
-            if j == i {
-                return;
-            }
+        let (particles, flight, law, shifts) =
+            (&self.particles, self.flight, self.law, &self.shifts);
+        // The two best partners live in locals so they stay in registers; nothing later
+        // than the solo event matters.
+        let (mut t1, mut j1, mut t2, mut j2) = (solo_t, NO_PARTNER, solo_t, NO_PARTNER);
+        let list = self.lists.of(i);
+        // Ask for every partner's cache line first: the scan's branches would otherwise
+        // serialise the misses.
+        for &e in list {
+            prefetch(&particles[neighbours::unpack(e).0 as usize]);
+        }
+        for &e in list {
+            let (j, image) = neighbours::unpack(e);
             let pj = &particles[j as usize];
             let dtj = now - pj.time;
-            let rj = flight.position(pj.pos, pj.vel, dtj) + shift;
-            let vj = flight.velocity(pj.vel, dtj);
-            if let Some(dt) = law.predict(rj - pos, vj - vel, now)
-                && dt < best.time
+            let dr = flight.position(pj.pos, pj.vel, dtj) + shifts[image] - pos;
+            let dv = flight.velocity(pj.vel, dtj) - vel;
+            if law.may_hit_within(dr, dv, now, t2)
+                && let Some(dt) = law.predict(dr, dv, now)
+                && dt < t2
             {
-                best = Event { time: dt, partner: j, partner_counter: pj.counter, cause: Cause::Pair, aux: 0 };
+                if dt < t1 {
+                    (t2, j2, t1, j1) = (t1, j1, dt, j);
+                } else {
+                    (t2, j2) = (dt, j);
+                }
             }
-        });
-        if best.cause == Cause::Cell && best.time == f64::INFINITY {
+        }
+        if solo_t == f64::INFINITY && j1 == NO_PARTNER {
             return Event::NEVER;
         }
-        best.time += now;
+        let counter = |j: u32| {
+            if j == NO_PARTNER {
+                0
+            } else {
+                particles[j as usize].counter
+            }
+        };
+        let mut best = Event {
+            time: solo_t + now,
+            partner: NO_PARTNER,
+            partner_counter: 0,
+            cause: solo_cause,
+            aux: solo_aux,
+            solo_cause,
+            solo_aux,
+            solo_time: solo_t + now,
+            alt: Candidate {
+                time: t2 + now,
+                partner: j2,
+                partner_counter: counter(j2),
+            },
+        };
+        if j1 != NO_PARTNER {
+            best.time = t1 + now;
+            best.partner = j1;
+            best.partner_counter = counter(j1);
+            best.cause = Cause::Pair;
+            best.aux = 0;
+        }
         best
     }
 
@@ -434,14 +665,16 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         let t = self.time;
         let d = self.law.contact(t);
         let mut worst: f64 = 0.0;
+        // Any two particles closer than d have touching shells, so they are listed.
         for i in 0..self.len() as u32 {
             let ri = self.position_at(i, t);
-            self.cells.for_each_neighbour(self.particles[i as usize].cell, |j, shift| {
+            for &e in self.lists.of(i) {
+                let (j, image) = neighbours::unpack(e);
                 if j > i {
-                    let dist = (self.position_at(j, t) + shift - ri).length();
+                    let dist = (self.position_at(j, t) + self.shifts[image] - ri).length();
                     worst = worst.max((d - dist) / d);
                 }
-            });
+            }
         }
         worst
     }
@@ -450,10 +683,34 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
     /// `(Σ v²/2, Σ (I/m) ω²/2)`.
     pub fn kinetic_energy(&self) -> (f64, f64) {
         let t = self.time;
-        let tr: f64 = (0..self.len() as u32).map(|i| 0.5 * self.velocity_at(i, t).length_squared()).sum();
+        let tr: f64 = (0..self.len() as u32)
+            .map(|i| 0.5 * self.velocity_at(i, t).length_squared())
+            .sum();
         let d = self.law.contact(t);
         let inertia = crate::collide::walton::INERTIA_SHAPE * d * d / 4.0;
-        let rot: f64 = if P::SPIN { self.spins.iter().map(|w| 0.5 * inertia * w.length_squared()).sum() } else { 0.0 };
+        let rot: f64 = if P::SPIN {
+            self.spins
+                .iter()
+                .map(|w| 0.5 * inertia * w.length_squared())
+                .sum()
+        } else {
+            0.0
+        };
         (tr, rot)
     }
+}
+
+/// Hint that `p` will be read soon (a no-op where the target has no prefetch instruction).
+#[inline(always)]
+fn prefetch<T>(p: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetching is a hint; it never faults, whatever the address.
+    unsafe {
+        core::arch::x86_64::_mm_prefetch(
+            p as *const T as *const i8,
+            core::arch::x86_64::_MM_HINT_T0,
+        );
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }

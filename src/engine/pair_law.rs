@@ -6,18 +6,34 @@
 use glam::DVec3;
 
 use crate::collide::restitution::NormalRestitution;
-use crate::collide::{walton_pair, PairImpulse, Tangential};
-use crate::predict::{pair_time, pair_time_growing};
+use crate::collide::{PairImpulse, Tangential, walton_pair};
+use crate::predict::{pair_hits_within, pair_time, pair_time_growing};
 
 pub trait PairLaw: Copy + Send + Sync + 'static {
     /// Whether collisions read and change spins.
     const SPIN: bool;
     /// Contact distance (diameter) at absolute time `t`.
     fn contact(&self, t: f64) -> f64;
+    /// The largest contact distance the law will ever reach (sizes shells and cells).
+    fn max_contact(&self) -> f64;
     /// Offset to contact from `now`, for relative position and velocity at `now`.
     fn predict(&self, dr: DVec3, dv: DVec3, now: f64) -> Option<f64>;
+    /// Cheap test whether contact happens within `horizon` of `now`; `predict` is called
+    /// only for pairs that pass. The default passes everything.
+    #[inline(always)]
+    fn may_hit_within(&self, _dr: DVec3, _dv: DVec3, _now: f64, _horizon: f64) -> bool {
+        true
+    }
     /// Collision of `i` and `j` in contact at `now`; `n` is the unit vector from `i` to `j`.
-    fn collide(&self, n: DVec3, vi: DVec3, vj: DVec3, wi: DVec3, wj: DVec3, now: f64) -> PairImpulse;
+    fn collide(
+        &self,
+        n: DVec3,
+        vi: DVec3,
+        vj: DVec3,
+        wi: DVec3,
+        wj: DVec3,
+        now: f64,
+    ) -> PairImpulse;
 }
 
 /// Smooth spheres (no tangential force, no spin) with a normal restitution law.
@@ -44,16 +60,37 @@ impl<R: NormalRestitution + 'static> PairLaw for Smooth<R> {
     fn contact(&self, _t: f64) -> f64 {
         self.sigma
     }
+    fn max_contact(&self) -> f64 {
+        self.sigma
+    }
     #[inline(always)]
     fn predict(&self, dr: DVec3, dv: DVec3, _now: f64) -> Option<f64> {
         pair_time(dr, dv, self.sigma * self.sigma)
     }
     #[inline(always)]
-    fn collide(&self, n: DVec3, vi: DVec3, vj: DVec3, _wi: DVec3, _wj: DVec3, _now: f64) -> PairImpulse {
+    fn may_hit_within(&self, dr: DVec3, dv: DVec3, _now: f64, horizon: f64) -> bool {
+        pair_hits_within(dr, dv, self.sigma * self.sigma, horizon)
+    }
+    #[inline(always)]
+    fn collide(
+        &self,
+        n: DVec3,
+        vi: DVec3,
+        vj: DVec3,
+        _wi: DVec3,
+        _wj: DVec3,
+        _now: f64,
+    ) -> PairImpulse {
         let gn = (vi - vj).dot(n);
         let e = self.restitution.e(gn.abs());
         let jn = 0.5 * (1.0 + e) * gn;
-        PairImpulse { dv_i: -jn * n, dw: DVec3::ZERO, jn: jn.abs(), e, gn }
+        PairImpulse {
+            dv_i: -jn * n,
+            dw: DVec3::ZERO,
+            jn: jn.abs(),
+            e,
+            gn,
+        }
     }
 }
 
@@ -71,15 +108,30 @@ impl<R: NormalRestitution + 'static> PairLaw for Rough<R> {
     fn contact(&self, _t: f64) -> f64 {
         self.sigma
     }
+    fn max_contact(&self) -> f64 {
+        self.sigma
+    }
     #[inline(always)]
     fn predict(&self, dr: DVec3, dv: DVec3, _now: f64) -> Option<f64> {
         pair_time(dr, dv, self.sigma * self.sigma)
     }
+    #[inline(always)]
+    fn may_hit_within(&self, dr: DVec3, dv: DVec3, _now: f64, horizon: f64) -> bool {
+        pair_hits_within(dr, dv, self.sigma * self.sigma, horizon)
+    }
     #[inline]
-    fn collide(&self, n: DVec3, vi: DVec3, vj: DVec3, wi: DVec3, wj: DVec3, _now: f64) -> PairImpulse {
+    fn collide(
+        &self,
+        n: DVec3,
+        vi: DVec3,
+        vj: DVec3,
+        wi: DVec3,
+        wj: DVec3,
+        _now: f64,
+    ) -> PairImpulse {
         let gn = (vi - vj).dot(n);
         let e = self.restitution.e(gn.abs());
-        walton_pair(n, vi, vj, wi, wj, self.sigma, e, self.tangential)
+        walton_pair(n, (vi, wi), (vj, wj), self.sigma, e, self.tangential)
     }
 }
 
@@ -90,6 +142,8 @@ impl<R: NormalRestitution + 'static> PairLaw for Rough<R> {
 pub struct Growing {
     pub d0: f64,
     pub rate: f64,
+    /// Where growth stops being used (the target diameter).
+    pub d_max: f64,
 }
 
 impl PairLaw for Growing {
@@ -98,15 +152,32 @@ impl PairLaw for Growing {
     fn contact(&self, t: f64) -> f64 {
         self.d0 + self.rate * t
     }
+    fn max_contact(&self) -> f64 {
+        self.d_max
+    }
     #[inline]
     fn predict(&self, dr: DVec3, dv: DVec3, now: f64) -> Option<f64> {
         pair_time_growing(dr, dv, self.contact(now), self.rate)
     }
     #[inline]
-    fn collide(&self, n: DVec3, vi: DVec3, vj: DVec3, _wi: DVec3, _wj: DVec3, _now: f64) -> PairImpulse {
+    fn collide(
+        &self,
+        n: DVec3,
+        vi: DVec3,
+        vj: DVec3,
+        _wi: DVec3,
+        _wj: DVec3,
+        _now: f64,
+    ) -> PairImpulse {
         // Separation speed s = (v_j − v_i)·n; the new one is 2a − s.
         let s = (vj - vi).dot(n);
         let ds = 2.0 * (self.rate - s).max(0.0);
-        PairImpulse { dv_i: -0.5 * ds * n, dw: DVec3::ZERO, jn: 0.5 * ds, e: 1.0, gn: -s }
+        PairImpulse {
+            dv_i: -0.5 * ds * n,
+            dw: DVec3::ZERO,
+            jn: 0.5 * ds,
+            e: 1.0,
+            gn: -s,
+        }
     }
 }

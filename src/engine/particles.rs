@@ -11,9 +11,9 @@ pub type ParticleId = u32;
 /// with the scene's free flight (`Engine::position_at`). `counter` changes whenever the
 /// trajectory changes (a collision), so an event predicted against an older counter is
 /// known to be stale without being searched for. Spins live apart (`Engine::spins`) so that
-/// scenes without rotation carry none. 64 bytes: one cache line.
+/// scenes without rotation carry none. 64 bytes, aligned: one cache line per particle.
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C)]
+#[repr(C, align(64))]
 pub struct Particle {
     pub pos: DVec3,
     pub vel: DVec3,
@@ -24,7 +24,13 @@ pub struct Particle {
 
 impl Particle {
     pub fn new(pos: DVec3, vel: DVec3, time: f64) -> Self {
-        Particle { pos, vel, time, cell: 0, counter: 0 }
+        Particle {
+            pos,
+            vel,
+            time,
+            cell: 0,
+            counter: 0,
+        }
     }
 }
 

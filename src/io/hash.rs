@@ -25,7 +25,11 @@ mod tests {
 
     #[test]
     fn one_ulp_changes_the_hash() {
-        let a = State { pos: DVec3::new(1.0, 2.0, 3.0), vel: DVec3::ZERO, spin: DVec3::ZERO };
+        let a = State {
+            pos: DVec3::new(1.0, 2.0, 3.0),
+            vel: DVec3::ZERO,
+            spin: DVec3::ZERO,
+        };
         let mut b = a;
         b.pos.x = f64::from_bits(b.pos.x.to_bits() + 1);
         assert_ne!(state_hash(&[a]), state_hash(&[b]));

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{Context, Result, anyhow, bail};
 use glam::DVec3;
 
 use crate::engine::State;
@@ -54,7 +54,8 @@ pub fn to_string(f: &Frame) -> String {
 pub fn write(path: &Path, f: &Frame) -> Result<()> {
     let tmp = path.with_extension("xyz.tmp");
     {
-        let mut file = std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+        let mut file =
+            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
         file.write_all(to_string(f).as_bytes())?;
         file.sync_all()?;
     }
@@ -77,56 +78,102 @@ fn header_value<'a>(line: &'a str, key: &str) -> Option<&'a str> {
 /// Read the first frame of an extended XYZ file. Needs `pos`; reads `velo` (or `vel`,
 /// `velocities`), `omega` and `radius` when present.
 pub fn read(path: &Path) -> Result<Frame> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     parse(&text).with_context(|| format!("in {}", path.display()))
 }
 
 pub fn parse(text: &str) -> Result<Frame> {
     let mut lines = text.lines();
-    let n: usize = lines.next().ok_or_else(|| anyhow!("empty file"))?.trim().parse().context("first line must be the particle count")?;
-    let header = lines.next().ok_or_else(|| anyhow!("missing comment line"))?;
+    let n: usize = lines
+        .next()
+        .ok_or_else(|| anyhow!("empty file"))?
+        .trim()
+        .parse()
+        .context("first line must be the particle count")?;
+    let header = lines
+        .next()
+        .ok_or_else(|| anyhow!("missing comment line"))?;
     let props = header_value(header, "Properties").unwrap_or("species:S:1:pos:R:3");
     // Column offsets of each property.
     let mut cols = std::collections::HashMap::new();
     let mut col = 0usize;
     let fields: Vec<&str> = props.split(':').collect();
-    if fields.len() % 3 != 0 {
+    if !fields.len().is_multiple_of(3) {
         bail!("malformed Properties: {props}");
     }
     for chunk in fields.chunks(3) {
-        let width: usize = chunk[2].parse().with_context(|| format!("bad width in Properties: {props}"))?;
+        let width: usize = chunk[2]
+            .parse()
+            .with_context(|| format!("bad width in Properties: {props}"))?;
         cols.insert(chunk[0].to_ascii_lowercase(), (col, width));
         col += width;
     }
-    let pos_col = cols.get("pos").ok_or_else(|| anyhow!("Properties has no pos"))?.0;
-    let vel_col = ["velo", "vel", "velocities"].iter().find_map(|k| cols.get(*k)).map(|c| c.0);
-    let spin_col = ["omega", "angular_velocity"].iter().find_map(|k| cols.get(*k)).map(|c| c.0);
+    let pos_col = cols
+        .get("pos")
+        .ok_or_else(|| anyhow!("Properties has no pos"))?
+        .0;
+    let vel_col = ["velo", "vel", "velocities"]
+        .iter()
+        .find_map(|k| cols.get(*k))
+        .map(|c| c.0);
+    let spin_col = ["omega", "angular_velocity"]
+        .iter()
+        .find_map(|k| cols.get(*k))
+        .map(|c| c.0);
     let radius_col = cols.get("radius").map(|c| c.0);
     let lattice = match header_value(header, "Lattice") {
         Some(l) => {
-            let v: Vec<f64> = l.split_whitespace().map(|x| x.parse()).collect::<Result<_, _>>().context("bad Lattice")?;
-            if v.len() != 9 || v[1] != 0.0 || v[2] != 0.0 || v[3] != 0.0 || v[5] != 0.0 || v[6] != 0.0 || v[7] != 0.0 {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .map(|x| x.parse())
+                .collect::<Result<_, _>>()
+                .context("bad Lattice")?;
+            if v.len() != 9
+                || v[1] != 0.0
+                || v[2] != 0.0
+                || v[3] != 0.0
+                || v[5] != 0.0
+                || v[6] != 0.0
+                || v[7] != 0.0
+            {
                 bail!("only orthorhombic Lattice is supported: {l}");
             }
             Some(DVec3::new(v[0], v[4], v[8]))
         }
         None => None,
     };
-    let time = header_value(header, "Time").map(|t| t.parse()).transpose().context("bad Time")?.unwrap_or(0.0);
+    let time = header_value(header, "Time")
+        .map(|t| t.parse())
+        .transpose()
+        .context("bad Time")?
+        .unwrap_or(0.0);
     let pbc = match header_value(header, "pbc") {
         Some(p) => {
-            let v: Vec<bool> = p.split_whitespace().map(|x| x.eq_ignore_ascii_case("t")).collect();
-            [v.first() == Some(&true), v.get(1) == Some(&true), v.get(2) == Some(&true)]
+            let v: Vec<bool> = p
+                .split_whitespace()
+                .map(|x| x.eq_ignore_ascii_case("t"))
+                .collect();
+            [
+                v.first() == Some(&true),
+                v.get(1) == Some(&true),
+                v.get(2) == Some(&true),
+            ]
         }
         None => [lattice.is_some(); 3],
     };
     let mut states = Vec::with_capacity(n);
     let mut radius = f64::NAN;
     for k in 0..n {
-        let line = lines.next().ok_or_else(|| anyhow!("file ends after {k} of {n} particles"))?;
+        let line = lines
+            .next()
+            .ok_or_else(|| anyhow!("file ends after {k} of {n} particles"))?;
         let w: Vec<&str> = line.split_whitespace().collect();
         let num = |c: usize| -> Result<f64> {
-            w.get(c).ok_or_else(|| anyhow!("line {}: too few columns", k + 3))?.parse::<f64>().with_context(|| format!("line {}: bad number", k + 3))
+            w.get(c)
+                .ok_or_else(|| anyhow!("line {}: too few columns", k + 3))?
+                .parse::<f64>()
+                .with_context(|| format!("line {}: bad number", k + 3))
         };
         let v3 = |c: usize| -> Result<DVec3> { Ok(DVec3::new(num(c)?, num(c + 1)?, num(c + 2)?)) };
         let pos = v3(pos_col)?;
@@ -140,7 +187,13 @@ pub fn parse(text: &str) -> Result<Frame> {
         }
         states.push(State { pos, vel, spin });
     }
-    Ok(Frame { states, radius, time, lattice, pbc })
+    Ok(Frame {
+        states,
+        radius,
+        time,
+        lattice,
+        pbc,
+    })
 }
 
 #[cfg(test)]
@@ -150,17 +203,32 @@ mod tests {
     #[test]
     fn round_trip_keeps_every_bit() {
         let states = vec![
-            State { pos: DVec3::new(0.1, 1.0 / 3.0, 2.0), vel: DVec3::new(-1e-300, 5.0, 1e10), spin: DVec3::new(1.0, 2.0, 3.0) },
-            State { pos: DVec3::new(std::f64::consts::PI, 0.0, -0.0), vel: DVec3::ONE, spin: DVec3::ZERO },
+            State {
+                pos: DVec3::new(0.1, 1.0 / 3.0, 2.0),
+                vel: DVec3::new(-1e-300, 5.0, 1e10),
+                spin: DVec3::new(1.0, 2.0, 3.0),
+            },
+            State {
+                pos: DVec3::new(std::f64::consts::PI, 0.0, -0.0),
+                vel: DVec3::ONE,
+                spin: DVec3::ZERO,
+            },
         ];
-        let f = Frame { states, radius: 0.5, time: 12.25, lattice: Some(DVec3::splat(7.5)), pbc: [true; 3] };
+        let f = Frame {
+            states,
+            radius: 0.5,
+            time: 12.25,
+            lattice: Some(DVec3::splat(7.5)),
+            pbc: [true; 3],
+        };
         let g = parse(&to_string(&f)).unwrap();
         assert_eq!(f, g);
     }
 
     #[test]
     fn reads_a_plain_foreign_file() {
-        let g = parse("2\nProperties=species:S:1:pos:R:3 pbc=\"F F F\"\nAr 0 0 0\nAr 1 2 3\n").unwrap();
+        let g =
+            parse("2\nProperties=species:S:1:pos:R:3 pbc=\"F F F\"\nAr 0 0 0\nAr 1 2 3\n").unwrap();
         assert_eq!(g.states[1].pos, DVec3::new(1.0, 2.0, 3.0));
         assert_eq!(g.lattice, None);
     }

@@ -17,7 +17,11 @@ impl BlockStats {
     pub fn from_blocks(values: &[f64]) -> BlockStats {
         let n = values.len();
         if n == 0 {
-            return BlockStats { mean: f64::NAN, stderr: f64::NAN, blocks: 0 };
+            return BlockStats {
+                mean: f64::NAN,
+                stderr: f64::NAN,
+                blocks: 0,
+            };
         }
         let mean = values.iter().sum::<f64>() / n as f64;
         let stderr = if n < 2 {
@@ -26,7 +30,11 @@ impl BlockStats {
             let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
             (var / n as f64).sqrt()
         };
-        BlockStats { mean, stderr, blocks: n }
+        BlockStats {
+            mean,
+            stderr,
+            blocks: n,
+        }
     }
 }
 

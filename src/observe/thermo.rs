@@ -12,7 +12,10 @@ pub fn temperatures<F: FreeFlight, P: PairLaw, W: Walls>(e: &Engine<F, P, W>) ->
     let kt_rot = if P::SPIN {
         let d = e.law.contact(e.time());
         let inertia = INERTIA_SHAPE * d * d / 4.0;
-        (0..e.len() as u32).map(|i| inertia * e.spin(i).length_squared()).sum::<f64>() / (3.0 * n)
+        (0..e.len() as u32)
+            .map(|i| inertia * e.spin(i).length_squared())
+            .sum::<f64>()
+            / (3.0 * n)
     } else {
         0.0
     };
@@ -29,7 +32,11 @@ pub struct Mark {
 
 impl Mark {
     pub fn take<F: FreeFlight, P: PairLaw, W: Walls>(e: &Engine<F, P, W>) -> Mark {
-        Mark { time: e.time(), virial: e.virial(), pair: e.counters().pair }
+        Mark {
+            time: e.time(),
+            virial: e.virial(),
+            pair: e.counters().pair,
+        }
     }
 }
 

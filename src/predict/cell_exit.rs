@@ -33,12 +33,21 @@ pub fn exit_linear(pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit {
     let (tx, px) = axis_exit(pos.x, vel.x, lo.x, hi.x);
     let (ty, py) = axis_exit(pos.y, vel.y, lo.y, hi.y);
     let (tz, pz) = axis_exit(pos.z, vel.z, lo.z, hi.z);
-    let mut best = CellExit { dt: tx, dir: px as u8 };
+    let mut best = CellExit {
+        dt: tx,
+        dir: px as u8,
+    };
     if ty < best.dt {
-        best = CellExit { dt: ty, dir: 2 + py as u8 };
+        best = CellExit {
+            dt: ty,
+            dir: 2 + py as u8,
+        };
     }
     if tz < best.dt {
-        best = CellExit { dt: tz, dir: 4 + pz as u8 };
+        best = CellExit {
+            dt: tz,
+            dir: 4 + pz as u8,
+        };
     }
     best
 }

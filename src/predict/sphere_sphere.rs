@@ -33,6 +33,27 @@ pub fn pair_time(dr: DVec3, dv: DVec3, d2: f64) -> Option<f64> {
     Some(c / (-b + disc.sqrt()))
 }
 
+/// Whether the pair touches within `[0, horizon]`: the sieve that spares most
+/// neighbours the square root and the division of [`pair_time`].
+///
+/// With `q(t) = v² t² + 2 b t + c`, an approaching pair (`b < 0`) that does not overlap
+/// (`c > 0`) has `q` decreasing until its vertex `t* = −b/v²`. If `t* ≥ T` the first root is
+/// before `T` iff `q(T) ≤ 0`; if `t* < T` a root exists (and precedes `t*`) iff the
+/// discriminant is non-negative. Overlapping approaching pairs always pass. Only products
+/// and sums: the verdict can differ from `pair_time(..) ≤ T` only for roots within a few
+/// ulps of `T`, where either order of the two events is equally correct.
+#[inline(always)]
+pub fn pair_hits_within(dr: DVec3, dv: DVec3, d2: f64, horizon: f64) -> bool {
+    let b = dr.dot(dv);
+    let c = dr.length_squared() - d2;
+    let v2 = dv.length_squared();
+    let q_t = (v2 * horizon + 2.0 * b) * horizon + c;
+    let vertex_before = b + v2 * horizon > 0.0;
+    let disc = b * b - v2 * c;
+    // Bitwise `&`/`|` on bools: evaluated without branches.
+    (b < 0.0) & ((c <= 0.0) | (q_t <= 0.0) | (vertex_before & (disc >= 0.0)))
+}
+
 /// Contact offset for spheres whose common diameter grows linearly, `d(t) = d + a t`
 /// (Lubachevsky–Stillinger compression). Solves `|dr + dv t|² = (d + a t)²`:
 /// `(v² − a²) t² + 2(b − a d) t + (dr² − d²) = 0`, smaller positive root in the same
@@ -78,7 +99,11 @@ mod tests {
 
     #[test]
     fn approaching_overlapping_pair_collides_now() {
-        let t = pair_time(DVec3::new(1.0 - 1e-13, 0.0, 0.0), DVec3::new(-1.0, 0.1, 0.0), 1.0);
+        let t = pair_time(
+            DVec3::new(1.0 - 1e-13, 0.0, 0.0),
+            DVec3::new(-1.0, 0.1, 0.0),
+            1.0,
+        );
         assert_eq!(t, Some(0.0));
     }
 
@@ -95,15 +120,60 @@ mod tests {
     fn nearly_touching_pair_keeps_relative_accuracy() {
         // Gap 1e-12 closed at speed 1 takes 1e-12; the naive formula returns round-off noise.
         let gap = 1e-12;
-        let t = pair_time(DVec3::new(1.0 + gap, 0.0, 0.0), DVec3::new(-1.0, 0.0, 0.0), 1.0).unwrap();
+        let t = pair_time(
+            DVec3::new(1.0 + gap, 0.0, 0.0),
+            DVec3::new(-1.0, 0.0, 0.0),
+            1.0,
+        )
+        .unwrap();
         assert!((t - gap).abs() / gap < 1e-3, "t = {t:e}");
+    }
+
+    #[test]
+    fn sieve_agrees_with_exact_time() {
+        let mut s = 12345u64;
+        let mut r = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut disagreements = 0;
+        for _ in 0..100_000 {
+            let dr = DVec3::new(r(), r(), r()) * 2.5;
+            let dv = DVec3::new(r(), r(), r()) * 3.0;
+            let horizon = 0.5 * (r() + 1.0);
+            let exact = pair_time(dr, dv, 1.0).is_some_and(|t| t <= horizon);
+            if exact != pair_hits_within(dr, dv, 1.0, horizon) {
+                disagreements += 1;
+            }
+        }
+        assert_eq!(disagreements, 0);
+        // An infinite horizon is "does it ever touch".
+        assert!(pair_hits_within(
+            DVec3::new(5.0, 0.5, 0.0),
+            DVec3::new(-1.0, 0.0, 0.0),
+            1.0,
+            f64::INFINITY
+        ));
+        assert!(!pair_hits_within(
+            DVec3::new(5.0, 1.5, 0.0),
+            DVec3::new(-1.0, 0.0, 0.0),
+            1.0,
+            f64::INFINITY
+        ));
     }
 
     #[test]
     fn growing_spheres_meet_even_when_receding_slowly() {
         // Receding at 0.1 while the diameter grows at 0.5: gap 1 closes at 0.4.
-        let t = pair_time_growing(DVec3::new(2.0, 0.0, 0.0), DVec3::new(0.1, 0.0, 0.0), 1.0, 0.5)
-            .unwrap();
+        let t = pair_time_growing(
+            DVec3::new(2.0, 0.0, 0.0),
+            DVec3::new(0.1, 0.0, 0.0),
+            1.0,
+            0.5,
+        )
+        .unwrap();
         let dist = 2.0 + 0.1 * t;
         assert!((dist - (1.0 + 0.5 * t)).abs() < 1e-14);
         assert!((t - 1.0 / 0.4).abs() < 1e-12);

@@ -1,11 +1,11 @@
 //! Initial states: lattices, Maxwell velocities, Lubachevsky–Stillinger compression.
 
-use anyhow::{bail, Result};
+use anyhow::{Result, bail};
 use glam::DVec3;
 use rand_core::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::engine::{CellGrid, Engine, EngineKind, Growing, NoWalls, QueueParams, State, Straight};
+use crate::engine::{Engine, EngineParams, Geometry, Growing, NoWalls, State, Straight};
 
 pub type Rand = Xoshiro256PlusPlus;
 
@@ -28,7 +28,9 @@ pub fn normal(r: &mut Rand) -> f64 {
 /// Maxwell velocities with zero total momentum, rescaled to exactly `kT/m` with `3(N−1)`
 /// degrees of freedom.
 pub fn maxwell_velocities(n: usize, kt_over_m: f64, r: &mut Rand) -> Vec<DVec3> {
-    let mut v: Vec<DVec3> = (0..n).map(|_| DVec3::new(normal(r), normal(r), normal(r))).collect();
+    let mut v: Vec<DVec3> = (0..n)
+        .map(|_| DVec3::new(normal(r), normal(r), normal(r)))
+        .collect();
     rescale_to(&mut v, kt_over_m);
     v
 }
@@ -59,9 +61,16 @@ pub fn fcc(n: usize, length: f64, sigma: f64) -> Result<Vec<DVec3>> {
     }
     let a = length / k as f64;
     if a / 2f64.sqrt() < sigma {
-        bail!("FCC with {k}³ cells does not fit {n} spheres of diameter {sigma} in a box of side {length:.4}");
+        bail!(
+            "FCC with {k}³ cells does not fit {n} spheres of diameter {sigma} in a box of side {length:.4}"
+        );
     }
-    let basis = [DVec3::ZERO, DVec3::new(0.5, 0.5, 0.0), DVec3::new(0.5, 0.0, 0.5), DVec3::new(0.0, 0.5, 0.5)];
+    let basis = [
+        DVec3::ZERO,
+        DVec3::new(0.5, 0.5, 0.0),
+        DVec3::new(0.5, 0.0, 0.5),
+        DVec3::new(0.0, 0.5, 0.5),
+    ];
     let mut out = Vec::with_capacity(n);
     'outer: for ix in 0..k {
         for iy in 0..k {
@@ -71,7 +80,9 @@ pub fn fcc(n: usize, length: f64, sigma: f64) -> Result<Vec<DVec3>> {
                         break 'outer;
                     }
                     // A quarter-cell offset keeps every site off the cell faces.
-                    out.push((DVec3::new(ix as f64, iy as f64, iz as f64) + b + DVec3::splat(0.25)) * a);
+                    out.push(
+                        (DVec3::new(ix as f64, iy as f64, iz as f64) + b + DVec3::splat(0.25)) * a,
+                    );
                 }
             }
         }
@@ -83,22 +94,51 @@ pub fn fcc(n: usize, length: f64, sigma: f64) -> Result<Vec<DVec3>> {
 /// at `rate` (σ per τ) until the diameter reaches `sigma`, with velocities rescaled to
 /// `kT = 1` every τ against the heating of the growth. Returns positions in `[0, L)³`
 /// at the final diameter with fresh Maxwell velocities.
-pub fn compress_random(n: usize, length: f64, sigma: f64, rate: f64, cell_size: f64, r: &mut Rand) -> Result<Vec<State>> {
-    let pos: Vec<DVec3> = (0..n).map(|_| DVec3::new(uniform(r), uniform(r), uniform(r)) * length).collect();
+pub fn compress_random(
+    n: usize,
+    length: f64,
+    sigma: f64,
+    rate: f64,
+    params: EngineParams,
+    r: &mut Rand,
+) -> Result<Vec<State>> {
+    let pos: Vec<DVec3> = (0..n)
+        .map(|_| DVec3::new(uniform(r), uniform(r), uniform(r)) * length)
+        .collect();
     let vel = maxwell_velocities(n, 1.0, r);
-    let states: Vec<State> = pos.iter().zip(&vel).map(|(&p, &v)| State { pos: p, vel: v, spin: DVec3::ZERO }).collect();
-    let grid = CellGrid::new(DVec3::ZERO, DVec3::splat(length), sigma * cell_size, [true; 3]).map_err(anyhow::Error::msg)?;
-    let law = Growing { d0: 0.0, rate };
-    let queue = QueueParams::default();
-    let mut e = Engine::new(Straight, law, NoWalls, grid, &states, 0.0, EngineKind::Lazy, queue);
+    let states: Vec<State> = pos
+        .iter()
+        .zip(&vel)
+        .map(|(&p, &v)| State {
+            pos: p,
+            vel: v,
+            spin: DVec3::ZERO,
+        })
+        .collect();
+    let geometry = Geometry {
+        origin: DVec3::ZERO,
+        extent: DVec3::splat(length),
+        periodic: [true; 3],
+    };
+    let law = Growing {
+        d0: 0.0,
+        rate,
+        d_max: sigma,
+    };
+    let params = EngineParams {
+        kind: crate::engine::EngineKind::Lazy,
+        ..params
+    };
+    let mut e = Engine::new(Straight, law, NoWalls, geometry, &states, 0.0, params)
+        .map_err(anyhow::Error::msg)?;
     let t_end = sigma / rate;
     let mut t = 0.0;
     while t < t_end {
         t = (t + 1.0).min(t_end);
         e.run_until(t, u64::MAX);
-        let mut v: Vec<DVec3> = (0..n as u32).map(|i| e.velocity_at(i, t)).collect();
+        let mut v: Vec<DVec3> = e.states_at(t).iter().map(|s| s.vel).collect();
         rescale_to(&mut v, 1.0);
-        e.set_velocities(&v, None, queue);
+        e.set_velocities(&v, None);
     }
     let mut out = e.states_at(t_end);
     for s in out.iter_mut() {

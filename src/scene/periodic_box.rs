@@ -1,11 +1,11 @@
 //! The periodic box: hard spheres without gravity, reduced units σ = m = kT = 1.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use glam::DVec3;
 
 use super::init;
 use crate::config::{Config, InitKind};
-use crate::engine::{CellGrid, State};
+use crate::engine::{Geometry, State};
 use crate::io::xyz;
 
 pub const SIGMA: f64 = 1.0;
@@ -24,26 +24,56 @@ pub fn initial_state(cfg: &Config) -> Result<(Vec<State>, f64)> {
             let l = box_length(n, cfg.box_.packing_fraction);
             let pos = init::fcc(n, l, SIGMA)?;
             let vel = init::maxwell_velocities(n, 1.0, &mut r);
-            Ok((pos.into_iter().zip(vel).map(|(p, v)| State { pos: p, vel: v, spin: DVec3::ZERO }).collect(), l))
+            Ok((
+                pos.into_iter()
+                    .zip(vel)
+                    .map(|(p, v)| State {
+                        pos: p,
+                        vel: v,
+                        spin: DVec3::ZERO,
+                    })
+                    .collect(),
+                l,
+            ))
         }
         InitKind::Random => {
             let l = box_length(n, cfg.box_.packing_fraction);
-            let s = init::compress_random(n, l, SIGMA, cfg.init.compress_rate, cfg.engine.cell_size, &mut r)?;
+            let s = init::compress_random(
+                n,
+                l,
+                SIGMA,
+                cfg.init.compress_rate,
+                crate::run::engine_params(cfg),
+                &mut r,
+            )?;
             Ok((s, l))
         }
         InitKind::File => {
             let f = xyz::read(std::path::Path::new(&cfg.init.file))?;
-            let l = f.lattice.context("a box start file needs a cubic Lattice")?;
+            let l = f
+                .lattice
+                .context("a box start file needs a cubic Lattice")?;
             if (l.x - l.y).abs() > 1e-12 * l.x || (l.x - l.z).abs() > 1e-12 * l.x {
                 bail!("the box scene is a cube; {} has Lattice {l}", cfg.init.file);
             }
-            let states = f.states.into_iter().map(|s| State { pos: init::wrap(s.pos, l.x), ..s }).collect();
+            let states = f
+                .states
+                .into_iter()
+                .map(|s| State {
+                    pos: init::wrap(s.pos, l.x),
+                    ..s
+                })
+                .collect();
             Ok((states, l.x))
         }
     }
 }
 
-/// The periodic cell grid of a box of side `length`.
-pub fn grid(length: f64, cell_size: f64) -> Result<CellGrid> {
-    CellGrid::new(DVec3::ZERO, DVec3::splat(length), SIGMA * cell_size, [true; 3]).map_err(anyhow::Error::msg)
+/// The periodic cube of side `length`.
+pub fn geometry(length: f64) -> Geometry {
+    Geometry {
+        origin: DVec3::ZERO,
+        extent: DVec3::splat(length),
+        periodic: [true; 3],
+    }
 }

@@ -1,0 +1,141 @@
+//! Per-particle neighbour lists over shells (Smallenburg, Eur. Phys. J. E 45, 22 (2022)).
+//!
+//! Each particle is confined to a *shell*: the axis-aligned box of half-width `h` around
+//! its shell centre `X_i`, fixed at its last rebuild. Two particles can touch before either
+//! leaves its shell only if their boxes come within one contact distance `d`; such pairs
+//! are listed in both particles' lists. Leaving the shell is an event (the counterpart of
+//! a cell crossing); it re-centres the shell and rebuilds the particle's entries from the
+//! cell grid, which indexes shell centres. Between rebuilds, prediction scans only the list.
+//!
+//! An entry packs the partner index (low 27 bits) and the periodic image of the partner as
+//! seen from the owner (a code 0..27 in the high 5 bits).
+
+pub const INDEX_BITS: u32 = 27;
+pub const INDEX_MASK: u32 = (1 << INDEX_BITS) - 1;
+/// Image code of "same image" (offsets 0,0,0).
+pub const SAME_IMAGE: u8 = 13;
+
+#[inline(always)]
+pub fn pack(j: u32, image: u8) -> u32 {
+    debug_assert!(j <= INDEX_MASK && image < 27);
+    j | (image as u32) << INDEX_BITS
+}
+
+#[inline(always)]
+pub fn unpack(e: u32) -> (u32, usize) {
+    (e & INDEX_MASK, (e >> INDEX_BITS) as usize)
+}
+
+/// The image code seen from the other side: offsets negated.
+#[inline(always)]
+pub fn mirror(image: u8) -> u8 {
+    26 - image
+}
+
+/// Whether two shells (boxes of half-width `h` around centres `dx` apart) come within
+/// distance `d`: `Σ max(|Δx_a| − 2h, 0)² ≤ d²`, exact for axis-aligned boxes.
+#[inline(always)]
+pub fn shells_touch(dx: glam::DVec3, two_h: f64, d: f64) -> bool {
+    let g = (dx.abs() - glam::DVec3::splat(two_h)).max(glam::DVec3::ZERO);
+    g.length_squared() <= d * d
+}
+
+#[derive(Clone, Debug)]
+pub struct NeighbourLists {
+    cap: usize,
+    entries: Vec<u32>,
+    len: Vec<u16>,
+}
+
+impl NeighbourLists {
+    pub fn new(n: usize) -> Self {
+        let cap = 32;
+        NeighbourLists {
+            cap,
+            entries: vec![0; n * cap],
+            len: vec![0; n],
+        }
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.entries.len() * 4 + self.len.len() * 2
+    }
+
+    #[inline(always)]
+    pub fn of(&self, i: u32) -> &[u32] {
+        let base = i as usize * self.cap;
+        &self.entries[base..base + self.len[i as usize] as usize]
+    }
+
+    pub fn push(&mut self, i: u32, e: u32) {
+        if self.len[i as usize] as usize == self.cap {
+            self.grow();
+        }
+        let k = self.len[i as usize] as usize;
+        self.entries[i as usize * self.cap + k] = e;
+        self.len[i as usize] += 1;
+    }
+
+    /// Remove partner `j` from `i`'s list.
+    pub fn remove(&mut self, i: u32, j: u32) {
+        let base = i as usize * self.cap;
+        let n = self.len[i as usize] as usize;
+        let s = &mut self.entries[base..base + n];
+        let k = s
+            .iter()
+            .position(|&e| e & INDEX_MASK == j)
+            .expect("neighbour lists are symmetric");
+        s[k] = s[n - 1];
+        self.len[i as usize] -= 1;
+    }
+
+    pub fn clear(&mut self, i: u32) {
+        self.len[i as usize] = 0;
+    }
+
+    fn grow(&mut self) {
+        let cap = self.cap * 2;
+        let mut entries = vec![0; self.len.len() * cap];
+        for (i, &n) in self.len.iter().enumerate() {
+            let n = n as usize;
+            entries[i * cap..i * cap + n]
+                .copy_from_slice(&self.entries[i * self.cap..i * self.cap + n]);
+        }
+        self.entries = entries;
+        self.cap = cap;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    #[test]
+    fn packing_round_trips() {
+        let e = pack(INDEX_MASK, 26);
+        assert_eq!(unpack(e), (INDEX_MASK, 26));
+        assert_eq!(mirror(SAME_IMAGE), SAME_IMAGE);
+        assert_eq!(mirror(0), 26);
+    }
+
+    #[test]
+    fn shell_contact_is_box_distance() {
+        // Centres 1.3 apart on x, half-width 0.1 each: closest points 1.1 apart.
+        assert!(!shells_touch(DVec3::new(1.3, 0.0, 0.0), 0.2, 1.0));
+        assert!(shells_touch(DVec3::new(1.2, 0.0, 0.0), 0.2, 1.0));
+        // Diagonal: gaps (0.6, 0.6, 0.6) → 1.039 > 1.
+        assert!(!shells_touch(DVec3::splat(0.8), 0.2, 1.0));
+    }
+
+    #[test]
+    fn lists_grow_and_remove() {
+        let mut l = NeighbourLists::new(3);
+        for j in 0..40 {
+            l.push(1, pack(j, 13));
+        }
+        l.remove(1, 5);
+        assert_eq!(l.of(1).len(), 39);
+        assert!(l.of(1).iter().all(|&e| unpack(e).0 != 5));
+    }
+}
