@@ -1,0 +1,45 @@
+//! Whole-engine throughput on the elastic box, and what the monomorphised smooth path
+//! gains over the general rough-sphere path with the same physics (β = −1: no
+//! tangential impulse, so both produce the same trajectory).
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use panflow::collide::restitution::Constant;
+use panflow::collide::Tangential;
+use panflow::config::Config;
+use panflow::engine::{Elastic, Engine, EngineParams, NoWalls, PairLaw, Rough, Smooth, State, Straight};
+use panflow::scene::periodic_box;
+
+fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
+    let cfg = Config::from_toml(
+        "scene = \"box\"\n[init]\nkind = \"random\"\ncompress_rate = 0.05\n",
+        &[format!("particles.n={n}"), format!("box.packing_fraction={eta}")],
+    )
+    .unwrap();
+    periodic_box::initial_state(&cfg).unwrap()
+}
+
+fn events<P: PairLaw>(law: P, states: &[State], l: f64, count: u64) -> u64 {
+    let mut e = Engine::new(Straight, law, NoWalls, periodic_box::geometry(l), states, 0.0, EngineParams::default())
+        .unwrap();
+    e.run_until(f64::INFINITY, count);
+    e.counters().pair
+}
+
+fn engine(c: &mut Criterion) {
+    let (states, l) = start(4000, 0.45);
+    let mut g = c.benchmark_group("box N=4000 eta=0.45, 100k events");
+    g.sample_size(10);
+    g.bench_function("smooth elastic (specialised)", |b| {
+        b.iter(|| events(Smooth { sigma: 1.0, restitution: Elastic }, black_box(&states), l, 100_000))
+    });
+    g.bench_function("rough path, e = 1, beta = -1 (same physics)", |b| {
+        let law = Rough { sigma: 1.0, restitution: Constant(1.0), tangential: Tangential::Constant(-1.0) };
+        b.iter(|| events(law, black_box(&states), l, 100_000))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, engine);
+criterion_main!(benches);
