@@ -4,25 +4,38 @@
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion};
-use panflow::collide::restitution::Constant;
+use criterion::{Criterion, criterion_group, criterion_main};
 use panflow::collide::Tangential;
+use panflow::collide::restitution::Constant;
 use panflow::config::Config;
-use panflow::engine::{Elastic, Engine, EngineParams, NoWalls, PairLaw, Rough, Smooth, State, Straight};
+use panflow::engine::{
+    Elastic, Engine, EngineParams, NoWalls, PairLaw, Rough, Smooth, State, Straight,
+};
 use panflow::scene::periodic_box;
 
 fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
     let cfg = Config::from_toml(
         "scene = \"box\"\n[init]\nkind = \"random\"\ncompress_rate = 0.05\n",
-        &[format!("particles.n={n}"), format!("box.packing_fraction={eta}")],
+        &[
+            format!("particles.n={n}"),
+            format!("box.packing_fraction={eta}"),
+        ],
     )
     .unwrap();
     periodic_box::initial_state(&cfg).unwrap()
 }
 
 fn events<P: PairLaw>(law: P, states: &[State], l: f64, count: u64) -> u64 {
-    let mut e = Engine::new(Straight, law, NoWalls, periodic_box::geometry(l), states, 0.0, EngineParams::default())
-        .unwrap();
+    let mut e = Engine::new(
+        Straight,
+        law,
+        NoWalls,
+        periodic_box::geometry(l),
+        states,
+        0.0,
+        EngineParams::default(),
+    )
+    .unwrap();
     e.run_until(f64::INFINITY, count);
     e.counters().pair
 }
@@ -32,10 +45,24 @@ fn engine(c: &mut Criterion) {
     let mut g = c.benchmark_group("box N=4000 eta=0.45, 100k events");
     g.sample_size(10);
     g.bench_function("smooth elastic (specialised)", |b| {
-        b.iter(|| events(Smooth { sigma: 1.0, restitution: Elastic }, black_box(&states), l, 100_000))
+        b.iter(|| {
+            events(
+                Smooth {
+                    sigma: 1.0,
+                    restitution: Elastic,
+                },
+                black_box(&states),
+                l,
+                100_000,
+            )
+        })
     });
     g.bench_function("rough path, e = 1, beta = -1 (same physics)", |b| {
-        let law = Rough { sigma: 1.0, restitution: Constant(1.0), tangential: Tangential::Constant(-1.0) };
+        let law = Rough {
+            sigma: 1.0,
+            restitution: Constant(1.0),
+            tangential: Tangential::Constant(-1.0),
+        };
         b.iter(|| events(law, black_box(&states), l, 100_000))
     });
     g.finish();

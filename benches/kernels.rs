@@ -2,9 +2,9 @@
 
 use std::hint::black_box;
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
-use panflow::collide::{walton_pair, Tangential};
+use panflow::collide::{Tangential, walton_pair};
 use panflow::engine::Calendar;
 use panflow::predict::{exit_linear, pair_hits_within, pair_time};
 
@@ -17,7 +17,9 @@ fn inputs(n: usize) -> Vec<(DVec3, DVec3)> {
         s ^= s << 17;
         (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
     };
-    (0..n).map(|_| (DVec3::new(r(), r(), r()) * 1.5, DVec3::new(r(), r(), r()))).collect()
+    (0..n)
+        .map(|_| (DVec3::new(r(), r(), r()) * 1.5, DVec3::new(r(), r(), r())))
+        .collect()
 }
 
 fn kernels(c: &mut Criterion) {
@@ -34,17 +36,33 @@ fn kernels(c: &mut Criterion) {
         })
     });
     c.bench_function("pair_hits_within sieve (1024 pairs)", |b| {
-        b.iter(|| pairs.iter().filter(|&&(dr, dv)| pair_hits_within(black_box(dr), black_box(dv), 1.0, 0.05)).count())
+        b.iter(|| {
+            pairs
+                .iter()
+                .filter(|&&(dr, dv)| pair_hits_within(black_box(dr), black_box(dv), 1.0, 0.05))
+                .count()
+        })
     });
     c.bench_function("exit_linear (1024 particles)", |b| {
         b.iter(|| {
             pairs
                 .iter()
-                .map(|&(p, v)| exit_linear(black_box(p * 0.1), black_box(v), DVec3::splat(-0.2), DVec3::splat(0.2)).dt)
+                .map(|&(p, v)| {
+                    exit_linear(
+                        black_box(p * 0.1),
+                        black_box(v),
+                        DVec3::splat(-0.2),
+                        DVec3::splat(0.2),
+                    )
+                    .dt
+                })
                 .sum::<f64>()
         })
     });
-    let tang = Tangential::Coulomb { mu: 0.5, beta0: 0.35 };
+    let tang = Tangential::Coulomb {
+        mu: 0.5,
+        beta0: 0.35,
+    };
     c.bench_function("walton_pair (1024 collisions)", |b| {
         b.iter(|| {
             let mut acc = DVec3::ZERO;

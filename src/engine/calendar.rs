@@ -29,6 +29,15 @@ pub struct CalendarStats {
     pub retunes: u64,
 }
 
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    key: f64,
+    next: u32,
+    prev: u32,
+    loc: u32,
+    heap_pos: u32,
+}
+
 #[derive(Clone, Debug)]
 pub struct Calendar {
     width: f64,
@@ -38,12 +47,9 @@ pub struct Calendar {
     current: usize,
     heads: Vec<u32>,
     overflow: u32,
-    next: Vec<u32>,
-    prev: Vec<u32>,
-    loc: Vec<u32>,
-    key: Vec<f64>,
+    /// Per-id node, one struct so that touching an id costs one cache line.
+    nodes: Vec<Node>,
     heap: Vec<(f64, u32)>,
-    heap_pos: Vec<u32>,
     len: usize,
     finite: usize,
     pops_this_year: u64,
@@ -63,12 +69,17 @@ impl Calendar {
             current: 0,
             heads: vec![NIL; n_buckets],
             overflow: NIL,
-            next: vec![NIL; n],
-            prev: vec![NIL; n],
-            loc: vec![ABSENT; n],
-            key: vec![f64::INFINITY; n],
+            nodes: vec![
+                Node {
+                    key: f64::INFINITY,
+                    next: NIL,
+                    prev: NIL,
+                    loc: ABSENT,
+                    heap_pos: NIL
+                };
+                n
+            ],
             heap: Vec::with_capacity(64),
-            heap_pos: vec![NIL; n],
             len: 0,
             finite: 0,
             pops_this_year: 0,
@@ -94,7 +105,9 @@ impl Calendar {
 
     /// Heap bytes of the calendar's tables.
     pub fn bytes(&self) -> usize {
-        self.heads.len() * 4 + self.next.len() * (4 + 4 + 4 + 4 + 8) + self.heap.capacity() * 16
+        self.heads.len() * 4
+            + self.nodes.len() * std::mem::size_of::<Node>()
+            + self.heap.capacity() * 16
     }
 
     pub fn stats(&self) -> CalendarStats {
@@ -103,10 +116,10 @@ impl Calendar {
 
     /// The scheduled time of `id` (∞ if absent).
     pub fn time_of(&self, id: u32) -> f64 {
-        if self.loc[id as usize] == ABSENT {
+        if self.nodes[id as usize].loc == ABSENT {
             f64::INFINITY
         } else {
-            self.key[id as usize]
+            self.nodes[id as usize].key
         }
     }
 
@@ -119,7 +132,7 @@ impl Calendar {
     fn insert(&mut self, id: u32, t: f64) {
         debug_assert!(!t.is_nan());
         let i = id as usize;
-        self.key[i] = t;
+        self.nodes[i].key = t;
         self.len += 1;
         if t.is_finite() {
             self.finite += 1;
@@ -140,14 +153,14 @@ impl Calendar {
     /// Remove `id` if scheduled.
     pub fn remove(&mut self, id: u32) {
         let i = id as usize;
-        match self.loc[i] {
+        match self.nodes[i].loc {
             ABSENT => return,
             IN_HEAP => self.heap_remove(id),
             _ => self.list_unlink(id),
         }
-        self.loc[i] = ABSENT;
+        self.nodes[i].loc = ABSENT;
         self.len -= 1;
-        if self.key[i].is_finite() {
+        if self.nodes[i].key.is_finite() {
             self.finite -= 1;
         }
     }
@@ -180,8 +193,8 @@ impl Calendar {
         let mut id = self.heads[self.current];
         self.heads[self.current] = NIL;
         while id != NIL {
-            let nx = self.next[id as usize];
-            self.heap_push(id, self.key[id as usize]);
+            let nx = self.nodes[id as usize].next;
+            self.heap_push(id, self.nodes[id as usize].key);
             id = nx;
         }
     }
@@ -207,8 +220,8 @@ impl Calendar {
         let mut tmin = f64::INFINITY;
         let mut id = self.overflow;
         while id != NIL {
-            tmin = tmin.min(self.key[id as usize]);
-            id = self.next[id as usize];
+            tmin = tmin.min(self.nodes[id as usize].key);
+            id = self.nodes[id as usize].next;
         }
         self.year_start = if tmin.is_finite() && tmin > year_end {
             tmin
@@ -219,8 +232,8 @@ impl Calendar {
         let mut id = self.overflow;
         self.overflow = NIL;
         while id != NIL {
-            let nx = self.next[id as usize];
-            let t = self.key[id as usize];
+            let nx = self.nodes[id as usize].next;
+            let t = self.nodes[id as usize].key;
             let rel = (t - self.year_start) * self.inv_width;
             if rel < 1.0 {
                 self.heap_push(id, t);
@@ -241,45 +254,45 @@ impl Calendar {
         };
         let old = *head;
         *head = id;
-        self.next[id as usize] = old;
-        self.prev[id as usize] = NIL;
+        self.nodes[id as usize].next = old;
+        self.nodes[id as usize].prev = NIL;
         if old != NIL {
-            self.prev[old as usize] = id;
+            self.nodes[old as usize].prev = id;
         }
-        self.loc[id as usize] = bucket;
+        self.nodes[id as usize].loc = bucket;
     }
 
     fn list_unlink(&mut self, id: u32) {
         let i = id as usize;
-        let (p, n) = (self.prev[i], self.next[i]);
+        let (p, n) = (self.nodes[i].prev, self.nodes[i].next);
         if p != NIL {
-            self.next[p as usize] = n;
-        } else if self.loc[i] == IN_OVERFLOW {
+            self.nodes[p as usize].next = n;
+        } else if self.nodes[i].loc == IN_OVERFLOW {
             self.overflow = n;
         } else {
-            self.heads[self.loc[i] as usize] = n;
+            self.heads[self.nodes[i].loc as usize] = n;
         }
         if n != NIL {
-            self.prev[n as usize] = p;
+            self.nodes[n as usize].prev = p;
         }
     }
 
     fn heap_push(&mut self, id: u32, t: f64) {
-        self.loc[id as usize] = IN_HEAP;
+        self.nodes[id as usize].loc = IN_HEAP;
         self.heap.push((t, id));
         let k = self.heap.len() - 1;
-        self.heap_pos[id as usize] = k as u32;
+        self.nodes[id as usize].heap_pos = k as u32;
         self.sift_up(k);
         self.stats.max_heap_len = self.stats.max_heap_len.max(self.heap.len());
     }
 
     fn heap_remove(&mut self, id: u32) {
-        let k = self.heap_pos[id as usize] as usize;
+        let k = self.nodes[id as usize].heap_pos as usize;
         let last = self.heap.len() - 1;
         self.heap.swap(k, last);
         self.heap.pop();
         if k < self.heap.len() {
-            self.heap_pos[self.heap[k].1 as usize] = k as u32;
+            self.nodes[self.heap[k].1 as usize].heap_pos = k as u32;
             self.sift_down(k);
             self.sift_up(k);
         }
@@ -299,11 +312,11 @@ impl Calendar {
                 break;
             }
             self.heap[k] = self.heap[parent];
-            self.heap_pos[self.heap[k].1 as usize] = k as u32;
+            self.nodes[self.heap[k].1 as usize].heap_pos = k as u32;
             k = parent;
         }
         self.heap[k] = item;
-        self.heap_pos[item.1 as usize] = k as u32;
+        self.nodes[item.1 as usize].heap_pos = k as u32;
     }
 
     fn sift_down(&mut self, mut k: usize) {
@@ -324,11 +337,11 @@ impl Calendar {
                 break;
             }
             self.heap[k] = self.heap[c];
-            self.heap_pos[self.heap[k].1 as usize] = k as u32;
+            self.nodes[self.heap[k].1 as usize].heap_pos = k as u32;
             k = c;
         }
         self.heap[k] = item;
-        self.heap_pos[item.1 as usize] = k as u32;
+        self.nodes[item.1 as usize].heap_pos = k as u32;
     }
 }
 

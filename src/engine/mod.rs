@@ -113,6 +113,8 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     centres: Vec<DVec3>,
     half_width: f64,
     shifts: [DVec3; 27],
+    /// Reused buffer of rebuild candidates.
+    scratch: Vec<(u32, DVec3, u8)>,
     queue: QueueParams,
     /// External id of each internal index: particles are stored in cell order so that
     /// neighbours sit close in memory; every input and output uses external ids.
@@ -199,6 +201,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             centres,
             half_width,
             shifts,
+            scratch: Vec::new(),
             queue: params.queue,
             ids,
             time: t0,
@@ -499,6 +502,10 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
     /// its entries in its partners' lists) from the grid.
     fn rebuild_shell(&mut self, i: ParticleId) {
         let iu = i as usize;
+        // Old partners' lists sit at random places: request them all before editing.
+        for &e in self.lists.of(i) {
+            prefetch(self.lists.of(neighbours::unpack(e).0).as_ptr());
+        }
         for k in 0..self.lists.of(i).len() {
             let (j, _) = neighbours::unpack(self.lists.of(i)[k]);
             self.lists.remove(j, i);
@@ -515,13 +522,23 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         }
         let d = self.law.max_contact();
         let two_h = 2.0 * self.half_width;
-        let (cells, centres, lists) = (&self.cells, &self.centres, &mut self.lists);
-        cells.for_each_neighbour(c, |j, shift, code| {
-            if j != i && neighbours::shells_touch(centres[j as usize] + shift - pos, two_h, d) {
-                lists.push(i, neighbours::pack(j, code));
-                lists.push(j, neighbours::pack(i, neighbours::mirror(code)));
+        // Gather the candidates, request their centres, then test them: the misses overlap.
+        let mut candidates: Vec<(u32, DVec3, u8)> = std::mem::take(&mut self.scratch);
+        candidates.clear();
+        self.cells.for_each_neighbour(c, |j, shift, code| {
+            if j != i {
+                prefetch(&self.centres[j as usize]);
+                candidates.push((j, shift, code));
             }
         });
+        for &(j, shift, code) in &candidates {
+            if neighbours::shells_touch(self.centres[j as usize] + shift - pos, two_h, d) {
+                self.lists.push(i, neighbours::pack(j, code));
+                self.lists
+                    .push(j, neighbours::pack(i, neighbours::mirror(code)));
+            }
+        }
+        self.scratch = candidates;
         self.counters.shell += 1;
     }
 
@@ -702,7 +719,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
 
 /// Hint that `p` will be read soon (a no-op where the target has no prefetch instruction).
 #[inline(always)]
-fn prefetch<T>(p: &T) {
+fn prefetch<T>(p: *const T) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: prefetching is a hint; it never faults, whatever the address.
     unsafe {
