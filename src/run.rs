@@ -198,6 +198,7 @@ fn box_with<P: PairLaw>(
     let wall = wall0.elapsed().as_secs_f64();
     let cpu = resources::cpu_seconds() - cpu0;
 
+    let engine_bytes = e.bytes();
     e.sync_all();
     let final_states = e.states_at(e.time());
     let overlap_max = e.counters().overlap_max.max(e.overlap_scan());
@@ -254,6 +255,7 @@ fn box_with<P: PairLaw>(
             "stats": format!("{:?}", e.calendar_stats()),
         },
         "peak_rss_bytes": resources::peak_rss_bytes(),
+        "engine_bytes_per_particle": engine_bytes as f64 / n as f64,
     });
     if overlap_max > OVERLAP_TOLERANCE {
         std::fs::write(

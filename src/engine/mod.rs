@@ -155,10 +155,9 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         )?;
         let mut ids: Vec<u32> = (0..n as u32).collect();
         ids.sort_by_key(|&k| cells.cell_of(cells.wrap(states[k as usize].pos)));
-        let states: Vec<State> = ids.iter().map(|&k| states[k as usize]).collect();
         let mut particles = Vec::with_capacity(n);
         let mut centres = Vec::with_capacity(n);
-        for (i, s) in states.iter().enumerate() {
+        for (i, s) in ids.iter().map(|&k| &states[k as usize]).enumerate() {
             let pos = cells.wrap(s.pos);
             let mut p = Particle::new(pos, s.vel, t0);
             p.cell = cells.cell_of(pos);
@@ -182,7 +181,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             });
         }
         let spins = if P::SPIN {
-            states.iter().map(|s| s.spin).collect()
+            ids.iter().map(|&k| states[k as usize].spin).collect()
         } else {
             Vec::new()
         };

@@ -4,8 +4,6 @@
 //! omega:R:3:radius:R:1:id:I:1 Time=t pbc="T T T"`. Numbers are written in Rust's
 //! shortest round-trip form, so reading a file back gives the same bits.
 
-use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -24,40 +22,47 @@ pub struct Frame {
     pub pbc: [bool; 3],
 }
 
-pub fn to_string(f: &Frame) -> String {
-    let mut s = String::with_capacity(f.states.len() * 200 + 256);
-    let _ = writeln!(s, "{}", f.states.len());
+/// Write a frame to any writer, line by line (large states never sit in memory twice).
+pub fn write_to(w: &mut impl std::io::Write, f: &Frame) -> std::io::Result<()> {
+    writeln!(w, "{}", f.states.len())?;
     if let Some(l) = f.lattice {
-        let _ = write!(s, "Lattice=\"{:?} 0 0 0 {:?} 0 0 0 {:?}\" ", l.x, l.y, l.z);
+        write!(w, "Lattice=\"{:?} 0 0 0 {:?} 0 0 0 {:?}\" ", l.x, l.y, l.z)?;
     }
     let tf = |b: bool| if b { "T" } else { "F" };
-    let _ = writeln!(
-        s,
+    writeln!(
+        w,
         "Properties=species:S:1:pos:R:3:velo:R:3:omega:R:3:radius:R:1:id:I:1 Time={:?} pbc=\"{} {} {}\"",
         f.time,
         tf(f.pbc[0]),
         tf(f.pbc[1]),
         tf(f.pbc[2])
-    );
+    )?;
     for (i, st) in f.states.iter().enumerate() {
-        let (p, v, w) = (st.pos, st.vel, st.spin);
-        let _ = writeln!(
-            s,
+        let (p, v, o) = (st.pos, st.vel, st.spin);
+        writeln!(
+            w,
             "S {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {}",
-            p.x, p.y, p.z, v.x, v.y, v.z, w.x, w.y, w.z, f.radius, i
-        );
+            p.x, p.y, p.z, v.x, v.y, v.z, o.x, o.y, o.z, f.radius, i
+        )?;
     }
-    s
+    Ok(())
+}
+
+pub fn to_string(f: &Frame) -> String {
+    let mut buf = Vec::with_capacity(f.states.len() * 200 + 256);
+    write_to(&mut buf, f).expect("writing to memory");
+    String::from_utf8(buf).expect("ASCII")
 }
 
 /// Write atomically: to a temporary file, then rename over the target.
 pub fn write(path: &Path, f: &Frame) -> Result<()> {
     let tmp = path.with_extension("xyz.tmp");
     {
-        let mut file =
+        let file =
             std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        file.write_all(to_string(f).as_bytes())?;
-        file.sync_all()?;
+        let mut w = std::io::BufWriter::new(file);
+        write_to(&mut w, f)?;
+        w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
     }
     std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
     Ok(())
