@@ -115,6 +115,7 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     shifts: [DVec3; 27],
     /// Reused buffer of rebuild candidates.
     scratch: Vec<(u32, DVec3, u8)>,
+    scratch_old: Vec<u32>,
     queue: QueueParams,
     /// External id of each internal index: particles are stored in cell order so that
     /// neighbours sit close in memory; every input and output uses external ids.
@@ -201,6 +202,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             half_width,
             shifts,
             scratch: Vec::new(),
+            scratch_old: Vec::new(),
             queue: params.queue,
             ids,
             time: t0,
@@ -501,14 +503,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
     /// its entries in its partners' lists) from the grid.
     fn rebuild_shell(&mut self, i: ParticleId) {
         let iu = i as usize;
-        // Old partners' lists sit at random places: request them all before editing.
-        for &e in self.lists.of(i) {
-            prefetch(self.lists.of(neighbours::unpack(e).0).as_ptr());
-        }
-        for k in 0..self.lists.of(i).len() {
-            let (j, _) = neighbours::unpack(self.lists.of(i)[k]);
-            self.lists.remove(j, i);
-        }
+        // Keep the old entries aside: partners found again with the same image need no
+        // edit of their own lists (the costly part: each is a cache miss).
+        let mut old = std::mem::take(&mut self.scratch_old);
+        old.clear();
+        old.extend_from_slice(self.lists.of(i));
         self.lists.clear(i);
         let pos = self.cells.wrap(self.particles[iu].pos);
         self.particles[iu].pos = pos;
@@ -531,13 +530,27 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             }
         });
         for &(j, shift, code) in &candidates {
-            if neighbours::shells_touch(self.centres[j as usize] + shift - pos, two_h, d) {
-                self.lists.push(i, neighbours::pack(j, code));
-                self.lists
-                    .push(j, neighbours::pack(i, neighbours::mirror(code)));
+            if !neighbours::shells_touch(self.centres[j as usize] + shift - pos, two_h, d) {
+                continue;
+            }
+            let e = neighbours::pack(j, code);
+            self.lists.push(i, e);
+            let mirrored = neighbours::pack(i, neighbours::mirror(code));
+            if let Some(k) = old.iter().position(|&o| o == e) {
+                old.swap_remove(k);
+            } else if let Some(k) = old.iter().position(|&o| neighbours::unpack(o).0 == j) {
+                old.swap_remove(k);
+                self.lists.replace(j, i, mirrored);
+            } else {
+                self.lists.push(j, mirrored);
             }
         }
+        // Partners whose shells no longer touch ours.
+        for &o in &old {
+            self.lists.remove(neighbours::unpack(o).0, i);
+        }
         self.scratch = candidates;
+        self.scratch_old = old;
         self.counters.shell += 1;
     }
 

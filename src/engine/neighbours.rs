@@ -89,6 +89,18 @@ impl NeighbourLists {
         self.len[i as usize] -= 1;
     }
 
+    /// Replace the entry for partner `j` in `i`'s list.
+    pub fn replace(&mut self, i: u32, j: u32, e: u32) {
+        let base = i as usize * self.cap;
+        let n = self.len[i as usize] as usize;
+        let s = &mut self.entries[base..base + n];
+        let k = s
+            .iter()
+            .position(|&x| x & INDEX_MASK == j)
+            .expect("neighbour lists are symmetric");
+        s[k] = e;
+    }
+
     pub fn clear(&mut self, i: u32) {
         self.len[i as usize] = 0;
     }
