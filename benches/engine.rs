@@ -31,7 +31,7 @@ fn events<P: PairLaw>(law: P, states: &[State], l: f64, count: u64) -> u64 {
         law,
         NoWalls,
         periodic_box::geometry(l),
-        states,
+        states.to_vec(),
         0.0,
         EngineParams::default(),
     )

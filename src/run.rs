@@ -66,7 +66,7 @@ fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
                 sigma: SIGMA,
                 restitution: Elastic,
             },
-            &states,
+            states,
             length,
         ),
         CollisionModel::Smooth => box_with(
@@ -76,7 +76,7 @@ fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
                 sigma: SIGMA,
                 restitution: Constant(c.restitution),
             },
-            &states,
+            states,
             length,
         ),
         CollisionModel::Rough => box_with(
@@ -87,7 +87,7 @@ fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
                 restitution: Constant(c.restitution),
                 tangential: Tangential::Constant(c.beta0),
             },
-            &states,
+            states,
             length,
         ),
         CollisionModel::Walton => box_with(
@@ -101,7 +101,7 @@ fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
                     beta0: c.beta0,
                 },
             },
-            &states,
+            states,
             length,
         ),
     }
@@ -114,7 +114,7 @@ fn box_with<P: PairLaw>(
     cfg: &Config,
     out: &Path,
     law: P,
-    states: &[State],
+    states: Vec<State>,
     length: f64,
 ) -> Result<Value> {
     let n = states.len();

@@ -43,7 +43,7 @@ fn compare(eta: f64) {
             law,
             NoWalls,
             periodic_box::geometry(l),
-            &states,
+            states.clone(),
             0.0,
             params,
         )

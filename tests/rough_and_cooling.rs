@@ -61,7 +61,7 @@ fn homogeneous_cooling_follows_haff_in_collision_count() {
         law,
         NoWalls,
         periodic_box::geometry(l),
-        &states,
+        states.clone(),
         0.0,
         EngineParams::default(),
     )

@@ -135,7 +135,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         law: P,
         walls: W,
         geometry: Geometry,
-        states: &[State],
+        states: Vec<State>,
         t0: f64,
         params: EngineParams,
     ) -> Result<Self, String> {
@@ -166,6 +166,13 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             particles.push(p);
             centres.push(pos);
         }
+        let spins = if P::SPIN {
+            ids.iter().map(|&k| states[k as usize].spin).collect()
+        } else {
+            Vec::new()
+        };
+        // The input is no longer needed: free it before the big tables are allocated.
+        drop(states);
         let mut lists = NeighbourLists::new(n);
         for i in 0..n as u32 {
             let xi = centres[i as usize];
@@ -181,11 +188,6 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 }
             });
         }
-        let spins = if P::SPIN {
-            ids.iter().map(|&k| states[k as usize].spin).collect()
-        } else {
-            Vec::new()
-        };
         let shifts = cells.image_shifts();
         let mut engine = Engine {
             flight,
@@ -195,7 +197,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             particles,
             spins,
             events: vec![Event::NEVER; n],
-            calendar: Calendar::new(n, 1, 1.0, t0, 0.0),
+            // A placeholder without nodes; rebuild_calendar lays out the real one.
+            calendar: Calendar::new(0, 1, 1.0, t0, 0.0),
             cells,
             lists,
             centres,
@@ -222,17 +225,13 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         for i in 0..n as u32 {
             self.events[i as usize] = self.predict(i);
         }
-        let finite: Vec<f64> = self
+        let (sum, count) = self
             .events
             .iter()
             .map(|e| e.time - self.time)
             .filter(|d| d.is_finite())
-            .collect();
-        let mean = if finite.is_empty() {
-            1.0
-        } else {
-            finite.iter().sum::<f64>() / finite.len() as f64
-        };
+            .fold((0.0, 0usize), |(s, c), d| (s + d, c + 1));
+        let mean = if count == 0 { 1.0 } else { sum / count as f64 };
         let n_buckets = if queue.n_buckets > 0 {
             queue.n_buckets
         } else {
@@ -245,6 +244,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             let w = queue.events_per_bucket * mean / n.max(1) as f64;
             if w.is_finite() && w > 0.0 { w } else { 1.0 }
         };
+        // Free the old calendar before the new one is allocated (peak memory at large N).
+        self.calendar = Calendar::new(0, 1, 1.0, self.time, 0.0);
         self.calendar = Calendar::new(n, n_buckets, width, self.time, queue.events_per_bucket);
         for i in 0..n as u32 {
             self.calendar.schedule(i, self.events[i as usize].time);
@@ -295,6 +296,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             + self.lists.bytes()
             + self.centres.capacity() * 24
             + self.calendar.bytes()
+            + self.ids.capacity() * 4
     }
 
     /// Start recording every processed event.

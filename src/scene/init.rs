@@ -129,7 +129,8 @@ pub fn compress_random(
         kind: crate::engine::EngineKind::Lazy,
         ..params
     };
-    let mut e = Engine::new(Straight, law, NoWalls, geometry, &states, 0.0, params)
+    drop((pos, vel));
+    let mut e = Engine::new(Straight, law, NoWalls, geometry, states, 0.0, params)
         .map_err(anyhow::Error::msg)?;
     let t_end = sigma / rate;
     let mut t = 0.0;
