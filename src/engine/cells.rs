@@ -8,6 +8,8 @@
 
 use glam::DVec3;
 
+use super::slots::SlotTable;
+
 const NONE: u32 = u32::MAX;
 
 /// A neighbour along one axis: cell coordinate and the image shift to add to its members.
@@ -26,9 +28,7 @@ pub struct CellGrid {
     width: DVec3,
     periodic: [bool; 3],
     period: DVec3,
-    cap: usize,
-    slots: Vec<u32>,
-    count: Vec<u16>,
+    members: SlotTable,
     nbr: [Vec<[AxisNeighbour; 3]>; 3],
 }
 
@@ -93,16 +93,13 @@ impl CellGrid {
                 })
                 .collect()
         });
-        let cap = 8;
         Ok(CellGrid {
             dims,
             origin,
             width,
             periodic,
             period: extent,
-            cap,
-            slots: vec![NONE; ncell * cap],
-            count: vec![0; ncell],
+            members: SlotTable::new(ncell, 8),
             nbr,
         })
     }
@@ -112,7 +109,7 @@ impl CellGrid {
     }
 
     pub fn n_cells(&self) -> usize {
-        self.count.len()
+        self.members.rows()
     }
 
     pub fn cell_width(&self) -> DVec3 {
@@ -120,7 +117,7 @@ impl CellGrid {
     }
 
     pub fn bytes(&self) -> usize {
-        self.slots.len() * 4 + self.count.len() * 2
+        self.members.bytes()
     }
 
     #[inline(always)]
@@ -168,41 +165,16 @@ impl CellGrid {
 
     #[inline(always)]
     pub fn members(&self, c: u32) -> &[u32] {
-        let base = c as usize * self.cap;
-        &self.slots[base..base + self.count[c as usize] as usize]
+        self.members.row(c)
     }
 
     pub fn insert(&mut self, c: u32, id: u32) {
-        if self.count[c as usize] as usize == self.cap {
-            self.grow();
-        }
-        let k = self.count[c as usize] as usize;
-        self.slots[c as usize * self.cap + k] = id;
-        self.count[c as usize] += 1;
+        self.members.push(c, id);
     }
 
     pub fn remove(&mut self, c: u32, id: u32) {
-        let base = c as usize * self.cap;
-        let n = self.count[c as usize] as usize;
-        let s = &mut self.slots[base..base + n];
-        let k = s
-            .iter()
-            .position(|&x| x == id)
-            .expect("particle not in its cell");
-        s[k] = s[n - 1];
-        self.count[c as usize] -= 1;
-    }
-
-    fn grow(&mut self) {
-        let cap = self.cap * 2;
-        let mut slots = vec![NONE; self.count.len() * cap];
-        for (c, &n) in self.count.iter().enumerate() {
-            let n = n as usize;
-            slots[c * cap..c * cap + n]
-                .copy_from_slice(&self.slots[c * self.cap..c * self.cap + n]);
-        }
-        self.slots = slots;
-        self.cap = cap;
+        self.members
+            .remove_where(c, |x| x == id, "particle not in its cell");
     }
 
     /// Visit every particle in the 27 cells around `c` with the image shift of its cell

@@ -18,6 +18,7 @@ pub mod flight;
 pub mod neighbours;
 pub mod pair_law;
 pub mod particles;
+pub mod slots;
 pub mod walls;
 
 use glam::DVec3;

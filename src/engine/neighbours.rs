@@ -10,6 +10,8 @@
 //! An entry packs the partner index (low 27 bits) and the periodic image of the partner as
 //! seen from the owner (a code 0..27 in the high 5 bits).
 
+use super::slots::SlotTable;
+
 pub const INDEX_BITS: u32 = 27;
 pub const INDEX_MASK: u32 = (1 << INDEX_BITS) - 1;
 /// Image code of "same image" (offsets 0,0,0).
@@ -40,81 +42,46 @@ pub fn shells_touch(dx: glam::DVec3, two_h: f64, d: f64) -> bool {
     g.length_squared() <= d * d
 }
 
+/// Every particle's neighbour entries, one row each.
 #[derive(Clone, Debug)]
-pub struct NeighbourLists {
-    cap: usize,
-    entries: Vec<u32>,
-    len: Vec<u16>,
-}
+pub struct NeighbourLists(SlotTable);
 
 impl NeighbourLists {
     pub fn new(n: usize) -> Self {
-        let cap = 32;
-        NeighbourLists {
-            cap,
-            entries: vec![0; n * cap],
-            len: vec![0; n],
-        }
+        NeighbourLists(SlotTable::new(n, 32))
     }
 
     pub fn bytes(&self) -> usize {
-        self.entries.len() * 4 + self.len.len() * 2
+        self.0.bytes()
     }
 
     #[inline(always)]
     pub fn of(&self, i: u32) -> &[u32] {
-        let base = i as usize * self.cap;
-        &self.entries[base..base + self.len[i as usize] as usize]
+        self.0.row(i)
     }
 
     pub fn push(&mut self, i: u32, e: u32) {
-        if self.len[i as usize] as usize == self.cap {
-            self.grow();
-        }
-        let k = self.len[i as usize] as usize;
-        self.entries[i as usize * self.cap + k] = e;
-        self.len[i as usize] += 1;
+        self.0.push(i, e);
     }
 
     /// Remove partner `j` from `i`'s list.
     pub fn remove(&mut self, i: u32, j: u32) {
-        let base = i as usize * self.cap;
-        let n = self.len[i as usize] as usize;
-        let s = &mut self.entries[base..base + n];
-        let k = s
-            .iter()
-            .position(|&e| e & INDEX_MASK == j)
-            .expect("neighbour lists are symmetric");
-        s[k] = s[n - 1];
-        self.len[i as usize] -= 1;
+        self.0
+            .remove_where(i, |e| e & INDEX_MASK == j, "neighbour lists are symmetric");
     }
 
     /// Replace the entry for partner `j` in `i`'s list.
     pub fn replace(&mut self, i: u32, j: u32, e: u32) {
-        let base = i as usize * self.cap;
-        let n = self.len[i as usize] as usize;
-        let s = &mut self.entries[base..base + n];
-        let k = s
-            .iter()
-            .position(|&x| x & INDEX_MASK == j)
-            .expect("neighbour lists are symmetric");
-        s[k] = e;
+        self.0.replace_where(
+            i,
+            |x| x & INDEX_MASK == j,
+            e,
+            "neighbour lists are symmetric",
+        );
     }
 
     pub fn clear(&mut self, i: u32) {
-        self.len[i as usize] = 0;
-    }
-
-    fn grow(&mut self) {
-        let cap = self.cap * 2;
-        let mut entries = vec![0; self.len.len() * cap];
-        for (i, &n) in self.len.iter().enumerate() {
-            let n = n as usize;
-            entries[i * cap..i * cap + n]
-                .copy_from_slice(&self.entries[i * self.cap..i * self.cap + n]);
-        }
-        self.entries = entries;
-        self.cap = cap;
+        self.0.clear(i);
     }
 }
 

@@ -1,0 +1,102 @@
+//! Short lists of `u32` in one flat table: row `r` holds up to `cap` entries at
+//! `[r·cap, r·cap + len[r])`. Cell members and neighbour lists are both this shape; rows
+//! are contiguous so a scan touches one or two cache lines, and the capacity doubles for
+//! all rows on the rare overflow.
+
+#[derive(Clone, Debug)]
+pub struct SlotTable {
+    cap: usize,
+    entries: Vec<u32>,
+    len: Vec<u16>,
+}
+
+impl SlotTable {
+    pub fn new(rows: usize, cap: usize) -> Self {
+        SlotTable {
+            cap,
+            entries: vec![0; rows * cap],
+            len: vec![0; rows],
+        }
+    }
+
+    pub fn rows(&self) -> usize {
+        self.len.len()
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.entries.len() * 4 + self.len.len() * 2
+    }
+
+    #[inline(always)]
+    pub fn row(&self, r: u32) -> &[u32] {
+        let base = r as usize * self.cap;
+        &self.entries[base..base + self.len[r as usize] as usize]
+    }
+
+    pub fn push(&mut self, r: u32, e: u32) {
+        if self.len[r as usize] as usize == self.cap {
+            self.grow();
+        }
+        let k = self.len[r as usize] as usize;
+        self.entries[r as usize * self.cap + k] = e;
+        self.len[r as usize] += 1;
+    }
+
+    /// Index in row `r` of the first entry matching `pred`; panics if none: callers keep
+    /// their tables consistent, and an inconsistency must not pass silently.
+    fn find(&self, r: u32, pred: impl Fn(u32) -> bool, what: &str) -> usize {
+        self.row(r)
+            .iter()
+            .position(|&e| pred(e))
+            .unwrap_or_else(|| panic!("{what}"))
+    }
+
+    /// Remove the first entry of row `r` matching `pred` (order is not kept).
+    pub fn remove_where(&mut self, r: u32, pred: impl Fn(u32) -> bool, what: &str) {
+        let k = self.find(r, pred, what);
+        let base = r as usize * self.cap;
+        let n = self.len[r as usize] as usize;
+        self.entries[base + k] = self.entries[base + n - 1];
+        self.len[r as usize] -= 1;
+    }
+
+    /// Overwrite the first entry of row `r` matching `pred`.
+    pub fn replace_where(&mut self, r: u32, pred: impl Fn(u32) -> bool, e: u32, what: &str) {
+        let k = self.find(r, pred, what);
+        self.entries[r as usize * self.cap + k] = e;
+    }
+
+    pub fn clear(&mut self, r: u32) {
+        self.len[r as usize] = 0;
+    }
+
+    fn grow(&mut self) {
+        let cap = self.cap * 2;
+        let mut entries = vec![0; self.len.len() * cap];
+        for (r, &n) in self.len.iter().enumerate() {
+            let n = n as usize;
+            entries[r * cap..r * cap + n]
+                .copy_from_slice(&self.entries[r * self.cap..r * self.cap + n]);
+        }
+        self.entries = entries;
+        self.cap = cap;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_grow_remove_and_replace() {
+        let mut t = SlotTable::new(3, 4);
+        for e in 0..40 {
+            t.push(1, e);
+        }
+        t.remove_where(1, |e| e == 7, "missing");
+        t.replace_where(1, |e| e == 8, 99, "missing");
+        assert_eq!(t.row(1).len(), 39);
+        assert!(!t.row(1).contains(&7) && t.row(1).contains(&99));
+        assert!(t.row(0).is_empty() && t.row(2).is_empty());
+    }
+}
