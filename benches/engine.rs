@@ -8,9 +8,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use panflow::collide::Tangential;
 use panflow::collide::restitution::Constant;
 use panflow::config::Config;
-use panflow::engine::{
-    Elastic, Engine, EngineParams, NoWalls, PairLaw, Rough, Smooth, State, Straight,
-};
+use panflow::engine::{Elastic, EngineParams, PairLaw, Rough, Smooth, State};
 use panflow::scene::periodic_box;
 
 fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
@@ -26,16 +24,7 @@ fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
 }
 
 fn events<P: PairLaw>(law: P, states: &[State], l: f64, count: u64) -> u64 {
-    let mut e = Engine::new(
-        Straight,
-        law,
-        NoWalls,
-        periodic_box::geometry(l),
-        states.to_vec(),
-        0.0,
-        EngineParams::default(),
-    )
-    .unwrap();
+    let mut e = periodic_box::engine(law, states.to_vec(), l, EngineParams::default()).unwrap();
     e.run_until(f64::INFINITY, count);
     e.counters().pair
 }

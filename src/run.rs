@@ -118,17 +118,7 @@ fn box_with<P: PairLaw>(
     length: f64,
 ) -> Result<Value> {
     let n = states.len();
-    let geometry = periodic_box::geometry(length);
-    let mut e = Engine::new(
-        Straight,
-        law,
-        NoWalls,
-        geometry,
-        states,
-        0.0,
-        engine_params(cfg),
-    )
-    .map_err(anyhow::Error::msg)?;
+    let mut e = periodic_box::engine(law, states, length, engine_params(cfg))?;
     let initial_overlap = e.overlap_scan();
     if initial_overlap > OVERLAP_TOLERANCE {
         bail!(

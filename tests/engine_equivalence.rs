@@ -9,9 +9,7 @@
 //! O(1) difference at once.
 
 use panflow::config::Config;
-use panflow::engine::{
-    Elastic, Engine, EngineKind, EngineParams, NoWalls, Processed, Smooth, Straight,
-};
+use panflow::engine::{Elastic, EngineKind, EngineParams, Processed, Smooth};
 use panflow::scene::periodic_box;
 
 fn start(eta: f64) -> (Vec<panflow::engine::State>, f64) {
@@ -38,16 +36,7 @@ fn compare(eta: f64) {
             kind,
             ..EngineParams::default()
         };
-        let mut e = Engine::new(
-            Straight,
-            law,
-            NoWalls,
-            periodic_box::geometry(l),
-            states.clone(),
-            0.0,
-            params,
-        )
-        .unwrap();
+        let mut e = periodic_box::engine(law, states.clone(), l, params).unwrap();
         e.enable_log();
         e.run_until(f64::INFINITY, 1000);
         e

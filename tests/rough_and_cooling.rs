@@ -5,7 +5,7 @@ use common::{f, run_box};
 use panflow::analysis::eos::haff_temperature;
 use panflow::collide::restitution::Constant;
 use panflow::config::Config;
-use panflow::engine::{Engine, EngineParams, NoWalls, Smooth, Straight};
+use panflow::engine::{EngineParams, Smooth};
 use panflow::observe::thermo::temperatures;
 use panflow::scene::periodic_box;
 
@@ -56,16 +56,7 @@ fn homogeneous_cooling_follows_haff_in_collision_count() {
         sigma: 1.0,
         restitution: Constant(e),
     };
-    let mut eng = Engine::new(
-        Straight,
-        law,
-        NoWalls,
-        periodic_box::geometry(l),
-        states.clone(),
-        0.0,
-        EngineParams::default(),
-    )
-    .unwrap();
+    let mut eng = periodic_box::engine(law, states.clone(), l, EngineParams::default()).unwrap();
     let n = states.len() as f64;
     let (t0, _) = temperatures(&eng);
     let mut worst: f64 = 0.0;

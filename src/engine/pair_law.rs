@@ -9,20 +9,36 @@ use crate::collide::restitution::NormalRestitution;
 use crate::collide::{PairImpulse, Tangential, walton_pair};
 use crate::predict::{pair_hits_within, pair_time, pair_time_growing};
 
+/// A pair rule. Hard spheres of fixed diameter need only `diameter` and `collide`; the
+/// defaults give the cancellation-free contact time and its sieve. Laws whose contact
+/// distance changes (growth) override the geometry methods.
 pub trait PairLaw: Copy + Send + Sync + 'static {
     /// Whether collisions read and change spins.
     const SPIN: bool;
+    /// The fixed contact distance of hard spheres (the largest one, for growing laws).
+    fn diameter(&self) -> f64;
     /// Contact distance (diameter) at absolute time `t`.
-    fn contact(&self, t: f64) -> f64;
-    /// The largest contact distance the law will ever reach (sizes shells and cells).
-    fn max_contact(&self) -> f64;
-    /// Offset to contact from `now`, for relative position and velocity at `now`.
-    fn predict(&self, dr: DVec3, dv: DVec3, now: f64) -> Option<f64>;
-    /// Cheap test whether contact happens within `horizon` of `now`; `predict` is called
-    /// only for pairs that pass. The default passes everything.
     #[inline(always)]
-    fn may_hit_within(&self, _dr: DVec3, _dv: DVec3, _now: f64, _horizon: f64) -> bool {
-        true
+    fn contact(&self, _t: f64) -> f64 {
+        self.diameter()
+    }
+    /// The largest contact distance the law will ever reach (sizes shells and cells).
+    #[inline(always)]
+    fn max_contact(&self) -> f64 {
+        self.diameter()
+    }
+    /// Offset to contact from `now`, for relative position and velocity at `now`.
+    #[inline(always)]
+    fn predict(&self, dr: DVec3, dv: DVec3, _now: f64) -> Option<f64> {
+        let d = self.diameter();
+        pair_time(dr, dv, d * d)
+    }
+    /// Cheap test whether contact happens within `horizon` of `now`; `predict` is called
+    /// only for pairs that pass.
+    #[inline(always)]
+    fn may_hit_within(&self, dr: DVec3, dv: DVec3, _now: f64, horizon: f64) -> bool {
+        let d = self.diameter();
+        pair_hits_within(dr, dv, d * d, horizon)
     }
     /// Collision of `i` and `j` in contact at `now`; `n` is the unit vector from `i` to `j`.
     fn collide(
@@ -57,19 +73,8 @@ impl NormalRestitution for Elastic {
 impl<R: NormalRestitution + 'static> PairLaw for Smooth<R> {
     const SPIN: bool = false;
     #[inline(always)]
-    fn contact(&self, _t: f64) -> f64 {
+    fn diameter(&self) -> f64 {
         self.sigma
-    }
-    fn max_contact(&self) -> f64 {
-        self.sigma
-    }
-    #[inline(always)]
-    fn predict(&self, dr: DVec3, dv: DVec3, _now: f64) -> Option<f64> {
-        pair_time(dr, dv, self.sigma * self.sigma)
-    }
-    #[inline(always)]
-    fn may_hit_within(&self, dr: DVec3, dv: DVec3, _now: f64, horizon: f64) -> bool {
-        pair_hits_within(dr, dv, self.sigma * self.sigma, horizon)
     }
     #[inline(always)]
     fn collide(
@@ -105,19 +110,8 @@ pub struct Rough<R> {
 impl<R: NormalRestitution + 'static> PairLaw for Rough<R> {
     const SPIN: bool = true;
     #[inline(always)]
-    fn contact(&self, _t: f64) -> f64 {
+    fn diameter(&self) -> f64 {
         self.sigma
-    }
-    fn max_contact(&self) -> f64 {
-        self.sigma
-    }
-    #[inline(always)]
-    fn predict(&self, dr: DVec3, dv: DVec3, _now: f64) -> Option<f64> {
-        pair_time(dr, dv, self.sigma * self.sigma)
-    }
-    #[inline(always)]
-    fn may_hit_within(&self, dr: DVec3, dv: DVec3, _now: f64, horizon: f64) -> bool {
-        pair_hits_within(dr, dv, self.sigma * self.sigma, horizon)
     }
     #[inline]
     fn collide(
@@ -152,12 +146,17 @@ impl PairLaw for Growing {
     fn contact(&self, t: f64) -> f64 {
         self.d0 + self.rate * t
     }
-    fn max_contact(&self) -> f64 {
+    fn diameter(&self) -> f64 {
         self.d_max
     }
     #[inline]
     fn predict(&self, dr: DVec3, dv: DVec3, now: f64) -> Option<f64> {
         pair_time_growing(dr, dv, self.contact(now), self.rate)
+    }
+    /// The fixed-diameter sieve does not hold for growing spheres: test every pair.
+    #[inline(always)]
+    fn may_hit_within(&self, _dr: DVec3, _dv: DVec3, _now: f64, _horizon: f64) -> bool {
+        true
     }
     #[inline]
     fn collide(

@@ -5,7 +5,7 @@ use glam::DVec3;
 
 use super::init;
 use crate::config::{Config, InitKind};
-use crate::engine::{Geometry, State};
+use crate::engine::{Engine, EngineParams, Geometry, NoWalls, PairLaw, State, Straight};
 use crate::io::xyz;
 
 pub const SIGMA: f64 = 1.0;
@@ -76,4 +76,23 @@ pub fn geometry(length: f64) -> Geometry {
         extent: DVec3::splat(length),
         periodic: [true; 3],
     }
+}
+
+/// An engine for the box: straight flight, no walls, the given pair law, from time 0.
+pub fn engine<P: PairLaw>(
+    law: P,
+    states: Vec<State>,
+    length: f64,
+    params: EngineParams,
+) -> Result<Engine<Straight, P, NoWalls>> {
+    Engine::new(
+        Straight,
+        law,
+        NoWalls,
+        geometry(length),
+        states,
+        0.0,
+        params,
+    )
+    .map_err(anyhow::Error::msg)
 }
