@@ -177,6 +177,21 @@ impl Calendar {
         Some((id, t))
     }
 
+    /// The entry after the earliest one, if the current bucket holds it (a hint for
+    /// prefetching; it may change once the earliest is processed).
+    #[inline]
+    pub fn peek_second(&self) -> Option<u32> {
+        match self.heap.len() {
+            0 | 1 => None,
+            2 => Some(self.heap[1].1),
+            _ => Some(if Self::less(self.heap[1], self.heap[2]) {
+                self.heap[1].1
+            } else {
+                self.heap[2].1
+            }),
+        }
+    }
+
     /// Remove and return the earliest entry.
     pub fn pop(&mut self) -> Option<(u32, f64)> {
         let (id, t) = self.peek()?;

@@ -403,6 +403,14 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 }
                 Some(_) => {}
             }
+            // Software pipelining: start loading the following event's particle, event
+            // and list while this one is processed.
+            if let Some(k) = self.calendar.peek_second() {
+                let k = k as usize;
+                prefetch(&self.particles[k]);
+                prefetch(&self.events[k]);
+                prefetch(self.lists.of(k as u32).as_ptr());
+            }
             self.step::<REFERENCE>();
             done += 1;
         }
