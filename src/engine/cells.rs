@@ -136,8 +136,10 @@ impl CellGrid {
     pub fn cell_of(&self, pos: DVec3) -> u32 {
         let mut k = [0u32; 3];
         for a in 0..3 {
-            let f = ((pos[a] - self.origin[a]) / self.width[a]).floor();
-            k[a] = f.clamp(0.0, (self.dims[a] - 1) as f64) as u32;
+            // `as u32` truncates and saturates (negative and NaN give 0): a floor for the
+            // values that matter, without a libm call on baseline x86-64.
+            let f = (pos[a] - self.origin[a]) / self.width[a];
+            k[a] = (f as u32).min(self.dims[a] - 1);
         }
         self.linear(k)
     }
@@ -228,10 +230,19 @@ impl CellGrid {
     pub fn wrap(&self, mut p: DVec3) -> DVec3 {
         for a in 0..3 {
             if self.periodic[a] {
-                let lo = self.origin[a];
-                p[a] -= ((p[a] - lo) / self.period[a]).floor() * self.period[a];
-                if p[a] >= lo + self.period[a] {
-                    p[a] = lo;
+                let (lo, l) = (self.origin[a], self.period[a]);
+                // A particle leaves the period by less than one period between rebuilds;
+                // the general formula is for positions read from files.
+                if p[a] < lo {
+                    p[a] += l;
+                } else if p[a] >= lo + l {
+                    p[a] -= l;
+                }
+                if !(lo..lo + l).contains(&p[a]) {
+                    p[a] -= ((p[a] - lo) / l).floor() * l;
+                    if p[a] >= lo + l {
+                        p[a] = lo;
+                    }
                 }
             }
         }
