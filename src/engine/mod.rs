@@ -149,6 +149,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         }
         let d = law.max_contact();
         let half_width = params.shell * d;
+        // Cells hold the shell reach: CellGrid's own 1e-9 relative margin on the width
+        // covers neighbours::SHELL_MARGIN.
         let mut cells = CellGrid::new(
             geometry.origin,
             geometry.extent,

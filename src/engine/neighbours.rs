@@ -34,12 +34,19 @@ pub fn mirror(image: u8) -> u8 {
     26 - image
 }
 
+/// Relative margin on the contact distance when listing pairs. A shell exit is predicted
+/// to within a few ulps, so a particle can sit outside its shell by ~1e-15 of the box
+/// size; 1e-9 covers that with room to spare and lists at most a hair more pairs.
+pub const SHELL_MARGIN: f64 = 1e-9;
+
 /// Whether two shells (boxes of half-width `h` around centres `dx` apart) come within
-/// distance `d`: `Σ max(|Δx_a| − 2h, 0)² ≤ d²`, exact for axis-aligned boxes.
+/// distance `d` (plus the margin): `Σ max(|Δx_a| − 2h, 0)² ≤ (d(1 + margin))²`, exact for
+/// axis-aligned boxes.
 #[inline(always)]
 pub fn shells_touch(dx: glam::DVec3, two_h: f64, d: f64) -> bool {
     let g = (dx.abs() - glam::DVec3::splat(two_h)).max(glam::DVec3::ZERO);
-    g.length_squared() <= d * d
+    let reach = d * (1.0 + SHELL_MARGIN);
+    g.length_squared() <= reach * reach
 }
 
 /// Every particle's neighbour entries, one row each.
