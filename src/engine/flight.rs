@@ -2,7 +2,7 @@
 
 use glam::DVec3;
 
-use crate::predict::{CellExit, exit_linear};
+use crate::predict::{CellExit, exit_gravity, exit_linear};
 
 /// A motion law between events, chosen once per scene (monomorphised).
 pub trait FreeFlight: Copy + Send + Sync + 'static {
@@ -29,5 +29,27 @@ impl FreeFlight for Straight {
     #[inline(always)]
     fn cell_exit(&self, pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit {
         exit_linear(pos, vel, lo, hi)
+    }
+}
+
+/// Parabolas under gravity `g` along −z. Pair motion stays linear (both fall alike).
+#[derive(Clone, Copy, Debug)]
+pub struct Gravity {
+    pub g: f64,
+}
+
+impl FreeFlight for Gravity {
+    const GRAVITY: bool = true;
+    #[inline(always)]
+    fn position(&self, pos: DVec3, vel: DVec3, dt: f64) -> DVec3 {
+        DVec3::new(pos.x + vel.x * dt, pos.y + vel.y * dt, pos.z + (vel.z - 0.5 * self.g * dt) * dt)
+    }
+    #[inline(always)]
+    fn velocity(&self, vel: DVec3, dt: f64) -> DVec3 {
+        DVec3::new(vel.x, vel.y, vel.z - self.g * dt)
+    }
+    #[inline(always)]
+    fn cell_exit(&self, pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit {
+        exit_gravity(pos, vel, self.g, lo, hi)
     }
 }

@@ -27,7 +27,7 @@ pub use calendar::{Calendar, CalendarStats};
 pub use cells::CellGrid;
 pub use counters::Counters;
 pub use event::{Candidate, Cause, Event, LogEntry, NO_PARTNER, Processed};
-pub use flight::{FreeFlight, Straight};
+pub use flight::{FreeFlight, Gravity, Straight};
 pub use neighbours::NeighbourLists;
 pub use pair_law::{Elastic, Growing, PairLaw, Rough, Smooth};
 pub use particles::{Particle, ParticleId, State};

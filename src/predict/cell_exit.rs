@@ -52,6 +52,55 @@ pub fn exit_linear(pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit {
     best
 }
 
+/// Offset at which `z(t) = z + v t − g t²/2` first leaves `[lo, hi)` (g > 0), and whether
+/// through the top. Both roots are written without cancellation: the top face at
+/// `2(hi − z)/(v + √(v² − 2g(hi − z)))`, reached only if the apex `z + v²/2g` gets there;
+/// the bottom face at `(v + s)/g` for `v ≥ 0` and `2(z − lo)/(s − v)` for `v < 0`, with
+/// `s = √(v² + 2g(z − lo))`. Near the apex `v² − 2g(hi − z)` is a difference of nearly
+/// equal terms, so a grazing top crossing may be found or missed by a round-off: the
+/// error is of the order of ulps of the apex height, which neighbour shells absorb (a
+/// shell exit only re-centres the shell; see `engine::neighbours::SHELL_MARGIN`).
+#[inline(always)]
+pub fn exit_vertical(z: f64, v: f64, g: f64, lo: f64, hi: f64) -> (f64, bool) {
+    let up = hi - z;
+    let top = if v > 0.0 && hi.is_finite() {
+        if up <= 0.0 {
+            0.0
+        } else {
+            let disc = v * v - 2.0 * g * up;
+            if disc >= 0.0 { 2.0 * up / (v + disc.sqrt()) } else { f64::INFINITY }
+        }
+    } else {
+        f64::INFINITY
+    };
+    let down = z - lo;
+    let bottom = if !lo.is_finite() {
+        f64::INFINITY
+    } else if down <= 0.0 {
+        0.0 // a round-off below the face: leave now
+    } else {
+        let s = (v * v + 2.0 * g * down).sqrt();
+        if v >= 0.0 { (v + s) / g } else { 2.0 * down / (s - v) }
+    };
+    if top <= bottom { (top, true) } else { (bottom, false) }
+}
+
+/// Exit of a box under gravity along −z: linear in x and y, parabolic in z.
+#[inline(always)]
+pub fn exit_gravity(pos: DVec3, vel: DVec3, g: f64, lo: DVec3, hi: DVec3) -> CellExit {
+    let (tx, px) = axis_exit(pos.x, vel.x, lo.x, hi.x);
+    let (ty, py) = axis_exit(pos.y, vel.y, lo.y, hi.y);
+    let (tz, pz) = exit_vertical(pos.z, vel.z, g, lo.z, hi.z);
+    let mut best = CellExit { dt: tx, dir: px as u8 };
+    if ty < best.dt {
+        best = CellExit { dt: ty, dir: 2 + py as u8 };
+    }
+    if tz < best.dt {
+        best = CellExit { dt: tz, dir: 4 + pz as u8 };
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -77,6 +126,29 @@ mod tests {
             DVec3::new(1.0, 1.0, f64::INFINITY),
         );
         assert_eq!(e.dt, f64::INFINITY);
+    }
+
+    /// The parabola at the returned time sits on the face, to round-off.
+    #[test]
+    fn parabolic_exits_land_on_the_face() {
+        let g = 9.81;
+        for (z, v) in [(0.5, 3.0), (0.5, 0.1), (0.5, -2.0), (0.999, 1e-3), (0.0001, -1e-6), (0.5, 0.0)] {
+            let (t, up) = exit_vertical(z, v, g, 0.0, 1.0);
+            let zt = z + v * t - 0.5 * g * t * t;
+            let face = if up { 1.0 } else { 0.0 };
+            assert!((zt - face).abs() < 1e-13, "z = {z}, v = {v}: z(t) = {zt}, face {face}");
+            // No earlier crossing: the path stays inside before t.
+            for k in 1..1000 {
+                let s = t * k as f64 / 1000.0;
+                let zs = z + v * s - 0.5 * g * s * s;
+                assert!((-1e-13..=1.0 + 1e-13).contains(&zs));
+            }
+        }
+        // Apex just below the top face: it falls back to the bottom instead.
+        let v = (2.0 * g * 0.5).sqrt() * (1.0 - 1e-9);
+        assert!(!exit_vertical(0.5, v, g, 0.0, 1.0).1);
+        // Unbounded top layer.
+        assert!(!exit_vertical(0.5, 100.0, g, 0.0, f64::INFINITY).1);
     }
 
     #[test]

@@ -7,5 +7,5 @@
 pub mod cell_exit;
 pub mod sphere_sphere;
 
-pub use cell_exit::{CellExit, exit_linear};
+pub use cell_exit::{CellExit, exit_gravity, exit_linear, exit_vertical};
 pub use sphere_sphere::{pair_hits_within, pair_time, pair_time_growing};
