@@ -1,5 +1,6 @@
 //! Pure collision operators: velocities and spins in, velocity and spin changes out.
 
+pub mod bottom;
 pub mod restitution;
 pub mod walton;
 

@@ -5,6 +5,10 @@
 //! error bound of its result.
 
 pub mod cell_exit;
+pub mod motion;
+pub mod root;
+pub mod sphere_cylinder;
+pub mod sphere_plane;
 pub mod sphere_sphere;
 
 pub use cell_exit::{CellExit, exit_gravity, exit_linear, exit_vertical};

@@ -1,4 +1,5 @@
 //! Scenes: geometry, motion and collision laws, chosen once per run.
 
 pub mod init;
+pub mod motion;
 pub mod periodic_box;

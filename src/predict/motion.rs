@@ -1,0 +1,21 @@
+//! How a moving wall moves: a unit normal `n(t)` and a reference point `p(t)`, with
+//! bounds on their derivatives (all the root finders need to be certain).
+
+use glam::DVec3;
+
+/// Bounds `|n'| ≤ n1`, `|n''| ≤ n2`, `|p'| ≤ p1`, `|p''| ≤ p2` over all time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MotionBounds {
+    pub n1: f64,
+    pub n2: f64,
+    pub p1: f64,
+    pub p2: f64,
+}
+
+pub trait WallMotion {
+    /// `(n, n')` at absolute time `t`.
+    fn normal(&self, t: f64) -> (DVec3, DVec3);
+    /// `(p, p')` at absolute time `t`.
+    fn point(&self, t: f64) -> (DVec3, DVec3);
+    fn bounds(&self) -> MotionBounds;
+}

@@ -1,0 +1,105 @@
+//! Certain earliest root of a smooth function with a bounded second derivative
+//! (the derivative-bound bracketing of Frenkel and of Bannerman's DynamO, in its simplest
+//! safe-stepping form).
+//!
+//! Given `F(0) > 0` and `|F''| ≤ M` on `[0, T]`, Taylor's theorem gives
+//! `F(t + δ) ≥ F(t) + F'(t) δ − M δ²/2`, so `F` has no root in `[t, t + δ*)` with
+//! `δ* = (F' + √(F'² + 2MF))/M` (the positive root of the bound; written
+//! `2F/(√(F'² + 2MF) − F')` for `F' < 0`, which has no cancellation). Stepping by `δ*`
+//! therefore never passes a root, grazing ones included: a root is *never missed*, because
+//! every point skipped is proven root-free. The steps approach a crossing root
+//! quadratically (Newton-like once `MF ≪ F'²`) and pass a grazing minimum in about
+//! `√(2F/M)`-sized steps.
+//!
+//! Error bound: `Root(t)` has `0 ≤ F(t) ≤ tol` and no root in `[0, t)`: the contact is
+//! reported at most `tol` (in `F`'s units) before it happens, never after. A point with
+//! `F ≤ tol` that is not approaching (`F' ≥ 0`) is stepped over, not reported.
+
+/// What the search found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum RootSearch {
+    /// Contact at this offset (`F ≤ tol`, approaching).
+    Root { t: f64, iterations: u32 },
+    /// No contact before the horizon.
+    None { iterations: u32 },
+    /// The iteration budget ran out at this offset, root-free up to it: search again
+    /// from there.
+    Resume { t: f64, iterations: u32 },
+}
+
+pub const MAX_ITERATIONS: u32 = 1000;
+
+/// Earliest root in `[0, horizon]` of `f` (returning `(F, F')`) with `|F''| ≤ m2`.
+pub fn earliest_root(f: impl Fn(f64) -> (f64, f64), m2: f64, horizon: f64, tol: f64) -> RootSearch {
+    let m2 = m2.max(f64::MIN_POSITIVE);
+    let mut t = 0.0;
+    for iterations in 1..=MAX_ITERATIONS {
+        let (v, d) = f(t);
+        if v <= tol && d < 0.0 {
+            return RootSearch::Root { t, iterations };
+        }
+        let v = v.max(0.0);
+        let s = (d * d + 2.0 * m2 * v).sqrt();
+        let mut step = if d >= 0.0 { (d + s) / m2 } else { 2.0 * v / (s - d) };
+        // At an exact tangency (F = F' = 0) the bound allows no step; a step far below the
+        // tolerance's time scale moves on without being able to skip a crossing root.
+        let floor = 1e-15 * (1.0 + t);
+        if !(step > floor) {
+            step = floor;
+        }
+        t += step;
+        if t > horizon {
+            return RootSearch::None { iterations };
+        }
+    }
+    RootSearch::Resume { t, iterations: MAX_ITERATIONS }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn finds_a_crossing_root_to_tolerance() {
+        // F = 1 − t², root at 1.
+        match earliest_root(|t| (1.0 - t * t, -2.0 * t), 2.0, 10.0, 1e-14) {
+            RootSearch::Root { t, iterations } => {
+                assert!(t <= 1.0 && 1.0 - t < 1e-13, "t = {t}");
+                assert!(iterations < 60, "{iterations}");
+            }
+            r => panic!("{r:?}"),
+        }
+    }
+
+    #[test]
+    fn never_misses_the_earlier_of_two_roots_even_when_grazing() {
+        // F = (t − 1)² − 1e-12 dips just below zero around t = 1: two roots 1 ± 1e-6,
+        // a near-graze that a coarse scan would step over.
+        let f = |t: f64| ((t - 1.0).powi(2) - 1e-12, 2.0 * (t - 1.0));
+        match earliest_root(f, 2.0, 10.0, 1e-16) {
+            RootSearch::Root { t, .. } => assert!((t - (1.0 - 1e-6)).abs() < 1e-9, "t = {t}"),
+            r => panic!("{r:?}"),
+        }
+    }
+
+    #[test]
+    fn passes_a_minimum_that_stays_above_zero() {
+        // Minimum 1e-9 at t = 1: no root before the horizon.
+        let f = |t: f64| ((t - 1.0).powi(2) + 1e-9, 2.0 * (t - 1.0));
+        assert!(matches!(earliest_root(f, 2.0, 2.0, 1e-14), RootSearch::None { .. }));
+    }
+
+    #[test]
+    fn oscillating_function_first_root() {
+        // F = 1.5 + sin(5t) − 0.2 t: first root where the oscillation first dips below 0.
+        let f = |t: f64| (1.5 + (5.0 * t).sin() - 0.2 * t, 5.0 * (5.0 * t).cos() - 0.2);
+        let r = earliest_root(f, 25.0, 100.0, 1e-13);
+        let RootSearch::Root { t, .. } = r else { panic!("{r:?}") };
+        // Dense scan: F stays positive before t.
+        for k in 0..200_000 {
+            let s = t * k as f64 / 200_000.0;
+            assert!(f(s).0 > 0.0, "root missed at {s}");
+        }
+        assert!(f(t).0 <= 1e-13 && f(t).0 >= 0.0);
+    }
+}
