@@ -11,7 +11,12 @@ use super::restitution::NormalRestitution;
 /// container) that moves with `u_wall` at the contact point. Returns `None` when the
 /// sphere is not approaching (nothing to resolve).
 #[inline]
-pub fn bottom_bounce(v: DVec3, u_wall: DVec3, n: DVec3, law: &impl NormalRestitution) -> Option<DVec3> {
+pub fn bottom_bounce(
+    v: DVec3,
+    u_wall: DVec3,
+    n: DVec3,
+    law: &impl NormalRestitution,
+) -> Option<DVec3> {
     let u = v - u_wall;
     let un = u.dot(n);
     if un >= 0.0 {

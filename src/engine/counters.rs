@@ -9,6 +9,8 @@ pub struct Counters {
     /// Neighbour-shell rebuilds (the particle left its shell).
     pub shell: u64,
     pub wall: u64,
+    /// Wall events that only re-started an unfinished root search.
+    pub wall_rechecks: u64,
     pub stale: u64,
     /// Stale events settled from the stored fallbacks, without a new scan.
     pub stale_fallbacks: u64,

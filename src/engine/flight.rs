@@ -42,7 +42,11 @@ impl FreeFlight for Gravity {
     const GRAVITY: bool = true;
     #[inline(always)]
     fn position(&self, pos: DVec3, vel: DVec3, dt: f64) -> DVec3 {
-        DVec3::new(pos.x + vel.x * dt, pos.y + vel.y * dt, pos.z + (vel.z - 0.5 * self.g * dt) * dt)
+        DVec3::new(
+            pos.x + vel.x * dt,
+            pos.y + vel.y * dt,
+            pos.z + (vel.z - 0.5 * self.g * dt) * dt,
+        )
     }
     #[inline(always)]
     fn velocity(&self, vel: DVec3, dt: f64) -> DVec3 {

@@ -31,7 +31,7 @@ pub use flight::{FreeFlight, Gravity, Straight};
 pub use neighbours::NeighbourLists;
 pub use pair_law::{Elastic, Growing, PairLaw, Rough, Smooth};
 pub use particles::{Particle, ParticleId, State};
-pub use walls::{NoWalls, Walls};
+pub use walls::{NoWalls, RECHECK, WallHit, Walls};
 
 /// Lazy (Lubachevsky) or reference (advance everybody at every event).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -126,6 +126,8 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     /// Σ over pair collisions of `r_ij · Δp_i / m` (the collision virial).
     virial: f64,
     log: Option<Vec<LogEntry>>,
+    /// Resolved wall hits `(time, position, hit)`, when an observer asked for them.
+    wall_log: Option<Vec<(f64, DVec3, walls::WallHit)>>,
 }
 
 impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
@@ -215,6 +217,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             counters: Counters::default(),
             virial: 0.0,
             log: None,
+            wall_log: None,
         };
         engine.rebuild_calendar();
         Ok(engine)
@@ -300,6 +303,18 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             + self.centres.capacity() * 24
             + self.calendar.bytes()
             + self.ids.capacity() * 4
+    }
+
+    /// Start recording resolved wall hits (for momentum-transfer maps).
+    pub fn enable_wall_log(&mut self) {
+        self.wall_log = Some(Vec::new());
+    }
+    /// Take the wall hits recorded so far, leaving recording on.
+    pub fn drain_wall_log(&mut self) -> Vec<(f64, DVec3, walls::WallHit)> {
+        self.wall_log
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
 
     /// Start recording every processed event.
@@ -463,15 +478,22 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             Cause::Wall => {
                 self.advance(i, t);
                 let p = &mut self.particles[i as usize];
-                let mut dummy = DVec3::ZERO;
+                let mut no_spin = DVec3::ZERO;
                 let spin = if P::SPIN {
                     &mut self.spins[i as usize]
                 } else {
-                    &mut dummy
+                    &mut no_spin
                 };
-                self.walls.collide(p, spin, ev.aux, t);
-                p.counter = p.counter.wrapping_add(1);
-                self.counters.wall += 1;
+                let hit = self.walls.collide(p, spin, ev.aux, t);
+                if hit.is_some() {
+                    p.counter = p.counter.wrapping_add(1);
+                    self.counters.wall += 1;
+                } else {
+                    self.counters.wall_rechecks += 1;
+                }
+                if let (Some(h), Some(sink)) = (hit, self.wall_log.as_mut()) {
+                    sink.push((t, self.particles[i as usize].pos, h));
+                }
                 self.schedule(i);
                 Processed::Wall(i, ev.aux)
             }
@@ -633,7 +655,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             time: now,
             ..pi
         };
-        if let Some((dt, w)) = self.walls.predict(&here, now)
+        if let Some((dt, w)) = self.walls.predict(&here, (x - h, x + h), now, solo_t)
             && dt < solo_t
         {
             (solo_t, solo_cause, solo_aux) = (dt, Cause::Wall, w);

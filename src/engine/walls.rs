@@ -4,18 +4,36 @@ use glam::DVec3;
 
 use super::particles::Particle;
 
-/// Result of a wall collision, for counters and observers.
+/// Wall number of a *re-check*: the root search ran out of iterations and proved only that
+/// no contact comes before this time; the particle is re-predicted from there.
+pub const RECHECK: u8 = u8::MAX;
+
+/// A resolved wall collision: the particle's velocity change (per unit mass).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct WallHit {
-    /// Momentum change of the particle, per unit mass.
+    pub wall: u8,
     pub dv: DVec3,
 }
 
-/// The walls of a scene. `predict` sees the particle at the current time and its cell,
-/// and returns the offset to the earliest wall contact and the wall's number.
+/// The walls of a scene.
 pub trait Walls: Send + Sync {
-    fn predict(&self, p: &Particle, now: f64) -> Option<(f64, u8)>;
-    fn collide(&self, p: &mut Particle, spin: &mut glam::DVec3, wall: u8, now: f64) -> WallHit;
+    /// Offset to the earliest wall event of `p` (state at `now`) within `horizon`, with the
+    /// wall's number (or [`RECHECK`]). `shell` is the box the centre stays in until
+    /// `horizon`, so walls it cannot reach are skipped.
+    fn predict(
+        &self,
+        p: &Particle,
+        shell: (DVec3, DVec3),
+        now: f64,
+        horizon: f64,
+    ) -> Option<(f64, u8)>;
+    /// Resolve a wall event; `None` when nothing happened (a re-check, or the particle
+    /// turned out not to be approaching).
+    fn collide(&self, p: &mut Particle, spin: &mut DVec3, wall: u8, now: f64) -> Option<WallHit>;
+    /// Mean root-search iterations per prediction so far (0 for walls without search).
+    fn mean_iterations(&self) -> f64 {
+        0.0
+    }
 }
 
 /// No walls (periodic box).
@@ -24,10 +42,22 @@ pub struct NoWalls;
 
 impl Walls for NoWalls {
     #[inline(always)]
-    fn predict(&self, _p: &Particle, _now: f64) -> Option<(f64, u8)> {
+    fn predict(
+        &self,
+        _p: &Particle,
+        _shell: (DVec3, DVec3),
+        _now: f64,
+        _horizon: f64,
+    ) -> Option<(f64, u8)> {
         None
     }
-    fn collide(&self, _p: &mut Particle, _spin: &mut DVec3, _wall: u8, _now: f64) -> WallHit {
+    fn collide(
+        &self,
+        _p: &mut Particle,
+        _spin: &mut DVec3,
+        _wall: u8,
+        _now: f64,
+    ) -> Option<WallHit> {
         unreachable!("a scene without walls has no wall events")
     }
 }

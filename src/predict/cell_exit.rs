@@ -68,7 +68,11 @@ pub fn exit_vertical(z: f64, v: f64, g: f64, lo: f64, hi: f64) -> (f64, bool) {
             0.0
         } else {
             let disc = v * v - 2.0 * g * up;
-            if disc >= 0.0 { 2.0 * up / (v + disc.sqrt()) } else { f64::INFINITY }
+            if disc >= 0.0 {
+                2.0 * up / (v + disc.sqrt())
+            } else {
+                f64::INFINITY
+            }
         }
     } else {
         f64::INFINITY
@@ -80,9 +84,17 @@ pub fn exit_vertical(z: f64, v: f64, g: f64, lo: f64, hi: f64) -> (f64, bool) {
         0.0 // a round-off below the face: leave now
     } else {
         let s = (v * v + 2.0 * g * down).sqrt();
-        if v >= 0.0 { (v + s) / g } else { 2.0 * down / (s - v) }
+        if v >= 0.0 {
+            (v + s) / g
+        } else {
+            2.0 * down / (s - v)
+        }
     };
-    if top <= bottom { (top, true) } else { (bottom, false) }
+    if top <= bottom {
+        (top, true)
+    } else {
+        (bottom, false)
+    }
 }
 
 /// Exit of a box under gravity along −z: linear in x and y, parabolic in z.
@@ -91,12 +103,21 @@ pub fn exit_gravity(pos: DVec3, vel: DVec3, g: f64, lo: DVec3, hi: DVec3) -> Cel
     let (tx, px) = axis_exit(pos.x, vel.x, lo.x, hi.x);
     let (ty, py) = axis_exit(pos.y, vel.y, lo.y, hi.y);
     let (tz, pz) = exit_vertical(pos.z, vel.z, g, lo.z, hi.z);
-    let mut best = CellExit { dt: tx, dir: px as u8 };
+    let mut best = CellExit {
+        dt: tx,
+        dir: px as u8,
+    };
     if ty < best.dt {
-        best = CellExit { dt: ty, dir: 2 + py as u8 };
+        best = CellExit {
+            dt: ty,
+            dir: 2 + py as u8,
+        };
     }
     if tz < best.dt {
-        best = CellExit { dt: tz, dir: 4 + pz as u8 };
+        best = CellExit {
+            dt: tz,
+            dir: 4 + pz as u8,
+        };
     }
     best
 }
@@ -132,11 +153,21 @@ mod tests {
     #[test]
     fn parabolic_exits_land_on_the_face() {
         let g = 9.81;
-        for (z, v) in [(0.5, 3.0), (0.5, 0.1), (0.5, -2.0), (0.999, 1e-3), (0.0001, -1e-6), (0.5, 0.0)] {
+        for (z, v) in [
+            (0.5, 3.0),
+            (0.5, 0.1),
+            (0.5, -2.0),
+            (0.999, 1e-3),
+            (0.0001, -1e-6),
+            (0.5, 0.0),
+        ] {
             let (t, up) = exit_vertical(z, v, g, 0.0, 1.0);
             let zt = z + v * t - 0.5 * g * t * t;
             let face = if up { 1.0 } else { 0.0 };
-            assert!((zt - face).abs() < 1e-13, "z = {z}, v = {v}: z(t) = {zt}, face {face}");
+            assert!(
+                (zt - face).abs() < 1e-13,
+                "z = {z}, v = {v}: z(t) = {zt}, face {face}"
+            );
             // No earlier crossing: the path stays inside before t.
             for k in 1..1000 {
                 let s = t * k as f64 / 1000.0;

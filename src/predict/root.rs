@@ -40,7 +40,11 @@ pub fn earliest_root(f: impl Fn(f64) -> (f64, f64), m2: f64, horizon: f64, tol: 
         }
         let v = v.max(0.0);
         let s = (d * d + 2.0 * m2 * v).sqrt();
-        let mut step = if d >= 0.0 { (d + s) / m2 } else { 2.0 * v / (s - d) };
+        let mut step = if d >= 0.0 {
+            (d + s) / m2
+        } else {
+            2.0 * v / (s - d)
+        };
         // At an exact tangency (F = F' = 0) the bound allows no step; a step far below the
         // tolerance's time scale moves on without being able to skip a crossing root.
         let floor = 1e-15 * (1.0 + t);
@@ -52,7 +56,10 @@ pub fn earliest_root(f: impl Fn(f64) -> (f64, f64), m2: f64, horizon: f64, tol: 
             return RootSearch::None { iterations };
         }
     }
-    RootSearch::Resume { t, iterations: MAX_ITERATIONS }
+    RootSearch::Resume {
+        t,
+        iterations: MAX_ITERATIONS,
+    }
 }
 
 #[cfg(test)]
@@ -86,7 +93,10 @@ mod tests {
     fn passes_a_minimum_that_stays_above_zero() {
         // Minimum 1e-9 at t = 1: no root before the horizon.
         let f = |t: f64| ((t - 1.0).powi(2) + 1e-9, 2.0 * (t - 1.0));
-        assert!(matches!(earliest_root(f, 2.0, 2.0, 1e-14), RootSearch::None { .. }));
+        assert!(matches!(
+            earliest_root(f, 2.0, 2.0, 1e-14),
+            RootSearch::None { .. }
+        ));
     }
 
     #[test]
@@ -94,7 +104,9 @@ mod tests {
         // F = 1.5 + sin(5t) − 0.2 t: first root where the oscillation first dips below 0.
         let f = |t: f64| (1.5 + (5.0 * t).sin() - 0.2 * t, 5.0 * (5.0 * t).cos() - 0.2);
         let r = earliest_root(f, 25.0, 100.0, 1e-13);
-        let RootSearch::Root { t, .. } = r else { panic!("{r:?}") };
+        let RootSearch::Root { t, .. } = r else {
+            panic!("{r:?}")
+        };
         // Dense scan: F stays positive before t.
         for k in 0..200_000 {
             let s = t * k as f64 / 200_000.0;

@@ -40,7 +40,10 @@ pub fn sphere_cylinder_time(
     // Horizontal motion is straight: gravity does not enter.
     let at = |tau: f64| cylinder_gap(m, r + v * tau, v, t0 + tau, a);
     match earliest_root(at, m2, span, 2.0 * a * tol) {
-        RootSearch::None { iterations } if span < horizon => RootSearch::Resume { t: span, iterations },
+        RootSearch::None { iterations } if span < horizon => RootSearch::Resume {
+            t: span,
+            iterations,
+        },
         r => r,
     }
 }

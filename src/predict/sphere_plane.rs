@@ -44,12 +44,19 @@ pub fn sphere_plane_time(
     let rho = (r - p0).length() + (speed + b.p1) * span + 0.5 * g * span * span;
     let m2 = b.n2 * rho + 2.0 * b.n1 * (speed + g * span + b.p1) + g + b.p2;
     let at = |tau: f64| {
-        let rt = DVec3::new(r.x + v.x * tau, r.y + v.y * tau, r.z + (v.z - 0.5 * g * tau) * tau);
+        let rt = DVec3::new(
+            r.x + v.x * tau,
+            r.y + v.y * tau,
+            r.z + (v.z - 0.5 * g * tau) * tau,
+        );
         let vt = DVec3::new(v.x, v.y, v.z - g * tau);
         plane_gap(m, rt, vt, t0 + tau, side, h)
     };
     match earliest_root(at, m2, span, tol) {
-        RootSearch::None { iterations } if span < horizon => RootSearch::Resume { t: span, iterations },
+        RootSearch::None { iterations } if span < horizon => RootSearch::Resume {
+            t: span,
+            iterations,
+        },
         r => r,
     }
 }

@@ -1,5 +1,7 @@
 //! Scenes: geometry, motion and collision laws, chosen once per run.
 
+pub mod ball;
 pub mod init;
 pub mod motion;
 pub mod periodic_box;
+pub mod walls;

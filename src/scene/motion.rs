@@ -34,17 +34,28 @@ impl WallMotion for PanMotion {
     fn normal(&self, t: f64) -> (DVec3, DVec3) {
         let (s, c) = (self.omega * t - self.alpha).sin_cos();
         let (sg, cg) = self.tilt.sin_cos();
-        (DVec3::new(sg * c, sg * s, cg), DVec3::new(-sg * s, sg * c, 0.0) * self.omega)
+        (
+            DVec3::new(sg * c, sg * s, cg),
+            DVec3::new(-sg * s, sg * c, 0.0) * self.omega,
+        )
     }
     #[inline]
     fn point(&self, t: f64) -> (DVec3, DVec3) {
         let (s, c) = (self.omega * t).sin_cos();
         let a = self.orbit;
-        (DVec3::new(a * c, a * s, 0.0), DVec3::new(-a * s, a * c, 0.0) * self.omega)
+        (
+            DVec3::new(a * c, a * s, 0.0),
+            DVec3::new(-a * s, a * c, 0.0) * self.omega,
+        )
     }
     fn bounds(&self) -> MotionBounds {
         let (w, sg) = (self.omega.abs(), self.tilt.sin().abs());
-        MotionBounds { n1: w * sg, n2: w * w * sg, p1: self.orbit * w, p2: self.orbit * w * w }
+        MotionBounds {
+            n1: w * sg,
+            n2: w * w * sg,
+            p1: self.orbit * w,
+            p2: self.orbit * w * w,
+        }
     }
 }
 
@@ -64,11 +75,19 @@ impl WallMotion for PlateMotion {
     #[inline]
     fn point(&self, t: f64) -> (DVec3, DVec3) {
         let (s, c) = (self.omega * t + self.phase).sin_cos();
-        (DVec3::new(0.0, 0.0, self.amplitude * s), DVec3::new(0.0, 0.0, self.amplitude * self.omega * c))
+        (
+            DVec3::new(0.0, 0.0, self.amplitude * s),
+            DVec3::new(0.0, 0.0, self.amplitude * self.omega * c),
+        )
     }
     fn bounds(&self) -> MotionBounds {
         let w = self.omega.abs();
-        MotionBounds { n1: 0.0, n2: 0.0, p1: self.amplitude * w, p2: self.amplitude * w * w }
+        MotionBounds {
+            n1: 0.0,
+            n2: 0.0,
+            p1: self.amplitude * w,
+            p2: self.amplitude * w * w,
+        }
     }
 }
 
@@ -77,7 +96,12 @@ mod tests {
     use super::*;
 
     fn pan() -> PanMotion {
-        PanMotion { orbit: 0.5, tilt: 0.2, omega: 7.0, alpha: 2.5 }
+        PanMotion {
+            orbit: 0.5,
+            tilt: 0.2,
+            omega: 7.0,
+            alpha: 2.5,
+        }
     }
 
     #[test]
@@ -95,7 +119,11 @@ mod tests {
         let (c2, _) = m.point(t + dt);
         let (n2, _) = m.normal(t + dt);
         let r2 = DVec3::new(c2.x + xp, c2.y + yp, -(xp * n2.x + yp * n2.y) / n2.z);
-        assert!(((r2 - r) / dt - v).length() < 1e-4, "{} vs {v}", (r2 - r) / dt);
+        assert!(
+            ((r2 - r) / dt - v).length() < 1e-4,
+            "{} vs {v}",
+            (r2 - r) / dt
+        );
         assert!(n.dot(r - c).abs() < 1e-15);
     }
 

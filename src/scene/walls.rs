@@ -1,0 +1,267 @@
+//! The moving walls of the vibrated scenes: the pan (bottom, side wall, optional lid) and
+//! the flat vibrated plate (`ball` and `plate` scenes). Both use the same root kernels
+//! (`predict::sphere_plane`, `predict::sphere_cylinder`) and collision laws.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use glam::DVec3;
+
+use super::motion::{PanMotion, PlateMotion};
+use crate::collide::Tangential;
+use crate::collide::bottom::bottom_bounce;
+use crate::collide::restitution::RestitutionLaw;
+use crate::collide::walton::walton_wall;
+use crate::engine::{Particle, RECHECK, WallHit, Walls};
+use crate::predict::motion::WallMotion;
+use crate::predict::root::RootSearch;
+use crate::predict::sphere_cylinder::sphere_cylinder_time;
+use crate::predict::sphere_plane::sphere_plane_time;
+
+pub const BOTTOM: u8 = 0;
+pub const SIDE: u8 = 1;
+pub const LID: u8 = 2;
+
+/// Root-search settings and statistics shared by the wall sets.
+#[derive(Debug, Default)]
+pub struct Search {
+    /// Distance tolerance of a contact (`engine.root_tolerance` × σ).
+    pub tol: f64,
+    /// Longest stretch searched at once; longer horizons resume (keeps the derivative
+    /// bound tight).
+    pub window: f64,
+    searches: AtomicU64,
+    iterations: AtomicU64,
+}
+
+impl Search {
+    pub fn new(tol: f64, window: f64) -> Self {
+        Search {
+            tol,
+            window,
+            ..Default::default()
+        }
+    }
+
+    fn record(&self, r: RootSearch, wall: u8) -> Option<(f64, u8)> {
+        self.searches.fetch_add(1, Ordering::Relaxed);
+        let (out, it) = match r {
+            RootSearch::Root { t, iterations } => (Some((t, wall)), iterations),
+            RootSearch::Resume { t, iterations } => (Some((t, RECHECK)), iterations),
+            RootSearch::None { iterations } => (None, iterations),
+        };
+        self.iterations.fetch_add(it as u64, Ordering::Relaxed);
+        out
+    }
+
+    fn mean(&self) -> f64 {
+        let s = self.searches.load(Ordering::Relaxed);
+        if s == 0 {
+            0.0
+        } else {
+            self.iterations.load(Ordering::Relaxed) as f64 / s as f64
+        }
+    }
+}
+
+fn earliest(a: Option<(f64, u8)>, b: Option<(f64, u8)>) -> Option<(f64, u8)> {
+    match (a, b) {
+        (Some(x), Some(y)) => Some(if y.0 < x.0 { y } else { x }),
+        (x, None) => x,
+        (None, y) => y,
+    }
+}
+
+/// A flat plate oscillating vertically, under gravity; the one-parameter bottom law.
+#[derive(Debug)]
+pub struct PlateWalls {
+    pub motion: PlateMotion,
+    pub sigma: f64,
+    pub g: f64,
+    pub law: RestitutionLaw,
+    pub search: Search,
+}
+
+impl Walls for PlateWalls {
+    fn predict(
+        &self,
+        p: &Particle,
+        shell: (DVec3, DVec3),
+        now: f64,
+        horizon: f64,
+    ) -> Option<(f64, u8)> {
+        // The plate never rises above its amplitude.
+        if shell.0.z > self.motion.amplitude.abs() + 0.5 * self.sigma {
+            return None;
+        }
+        let r = sphere_plane_time(
+            &self.motion,
+            p.pos,
+            p.vel,
+            self.g,
+            now,
+            1.0,
+            0.5 * self.sigma,
+            horizon,
+            self.search.window,
+            self.search.tol,
+        );
+        self.search.record(r, BOTTOM)
+    }
+
+    fn collide(&self, p: &mut Particle, _spin: &mut DVec3, wall: u8, now: f64) -> Option<WallHit> {
+        if wall != BOTTOM {
+            return None;
+        }
+        let (_, u) = self.motion.point(now);
+        let v = bottom_bounce(p.vel, u, DVec3::Z, &self.law)?;
+        let dv = v - p.vel;
+        p.vel = v;
+        Some(WallHit { wall, dv })
+    }
+
+    fn mean_iterations(&self) -> f64 {
+        self.search.mean()
+    }
+}
+
+/// The pan: bottom (one-parameter law), side wall and lid (Walton against a massive
+/// moving wall).
+#[derive(Debug)]
+pub struct PanWalls {
+    pub motion: PanMotion,
+    pub radius: f64,
+    pub sigma: f64,
+    pub g: f64,
+    pub bottom_law: RestitutionLaw,
+    pub wall_restitution: f64,
+    pub wall_tangential: Tangential,
+    /// Lid distance above the bottom along the normal, if closed.
+    pub lid: Option<f64>,
+    pub search: Search,
+}
+
+impl PanWalls {
+    /// Whether a centre confined to `shell` can reach each wall (the walls' extreme
+    /// positions over the whole motion).
+    fn reach(&self, shell: (DVec3, DVec3)) -> [bool; 3] {
+        let (lo, hi) = shell;
+        let tan = self.motion.tilt.tan().abs();
+        let cos = self.motion.tilt.cos();
+        let half = 0.5 * self.sigma;
+        // Inside the pan the bottom is at most R tan γ above z = 0; a centre touches it
+        // at most σ/(2 cos γ) above that.
+        let bottom = lo.z <= self.radius * tan + half / cos;
+        let far = DVec3::new(lo.x.abs().max(hi.x.abs()), lo.y.abs().max(hi.y.abs()), 0.0).length();
+        let side = far >= self.radius - half - self.motion.orbit;
+        let lid = self
+            .lid
+            .is_some_and(|h| hi.z >= (h - half) * cos - self.radius * tan - half);
+        [bottom, side, lid]
+    }
+}
+
+impl Walls for PanWalls {
+    fn predict(
+        &self,
+        p: &Particle,
+        shell: (DVec3, DVec3),
+        now: f64,
+        horizon: f64,
+    ) -> Option<(f64, u8)> {
+        let [bottom, side, lid] = self.reach(shell);
+        let (tol, window) = (self.search.tol, self.search.window);
+        let half = 0.5 * self.sigma;
+        let mut best = None;
+        if bottom {
+            let r = sphere_plane_time(
+                &self.motion,
+                p.pos,
+                p.vel,
+                self.g,
+                now,
+                1.0,
+                half,
+                horizon,
+                window,
+                tol,
+            );
+            best = earliest(best, self.search.record(r, BOTTOM));
+        }
+        let horizon = best.map_or(horizon, |b: (f64, u8)| b.0);
+        if side {
+            let r = sphere_cylinder_time(
+                &self.motion,
+                p.pos,
+                p.vel,
+                now,
+                self.radius - half,
+                horizon,
+                window,
+                tol,
+            );
+            best = earliest(best, self.search.record(r, SIDE));
+        }
+        if let (true, Some(h)) = (lid, self.lid) {
+            let horizon = best.map_or(horizon, |b: (f64, u8)| b.0);
+            let r = sphere_plane_time(
+                &self.motion,
+                p.pos,
+                p.vel,
+                self.g,
+                now,
+                -1.0,
+                h - half,
+                horizon,
+                window,
+                tol,
+            );
+            best = earliest(best, self.search.record(r, LID));
+        }
+        best
+    }
+
+    fn collide(&self, p: &mut Particle, spin: &mut DVec3, wall: u8, now: f64) -> Option<WallHit> {
+        let half = 0.5 * self.sigma;
+        let (n, _) = self.motion.normal(now);
+        let v0 = p.vel;
+        match wall {
+            BOTTOM => {
+                let u = self.motion.velocity_at(p.pos - half * n, now);
+                p.vel = bottom_bounce(p.vel, u, n, &self.bottom_law)?;
+            }
+            SIDE | LID => {
+                // Unit normal from the centre towards the wall.
+                let out = if wall == SIDE {
+                    let (c, _) = self.motion.point(now);
+                    (p.pos - c).truncate().extend(0.0).normalize()
+                } else {
+                    n
+                };
+                let u = self.motion.velocity_at(p.pos + half * out, now);
+                if (p.vel - u).dot(out) <= 0.0 {
+                    return None;
+                }
+                let (dv, dw) = walton_wall(
+                    out,
+                    p.vel,
+                    *spin,
+                    u,
+                    self.sigma,
+                    self.wall_restitution,
+                    self.wall_tangential,
+                );
+                p.vel += dv;
+                *spin += dw;
+            }
+            _ => return None,
+        }
+        Some(WallHit {
+            wall,
+            dv: p.vel - v0,
+        })
+    }
+
+    fn mean_iterations(&self) -> f64 {
+        self.search.mean()
+    }
+}

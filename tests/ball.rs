@@ -1,0 +1,127 @@
+//! One ball on a vibrated plate (issue 3): impact times against an independent
+//! computation, and the period-doubling of the bouncing-ball map at e = 0.5.
+
+use std::f64::consts::PI;
+
+use panflow::collide::restitution::{Constant, RestitutionLaw};
+use panflow::scene::ball::{self, Ball};
+use panflow::scene::motion::PlateMotion;
+
+const G: f64 = 9.81;
+const SIGMA: f64 = 0.01;
+const F: f64 = 20.0;
+
+fn setup(gamma: f64, e: f64, height: f64) -> Ball {
+    let omega = 2.0 * PI * F;
+    Ball {
+        sigma: SIGMA,
+        g: G,
+        plate: PlateMotion {
+            amplitude: gamma * G / (omega * omega),
+            omega,
+            phase: 0.0,
+        },
+        law: RestitutionLaw::Constant(Constant(e)),
+        height,
+        velocity: 0.0,
+        root_tolerance: 1e-12,
+    }
+}
+
+/// Times of the first `count` plate impacts.
+fn impacts(b: &Ball, count: usize) -> Vec<f64> {
+    let mut e = ball::engine(b).unwrap();
+    e.enable_wall_log();
+    let mut out = Vec::new();
+    while out.len() < count {
+        e.run_until(f64::INFINITY, 1000);
+        out.extend(e.drain_wall_log().into_iter().map(|(t, _, _)| t));
+        assert!(e.counters().events < 50_000_000, "runaway");
+    }
+    out.truncate(count);
+    out
+}
+
+/// First root of the free fall onto the plate, by a fine scan and bisection to the last
+/// bit: independent of the engine's derivative-bound stepping.
+fn reference_first_impact(b: &Ball) -> f64 {
+    let gap = |t: f64| {
+        b.height - 0.5 * G * t * t - 0.5 * SIGMA - b.plate.amplitude * (b.plate.omega * t).sin()
+    };
+    let mut t = 0.0;
+    let dt = 1e-5;
+    while gap(t + dt) > 0.0 {
+        t += dt;
+    }
+    let (mut lo, mut hi) = (t, t + dt);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if gap(mid) > 0.0 { lo = mid } else { hi = mid }
+    }
+    0.5 * (lo + hi)
+}
+
+#[test]
+fn impact_time_matches_an_independent_computation() {
+    for (gamma, height) in [(1.3, 0.05), (3.0, 0.021), (0.5, 0.2)] {
+        let b = setup(gamma, 0.5, height);
+        let t = impacts(&b, 1)[0];
+        let reference = reference_first_impact(&b);
+        let rel = (t - reference).abs() / reference;
+        eprintln!("Γ = {gamma}: impact {t:.15} vs {reference:.15}, relative {rel:.1e}");
+        assert!(rel < 1e-12, "relative error {rel:e}");
+        assert!(
+            t <= reference + 1e-15,
+            "the contact must not be reported late"
+        );
+    }
+}
+
+/// Flight times between impacts, in plate periods, after a transient. The ball starts
+/// near the period-1 orbit (from arbitrary heights a ball at small Γ can also chatter
+/// down onto the plate, a different attractor): take-off speed `gT/2` at the phase
+/// `cos φ* = π(1−e)/((1+e)Γ)` that restitutes it, with the plate decelerating.
+fn flights(gamma: f64, skip: usize, keep: usize) -> Vec<f64> {
+    let e = 0.5;
+    let mut b = setup(gamma, e, 0.0);
+    let phase = (PI * (1.0 - e) / ((1.0 + e) * gamma)).min(1.0).acos();
+    b.plate.phase = phase;
+    b.height = b.plate.amplitude * phase.sin() + 0.5 * SIGMA + 1e-9;
+    b.velocity = 0.5 * G / F * 1.01;
+    let t = impacts(&b, skip + keep + 1);
+    t.windows(2).skip(skip).map(|w| (w[1] - w[0]) * F).collect()
+}
+
+fn gamma_bounds(e: f64) -> (f64, f64) {
+    let g1 = PI * (1.0 - e) / (1.0 + e);
+    let g2 = (g1 * g1 + 4.0 * (1.0 + e * e).powi(2) / (1.0 + e).powi(4)).sqrt();
+    (g1, g2)
+}
+
+#[test]
+fn period_one_orbit_is_stable_between_gamma1_and_gamma2() {
+    let (g1, g2) = gamma_bounds(0.5);
+    for gamma in [g1 + 0.1 * (g2 - g1), 0.5 * (g1 + g2), g2 - 0.03 * (g2 - g1)] {
+        let f = flights(gamma, 400, 50);
+        let worst = f.iter().map(|x| (x - 1.0).abs()).fold(0.0, f64::max);
+        eprintln!(
+            "Γ = {gamma:.4} (Γ₁ = {g1:.4}, Γ₂ = {g2:.4}): flight times within {worst:.1e} of one period"
+        );
+        assert!(worst < 1e-6, "not period 1 at Γ = {gamma}: {:?}", &f[..4]);
+    }
+}
+
+#[test]
+fn period_two_just_above_gamma2() {
+    let (_, g2) = gamma_bounds(0.5);
+    let gamma = g2 * 1.03;
+    let f = flights(gamma, 2000, 40);
+    // Alternating flights, summing to two periods, repeating every second impact.
+    let split = (f[0] - f[1]).abs();
+    eprintln!("Γ = {gamma:.4}: flights {:.6}, {:.6} periods", f[0], f[1]);
+    assert!(split > 1e-2, "no period doubling: {:?}", &f[..4]);
+    for w in f.windows(3) {
+        assert!((w[0] - w[2]).abs() < 1e-6, "not period 2: {w:?}");
+        assert!((w[0] + w[1] - 2.0).abs() < 1e-6);
+    }
+}
