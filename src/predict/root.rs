@@ -48,9 +48,8 @@ pub fn earliest_root(f: impl Fn(f64) -> (f64, f64), m2: f64, horizon: f64, tol: 
         // At an exact tangency (F = F' = 0) the bound allows no step; a step far below the
         // tolerance's time scale moves on without being able to skip a crossing root.
         let floor = 1e-15 * (1.0 + t);
-        if !(step > floor) {
-            step = floor;
-        }
+        // `max` also replaces a NaN step (0/0 at the tangency) by the floor.
+        step = step.max(floor);
         t += step;
         if t > horizon {
             return RootSearch::None { iterations };
