@@ -2,6 +2,13 @@
 //! velocity `u` is reflected and scaled, `v_rel' = e(|u|)[u − 2(u·n)n]`, with `e` of Eq. 7
 //! evaluated at `|u|` (ε = 0.8); spin is unchanged. The scaling of all three components
 //! is what entrains particles to the moving bottom.
+//!
+//! Because `e` is taken at the full speed `|u|`, a sphere sliding along the moving bottom
+//! loses normal speed geometrically and would collapse onto it (infinitely many bounces
+//! in finite time). The TC model of Luding & McNamara (1998), in its floor form, removes
+//! that: bounces whose normal speed is below `elastic_below = g t_c/2` (flights shorter
+//! than `t_c`) reflect the normal component elastically; the tangential part is still
+//! scaled by `e`, so entrainment is kept.
 
 use glam::DVec3;
 
@@ -16,6 +23,7 @@ pub fn bottom_bounce(
     u_wall: DVec3,
     n: DVec3,
     law: &impl NormalRestitution,
+    elastic_below: f64,
 ) -> Option<DVec3> {
     let u = v - u_wall;
     let un = u.dot(n);
@@ -23,7 +31,8 @@ pub fn bottom_bounce(
         return None;
     }
     let e = law.e(u.length());
-    Some(u_wall + e * (u - 2.0 * un * n))
+    let e_normal = if -un < elastic_below { 1.0 } else { e };
+    Some(u_wall + e * (u - un * n) - e_normal * un * n)
 }
 
 #[cfg(test)]
@@ -36,11 +45,30 @@ mod tests {
         let n = DVec3::Z;
         let wall = DVec3::new(0.3, 0.0, 0.1);
         let v = DVec3::new(1.0, 0.5, -2.0);
-        let out = bottom_bounce(v, wall, n, &Constant(0.8)).unwrap();
+        let out = bottom_bounce(v, wall, n, &Constant(0.8), 0.0).unwrap();
         let u = v - wall;
         let expect = wall + 0.8 * DVec3::new(u.x, u.y, -u.z);
         assert!((out - expect).length() < 1e-15);
         // Receding: nothing happens.
-        assert!(bottom_bounce(DVec3::new(0.0, 0.0, 1.0), DVec3::ZERO, n, &Constant(0.8)).is_none());
+        assert!(
+            bottom_bounce(
+                DVec3::new(0.0, 0.0, 1.0),
+                DVec3::ZERO,
+                n,
+                &Constant(0.8),
+                0.0
+            )
+            .is_none()
+        );
+        // A slow normal impact under the TC speed is elastic in the normal direction.
+        let slow = bottom_bounce(
+            DVec3::new(1.0, 0.0, -1e-5),
+            DVec3::ZERO,
+            n,
+            &Constant(0.8),
+            1e-4,
+        )
+        .unwrap();
+        assert!((slow - DVec3::new(0.8, 0.0, 1e-5)).length() < 1e-15);
     }
 }

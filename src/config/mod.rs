@@ -14,14 +14,17 @@ pub use validate::validate;
 
 use crate::engine::EngineKind;
 
-/// The box example compiled into the binary (the default scene until the pan lands).
-pub const DEFAULT_CONFIG: &str = include_str!("../../configs/box.toml");
+/// The paper's toroidal state point (f = 25.5 Hz, α = 144°), compiled into the binary:
+/// what `panflow run` runs without a config.
+pub const DEFAULT_CONFIG: &str = include_str!("../../configs/paper.toml");
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SceneKind {
     /// Periodic cube of hard spheres, reduced units σ = m = kT = 1.
     Box,
+    /// The vibrated, tilted, precessing pan of Baran et al. (2007), SI units.
+    Pan,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -38,6 +41,8 @@ pub enum CollisionModel {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum InitKind {
+    /// Pan: spheres placed on a lattice above the bottom, released, settled in the pan at rest.
+    Pour,
     Fcc,
     Random,
     File,
@@ -51,6 +56,8 @@ pub struct Config {
     pub particles: ParticlesConfig,
     #[serde(rename = "box")]
     pub box_: BoxConfig,
+    pub pan: PanConfig,
+    pub forcing: ForcingConfig,
     pub collisions: CollisionConfig,
     pub engine: EngineConfig,
     pub init: InitConfig,
@@ -77,6 +84,58 @@ pub struct RunConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct ParticlesConfig {
     pub n: usize,
+    /// Diameter σ in metres (pan; the box is in units of σ).
+    pub diameter: f64,
+    /// Mass in kilograms (pan).
+    pub mass: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PanConfig {
+    /// R/σ.
+    pub radius_over_sigma: f64,
+    /// Tilt γ of the pan normal, degrees.
+    pub tilt_deg: f64,
+    /// A_c/σ, radius of the orbit of the pan centre.
+    pub orbit_over_sigma: f64,
+    /// Lid height above the bottom along the normal, metres; 0: open pan.
+    pub lid_height: f64,
+    /// Φ used to define the layer depth H = Nσ³/(6ΦR²) (for h₀ = 0.75 H).
+    pub volume_fraction: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ForcingConfig {
+    /// f in Hz (ω = 2πf).
+    pub frequency_hz: f64,
+    /// Phase shift α_xz between orbit and precession, degrees.
+    pub alpha_deg: f64,
+    /// g in m/s².
+    pub gravity: f64,
+}
+
+impl Default for PanConfig {
+    fn default() -> Self {
+        PanConfig {
+            radius_over_sigma: 12.5,
+            tilt_deg: 1.5,
+            orbit_over_sigma: 0.5,
+            lid_height: 0.0,
+            volume_fraction: 0.58,
+        }
+    }
+}
+
+impl Default for ForcingConfig {
+    fn default() -> Self {
+        ForcingConfig {
+            frequency_hz: 25.5,
+            alpha_deg: 144.0,
+            gravity: 9.81,
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -90,8 +149,18 @@ pub struct BoxConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct CollisionConfig {
     pub model: CollisionModel,
-    /// Constant normal restitution `e` (1: elastic).
+    /// Constant normal restitution `e` of the box (1: elastic).
     pub restitution: f64,
+    /// ε of Eq. 7 for particle–particle collisions (pan).
+    pub epsilon: f64,
+    /// ε of Eq. 7 for the bottom's one-parameter law, evaluated at |u| (pan).
+    pub bottom_epsilon: f64,
+    /// Normal restitution against the side wall and lid (pan).
+    pub wall_restitution: f64,
+    /// TC model time t_c (s): bottom bounces with normal speed below g·t_c/2 are elastic
+    /// in the normal direction (0: off). A numerical regularisation, not in the paper: it
+    /// stops spheres sliding on the bottom from collapsing onto it.
+    pub tc_time: f64,
     /// Friction coefficient of the Walton model.
     pub mu: f64,
     /// Rolling tangential restitution `β₀` (Walton), or the constant `β` (rough).
@@ -110,6 +179,9 @@ pub struct EngineConfig {
     pub bucket_width: f64,
     /// Target events per bucket when the width is chosen or re-tuned.
     pub events_per_bucket: f64,
+    /// Contact tolerance of the moving-wall root search, in σ: a wall contact is reported
+    /// at most this far before it happens, never after.
+    pub root_tolerance: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -120,15 +192,19 @@ pub struct InitConfig {
     pub file: String,
     /// Lubachevsky–Stillinger growth rate of the diameter, σ per τ, for `kind = "random"`.
     pub compress_rate: f64,
+    /// Pan: seconds the poured bed settles in the pan at rest before the forcing starts.
+    pub settle_time: f64,
 }
 
 impl Default for Config {
     fn default() -> Self {
         Config {
-            scene: SceneKind::Box,
+            scene: SceneKind::Pan,
             run: RunConfig::default(),
             particles: ParticlesConfig::default(),
             box_: BoxConfig::default(),
+            pan: PanConfig::default(),
+            forcing: ForcingConfig::default(),
             collisions: CollisionConfig::default(),
             engine: EngineConfig::default(),
             init: InitConfig::default(),
@@ -151,7 +227,11 @@ impl Default for RunConfig {
 
 impl Default for ParticlesConfig {
     fn default() -> Self {
-        ParticlesConfig { n: 2175 }
+        ParticlesConfig {
+            n: 2175,
+            diameter: 0.0115,
+            mass: 0.0009,
+        }
     }
 }
 
@@ -168,6 +248,10 @@ impl Default for CollisionConfig {
         CollisionConfig {
             model: CollisionModel::Walton,
             restitution: 1.0,
+            epsilon: 0.6,
+            bottom_epsilon: 0.8,
+            wall_restitution: 1.0,
+            tc_time: 1e-4,
             mu: 0.5,
             beta0: 0.35,
         }
@@ -182,6 +266,7 @@ impl Default for EngineConfig {
             n_buckets: 0,
             bucket_width: 0.0,
             events_per_bucket: 2.0,
+            root_tolerance: 1e-12,
         }
     }
 }
@@ -189,9 +274,10 @@ impl Default for EngineConfig {
 impl Default for InitConfig {
     fn default() -> Self {
         InitConfig {
-            kind: InitKind::Fcc,
+            kind: InitKind::Pour,
             file: String::new(),
             compress_rate: 0.02,
+            settle_time: 0.0,
         }
     }
 }

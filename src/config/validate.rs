@@ -2,7 +2,7 @@
 
 use anyhow::{Result, bail};
 
-use super::{Config, InitKind};
+use super::{Config, InitKind, SceneKind};
 
 fn finite_in(name: &str, v: f64, lo: f64, hi: f64, lo_open: bool, hi_open: bool) -> Result<()> {
     let ok_lo = if lo_open { v > lo } else { v >= lo };
@@ -111,6 +111,139 @@ pub fn validate(c: &Config) -> Result<()> {
         bail!(
             "config field `init.file` must name an extended XYZ file when `init.kind = \"file\"`"
         );
+    }
+    finite_in(
+        "collisions.tc_time",
+        c.collisions.tc_time,
+        0.0,
+        1.0,
+        false,
+        false,
+    )?;
+    finite_in(
+        "init.settle_time",
+        c.init.settle_time,
+        0.0,
+        1e6,
+        false,
+        false,
+    )?;
+    finite_in(
+        "engine.root_tolerance",
+        c.engine.root_tolerance,
+        1e-15,
+        1e-3,
+        false,
+        false,
+    )?;
+    finite_in(
+        "particles.diameter",
+        c.particles.diameter,
+        0.0,
+        1e3,
+        true,
+        false,
+    )?;
+    finite_in("particles.mass", c.particles.mass, 0.0, 1e6, true, false)?;
+    finite_in(
+        "collisions.epsilon",
+        c.collisions.epsilon,
+        0.0,
+        1.0,
+        false,
+        false,
+    )?;
+    finite_in(
+        "collisions.bottom_epsilon",
+        c.collisions.bottom_epsilon,
+        0.0,
+        1.0,
+        false,
+        false,
+    )?;
+    finite_in(
+        "collisions.wall_restitution",
+        c.collisions.wall_restitution,
+        0.0,
+        1.0,
+        false,
+        false,
+    )?;
+    finite_in(
+        "pan.radius_over_sigma",
+        c.pan.radius_over_sigma,
+        1.0,
+        1e4,
+        false,
+        false,
+    )?;
+    finite_in("pan.tilt_deg", c.pan.tilt_deg, 0.0, 45.0, false, true)?;
+    finite_in(
+        "pan.orbit_over_sigma",
+        c.pan.orbit_over_sigma,
+        0.0,
+        1e3,
+        false,
+        false,
+    )?;
+    finite_in("pan.lid_height", c.pan.lid_height, 0.0, 1e3, false, false)?;
+    finite_in(
+        "pan.volume_fraction",
+        c.pan.volume_fraction,
+        0.0,
+        0.74,
+        true,
+        false,
+    )?;
+    finite_in(
+        "forcing.frequency_hz",
+        c.forcing.frequency_hz,
+        0.0,
+        1e5,
+        false,
+        false,
+    )?;
+    finite_in(
+        "forcing.alpha_deg",
+        c.forcing.alpha_deg,
+        -360.0,
+        720.0,
+        false,
+        false,
+    )?;
+    finite_in("forcing.gravity", c.forcing.gravity, 0.0, 1e4, true, false)?;
+    match c.scene {
+        SceneKind::Box if c.init.kind == InitKind::Pour => {
+            bail!(
+                "config field `init.kind` = \"pour\" is for the pan; the box takes fcc, random or file"
+            )
+        }
+        SceneKind::Pan if matches!(c.init.kind, InitKind::Fcc | InitKind::Random) => {
+            bail!("config field `init.kind` must be \"pour\" or \"file\" for the pan")
+        }
+        SceneKind::Pan if c.pan.lid_height > 0.0 => {
+            let sigma = c.particles.diameter;
+            if c.pan.lid_height < 2.0 * sigma {
+                bail!(
+                    "config field `pan.lid_height` = {} m is below two diameters ({} m)",
+                    c.pan.lid_height,
+                    2.0 * sigma
+                );
+            }
+            // Random close packing bounds what can fit below a lid.
+            let r = c.pan.radius_over_sigma * sigma;
+            let capacity = 0.64 * (r - 0.5 * sigma).powi(2) * (c.pan.lid_height - sigma)
+                / (sigma.powi(3) / 6.0);
+            if (c.particles.n as f64) > capacity {
+                bail!(
+                    "config field `particles.n` = {} cannot fit below the lid (`pan.lid_height` = {} m holds at most {:.0})",
+                    c.particles.n,
+                    c.pan.lid_height,
+                    capacity
+                );
+            }
+        }
+        _ => {}
     }
     Ok(())
 }

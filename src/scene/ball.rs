@@ -35,6 +35,7 @@ pub fn engine(b: &Ball) -> Result<BallEngine, String> {
         sigma: b.sigma,
         g: b.g,
         law: b.law,
+        elastic_below: 0.0,
         search: Search::new(b.root_tolerance * b.sigma, 0.25 * period),
     };
     // A single cell, unbounded on every side: one particle needs no neighbours.

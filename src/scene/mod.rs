@@ -3,5 +3,6 @@
 pub mod ball;
 pub mod init;
 pub mod motion;
+pub mod pan;
 pub mod periodic_box;
 pub mod walls;

@@ -48,6 +48,7 @@ pub fn initial_state(cfg: &Config) -> Result<(Vec<State>, f64)> {
             )?;
             Ok((s, l))
         }
+        InitKind::Pour => bail!("the box starts from fcc, random or file"),
         InitKind::File => {
             let f = xyz::read(std::path::Path::new(&cfg.init.file))?;
             let l = f

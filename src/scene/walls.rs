@@ -78,6 +78,8 @@ pub struct PlateWalls {
     pub sigma: f64,
     pub g: f64,
     pub law: RestitutionLaw,
+    /// TC speed `g t_c / 2` (0: off).
+    pub elastic_below: f64,
     pub search: Search,
 }
 
@@ -113,7 +115,7 @@ impl Walls for PlateWalls {
             return None;
         }
         let (_, u) = self.motion.point(now);
-        let v = bottom_bounce(p.vel, u, DVec3::Z, &self.law)?;
+        let v = bottom_bounce(p.vel, u, DVec3::Z, &self.law, self.elastic_below)?;
         let dv = v - p.vel;
         p.vel = v;
         Some(WallHit { wall, dv })
@@ -133,6 +135,8 @@ pub struct PanWalls {
     pub sigma: f64,
     pub g: f64,
     pub bottom_law: RestitutionLaw,
+    /// TC speed `g t_c / 2` of the bottom law (0: off).
+    pub elastic_below: f64,
     pub wall_restitution: f64,
     pub wall_tangential: Tangential,
     /// Lid distance above the bottom along the normal, if closed.
@@ -227,7 +231,7 @@ impl Walls for PanWalls {
         match wall {
             BOTTOM => {
                 let u = self.motion.velocity_at(p.pos - half * n, now);
-                p.vel = bottom_bounce(p.vel, u, n, &self.bottom_law)?;
+                p.vel = bottom_bounce(p.vel, u, n, &self.bottom_law, self.elastic_below)?;
             }
             SIDE | LID => {
                 // Unit normal from the centre towards the wall.

@@ -1,5 +1,7 @@
 //! One state point from a config: build the scene, run, observe, write the outputs.
 
+mod pan;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -42,6 +44,7 @@ pub fn run(cfg: &Config, out: &Path) -> Result<RunOutput> {
     std::fs::write(out.join("config.toml"), cfg.to_toml())?;
     let summary = match cfg.scene {
         SceneKind::Box => run_box(cfg, out)?,
+        SceneKind::Pan => pan::run_pan(cfg, out)?,
     };
     std::fs::write(
         out.join("summary.json"),
@@ -189,20 +192,12 @@ fn box_with<P: PairLaw>(
     let cpu = resources::cpu_seconds() - cpu0;
 
     let engine_bytes = e.bytes();
-    e.sync_all();
-    let final_states = e.states_at(e.time());
-    let overlap_max = e.counters().overlap_max.max(e.overlap_scan());
-    let hash = state_hash(&final_states);
-    let final_path = out.join("final_state.xyz");
-    xyz::write(
-        &final_path,
-        &xyz::Frame {
-            states: final_states,
-            radius: 0.5 * SIGMA,
-            time: e.time(),
-            lattice: Some(glam::DVec3::splat(length)),
-            pbc: [true; 3],
-        },
+    let (hash, final_path, overlap_max) = write_final_state(
+        &mut e,
+        out,
+        0.5 * SIGMA,
+        Some(glam::DVec3::splat(length)),
+        [true; 3],
     )?;
     let c = e.counters();
     let (kt_end, ktr_end) = temperatures(&e);
@@ -259,6 +254,33 @@ fn box_with<P: PairLaw>(
     Ok(summary)
 }
 
+/// Bring every particle to the end time, write `final_state.xyz` (full precision) and
+/// return the state hash, the file and the deepest overlap seen (in contact diameters).
+pub fn write_final_state<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine::Walls>(
+    e: &mut Engine<F, P, W>,
+    out: &Path,
+    radius: f64,
+    lattice: Option<glam::DVec3>,
+    pbc: [bool; 3],
+) -> Result<(String, PathBuf, f64)> {
+    e.sync_all();
+    let states = e.states_at(e.time());
+    let overlap_max = e.counters().overlap_max.max(e.overlap_scan());
+    let hash = state_hash(&states);
+    let path = out.join("final_state.xyz");
+    xyz::write(
+        &path,
+        &xyz::Frame {
+            states,
+            radius,
+            time: e.time(),
+            lattice,
+            pbc,
+        },
+    )?;
+    Ok((hash, path, overlap_max))
+}
+
 /// Kinetic energy, translational plus rotational, per unit mass.
 fn total_energy<P: PairLaw>(e: &Engine<Straight, P, NoWalls>) -> f64 {
     let (tr, rot) = e.kinetic_energy();
@@ -279,6 +301,23 @@ pub fn human_summary(s: &Value) -> String {
         f("collisions_per_cpu_second") / 1e6,
         f("overlap_max"),
     );
+    if s["scene"] == "pan" {
+        let m = |k: &str, q: &str| s[k][q].as_f64().unwrap_or(f64::NAN);
+        out += &format!(
+            "\n  f = {} Hz, α = {}°: state {}; ω_t = {:.4} ± {:.4} rad/s, ω_r = {:.4} ± {:.4} rad/s; bed height {:.2} σ; {} wall collisions, {} escapes; {:.2} M events/CPU-s",
+            s["frequency_hz"],
+            s["alpha_deg"],
+            s["state"].as_str().unwrap_or("?"),
+            m("omega_t", "mean"),
+            m("omega_t", "stderr"),
+            m("omega_r", "mean"),
+            m("omega_r", "stderr"),
+            f("bed_height_mean_over_sigma"),
+            s["wall_collisions"],
+            s["escapes"],
+            f("events_per_cpu_second") / 1e6,
+        );
+    }
     if s["scene"] == "box" {
         out += &format!(
             "\n  Z = {:.5} ± {:.5} (Hansen-Goos {:.5}); collision rate {:.4} ± {:.4} (Enskog {:.4}); kT = {:.6}, kT_rot = {:.6}",

@@ -1,0 +1,188 @@
+//! One state point of the pan: settle, drive for `run.equilibrate`, then sample the flow
+//! on a fixed clock for `run.duration`, with block-average error bars.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Result, bail};
+use serde_json::{Value, json};
+
+use super::{engine_params, write_final_state};
+use crate::config::Config;
+use crate::engine::{Stop, Walls};
+use crate::io::resources;
+use crate::observe::BlockStats;
+use crate::observe::flow::{self, FlowSample};
+use crate::scene::pan::{Pan, PanEngine};
+
+/// Overlap depth (in σ) and escape depth (in σ) beyond which a pan run fails.
+pub const OVERLAP_TOLERANCE: f64 = 1e-9;
+pub const ESCAPE_TOLERANCE: f64 = 1e-9;
+
+/// Preliminary state label (issue 4 owns the classifier): toroidal when |ω_r| is beyond
+/// three standard errors and an absolute floor; gas when the bed's 95th-percentile height
+/// exceeds four layer depths; heap otherwise.
+pub const OMEGA_R_FLOOR: f64 = 0.02;
+
+fn label(omega_r: BlockStats, p95: f64, pan: &Pan) -> &'static str {
+    if p95 > 4.0 * pan.depth {
+        "gas"
+    } else if omega_r.mean.abs() > (3.0 * omega_r.stderr).max(OMEGA_R_FLOOR) {
+        if omega_r.mean > 0.0 {
+            "toroidal-outward"
+        } else {
+            "toroidal-inward"
+        }
+    } else {
+        "heap"
+    }
+}
+
+fn check_escapes(pan: &Pan, e: &PanEngine) -> Result<usize> {
+    let t = e.time();
+    let esc = flow::escapes(pan, &e.states_at(t), t, ESCAPE_TOLERANCE * pan.sigma);
+    if let Some(&(i, depth)) = esc.first() {
+        bail!(
+            "{} particle(s) outside the pan at t = {t:.6} s; particle {i} by {:.3e} σ: the run failed",
+            esc.len(),
+            depth / pan.sigma
+        );
+    }
+    Ok(0)
+}
+
+pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
+    let pan = Pan::from_config(cfg);
+    let params = engine_params(cfg);
+    let states = pan.initial_state(cfg, params)?;
+    let mut e = pan.engine(cfg, pan.motion, states, params, 0.0)?;
+    let max_events = if cfg.run.max_events == 0 {
+        u64::MAX
+    } else {
+        cfg.run.max_events
+    };
+    let wall0 = Instant::now();
+    let cpu0 = resources::cpu_seconds();
+
+    // Equilibrate, checking the container every 100 samples.
+    let dt = cfg.run.sample_every;
+    let mut t = 0.0;
+    let mut k = 0u64;
+    let mut budget_out = false;
+    while t < cfg.run.equilibrate && !budget_out {
+        t = (t + 100.0 * dt).min(cfg.run.equilibrate);
+        let left = max_events.saturating_sub(e.counters().events);
+        budget_out = left == 0 || e.run_until(t, left) == Stop::Events;
+        check_escapes(&pan, &e)?;
+    }
+
+    // Sample on the clock; blocks of equal length give the error bars.
+    let t0 = e.time();
+    let samples = (cfg.run.duration / dt).round() as u64;
+    let nb = cfg.run.blocks as u64;
+    let per_block = (samples / nb).max(1);
+    let mut block_sums: Vec<FlowSample> = Vec::new();
+    let mut acc = FlowSample::default();
+    let mut in_block = 0u64;
+    let mut all = FlowSample::default();
+    let mut taken = 0u64;
+    while k < samples && !budget_out {
+        k += 1;
+        let ts = t0 + k as f64 * dt;
+        let left = max_events.saturating_sub(e.counters().events);
+        if left == 0 || e.run_until(ts, left) == Stop::Events {
+            budget_out = true;
+            break;
+        }
+        let states = e.states_at(ts);
+        let s = flow::sample(&pan, &states, ts);
+        if k.is_multiple_of(100) {
+            let esc = flow::escapes(&pan, &states, ts, ESCAPE_TOLERANCE * pan.sigma);
+            if !esc.is_empty() {
+                check_escapes(&pan, &e)?;
+            }
+        }
+        for (a, b) in [(&mut acc, s), (&mut all, s)] {
+            a.omega_t += b.omega_t;
+            a.omega_r += b.omega_r;
+            a.height_mean += b.height_mean;
+            a.height_p95 += b.height_p95;
+            a.kinetic += b.kinetic;
+        }
+        taken += 1;
+        in_block += 1;
+        if in_block == per_block {
+            let m = in_block as f64;
+            block_sums.push(FlowSample {
+                omega_t: acc.omega_t / m,
+                omega_r: acc.omega_r / m,
+                height_mean: acc.height_mean / m,
+                height_p95: acc.height_p95 / m,
+                kinetic: acc.kinetic / m,
+            });
+            acc = FlowSample::default();
+            in_block = 0;
+        }
+    }
+    let wall = wall0.elapsed().as_secs_f64();
+    let cpu = resources::cpu_seconds() - cpu0;
+    check_escapes(&pan, &e)?;
+
+    let stats = |f: fn(&FlowSample) -> f64| {
+        BlockStats::from_blocks(&block_sums.iter().map(f).collect::<Vec<_>>())
+    };
+    let omega_t = stats(|s| s.omega_t);
+    let omega_r = stats(|s| s.omega_r);
+    let m = taken.max(1) as f64;
+    let (h_mean, h_p95, ke) = (all.height_mean / m, all.height_p95 / m, all.kinetic / m);
+    let state = label(omega_r, h_p95, &pan);
+    let (hash, final_path, overlap_max) =
+        write_final_state(&mut e, out, 0.5 * pan.sigma, None, [false; 3])?;
+    let c = e.counters();
+    let summary = json!({
+        "scene": "pan",
+        "engine": e.kind(),
+        "n": pan.n,
+        "frequency_hz": cfg.forcing.frequency_hz,
+        "alpha_deg": cfg.forcing.alpha_deg,
+        "sim_time": e.time(),
+        "events": c.events,
+        "collisions": c.collisions(),
+        "pair_collisions": c.pair,
+        "wall_collisions": c.wall,
+        "shell_rebuilds": c.shell,
+        "wall_rechecks": c.wall_rechecks,
+        "stale_pops": c.stale,
+        "stale_fallbacks": c.stale_fallbacks,
+        "wall_root_iterations_mean": e.walls.mean_iterations(),
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "collisions_per_cpu_second": c.collisions() as f64 / cpu,
+        "events_per_cpu_second": c.events as f64 / cpu,
+        "overlap_max": overlap_max,
+        "overlapped_collisions": c.overlapped_collisions,
+        "escapes": 0,
+        "final_state_hash": hash,
+        "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
+        "omega_t": omega_t,
+        "omega_r": omega_r,
+        "state": state,
+        "samples": taken,
+        "bed_height_mean_over_sigma": h_mean / pan.sigma,
+        "bed_height_p95_over_sigma": h_p95 / pan.sigma,
+        "layer_depth_over_sigma": pan.depth / pan.sigma,
+        "kinetic_energy": ke,
+        "truncated_by_max_events": budget_out,
+        "peak_rss_bytes": resources::peak_rss_bytes(),
+    });
+    if overlap_max > OVERLAP_TOLERANCE {
+        std::fs::write(
+            out.join("summary.json"),
+            serde_json::to_string_pretty(&summary)? + "\n",
+        )?;
+        bail!(
+            "overlap of {overlap_max:.3e} σ exceeds the tolerance {OVERLAP_TOLERANCE:e}: the run failed (summary written)"
+        );
+    }
+    Ok(summary)
+}

@@ -1,0 +1,217 @@
+//! The pan of Baran et al. (2007): N rough spheres under gravity in a flat-bottomed
+//! cylinder of radius R whose centre orbits with amplitude A_c while its normal precesses
+//! at tilt γ with phase shift α, both at ω = 2πf (design.md §1, Table I).
+
+use anyhow::{Context, Result, bail};
+use glam::DVec3;
+
+use super::init::{self, Rand};
+use super::motion::PanMotion;
+use super::walls::{PanWalls, Search};
+use crate::collide::Tangential;
+use crate::collide::restitution::{RestitutionLaw, VelocityDependent};
+use crate::config::{Config, InitKind};
+use crate::engine::{Engine, EngineParams, Geometry, Gravity, Rough, State};
+use crate::io::xyz;
+use crate::predict::motion::WallMotion;
+
+pub type PanLaw = Rough<VelocityDependent>;
+pub type PanEngine = Engine<Gravity, PanLaw, PanWalls>;
+
+/// Everything about the pan that does not change during a run.
+#[derive(Clone, Debug)]
+pub struct Pan {
+    pub n: usize,
+    pub sigma: f64,
+    pub mass: f64,
+    pub g: f64,
+    pub radius: f64,
+    /// Layer depth H = Nσ³/(6ΦR²) (the paper's definition; H/σ = 4.0 for Table I).
+    pub depth: f64,
+    pub motion: PanMotion,
+    pub lid: Option<f64>,
+    pub frequency: f64,
+}
+
+impl Pan {
+    pub fn from_config(cfg: &Config) -> Pan {
+        let sigma = cfg.particles.diameter;
+        let radius = cfg.pan.radius_over_sigma * sigma;
+        let n = cfg.particles.n;
+        let omega = std::f64::consts::TAU * cfg.forcing.frequency_hz;
+        Pan {
+            n,
+            sigma,
+            mass: cfg.particles.mass,
+            g: cfg.forcing.gravity,
+            radius,
+            depth: n as f64 * sigma.powi(3) / (6.0 * cfg.pan.volume_fraction * radius * radius),
+            motion: PanMotion {
+                orbit: cfg.pan.orbit_over_sigma * sigma,
+                tilt: cfg.pan.tilt_deg.to_radians(),
+                omega,
+                alpha: cfg.forcing.alpha_deg.to_radians(),
+            },
+            lid: (cfg.pan.lid_height > 0.0).then_some(cfg.pan.lid_height),
+            frequency: cfg.forcing.frequency_hz,
+        }
+    }
+
+    /// The particle–particle law: Walton with Eq. 7 (ε = `collisions.epsilon`).
+    pub fn law(&self, cfg: &Config) -> PanLaw {
+        Rough {
+            sigma: self.sigma,
+            restitution: VelocityDependent::new(cfg.collisions.epsilon, self.g, self.sigma),
+            tangential: Tangential::Coulomb {
+                mu: cfg.collisions.mu,
+                beta0: cfg.collisions.beta0,
+            },
+        }
+    }
+
+    pub fn walls(&self, cfg: &Config, motion: PanMotion) -> PanWalls {
+        // A quarter period per search window keeps the derivative bounds tight; a pan at
+        // rest has no time scale of its own, so one free-fall time over σ stands in.
+        let window = if motion.omega > 0.0 {
+            0.25 / self.frequency
+        } else {
+            (2.0 * self.sigma / self.g).sqrt()
+        };
+        PanWalls {
+            motion,
+            radius: self.radius,
+            sigma: self.sigma,
+            g: self.g,
+            bottom_law: RestitutionLaw::Velocity(VelocityDependent::new(
+                cfg.collisions.bottom_epsilon,
+                self.g,
+                self.sigma,
+            )),
+            elastic_below: 0.5 * self.g * cfg.collisions.tc_time,
+            wall_restitution: cfg.collisions.wall_restitution,
+            wall_tangential: Tangential::Coulomb {
+                mu: cfg.collisions.mu,
+                beta0: cfg.collisions.beta0,
+            },
+            lid: self.lid,
+            search: Search::new(cfg.engine.root_tolerance * self.sigma, window),
+        }
+    }
+
+    /// The grid covers the swept volume horizontally; its top layer is unbounded, so an
+    /// open pan needs no ceiling.
+    pub fn geometry(&self) -> Geometry {
+        let reach = self.radius + self.motion.orbit + self.sigma;
+        let bottom = -(self.radius * self.motion.tilt.tan() + self.sigma);
+        let top = self.lid.unwrap_or(3.0 * self.depth).max(4.0 * self.sigma);
+        Geometry {
+            origin: DVec3::new(-reach, -reach, bottom),
+            extent: DVec3::new(2.0 * reach, 2.0 * reach, top - bottom),
+            periodic: [false; 3],
+        }
+    }
+
+    /// An engine with the given wall motion whose clock starts at `t0`.
+    pub fn engine(
+        &self,
+        cfg: &Config,
+        motion: PanMotion,
+        states: Vec<State>,
+        params: EngineParams,
+        t0: f64,
+    ) -> Result<PanEngine> {
+        Engine::new(
+            Gravity { g: self.g },
+            self.law(cfg),
+            self.walls(cfg, motion),
+            self.geometry(),
+            states,
+            t0,
+            params,
+        )
+        .map_err(anyhow::Error::msg)
+    }
+
+    /// The pan standing still in its t = 0 pose (for settling and for conservation tests).
+    pub fn at_rest(&self) -> PanMotion {
+        PanMotion {
+            omega: 0.0,
+            alpha: self.motion.alpha,
+            ..self.motion
+        }
+    }
+
+    /// Spheres on a square lattice (spacing 1.05σ, alternate layers offset) inside the pan
+    /// above the highest point of the bottom, with small random velocities.
+    pub fn pour(&self, r: &mut Rand) -> Result<Vec<State>> {
+        let a = 1.05 * self.sigma;
+        let (c, _) = self.at_rest().point(0.0);
+        let inner = self.radius - 0.55 * self.sigma;
+        let z0 = self.radius * self.motion.tilt.tan() + self.sigma;
+        let v0 = 0.05 * (self.g * self.sigma).sqrt();
+        let k = (inner / a).ceil() as i64;
+        let mut out = Vec::with_capacity(self.n);
+        for layer in 0.. {
+            let off = if layer % 2 == 1 { 0.5 * a } else { 0.0 };
+            let before = out.len();
+            for i in -k..=k {
+                for j in -k..=k {
+                    let (x, y) = (i as f64 * a + off, j as f64 * a + off);
+                    if x * x + y * y > inner * inner || out.len() == self.n {
+                        continue;
+                    }
+                    let pos = DVec3::new(c.x + x, c.y + y, z0 + layer as f64 * a);
+                    let vel = DVec3::new(init::normal(r), init::normal(r), init::normal(r)) * v0;
+                    out.push(State {
+                        pos,
+                        vel,
+                        spin: DVec3::ZERO,
+                    });
+                }
+            }
+            if out.len() == self.n {
+                break;
+            }
+            if out.len() == before {
+                bail!("the pan of radius {} m holds no lattice layer", self.radius);
+            }
+            if let Some(lid) = self.lid
+                && z0 + layer as f64 * a > lid - self.sigma
+            {
+                bail!("{} spheres do not fit below the lid", self.n);
+            }
+        }
+        Ok(out)
+    }
+
+    /// The start of a run: poured and settled in the pan at rest for `init.settle_time`,
+    /// or read from `init.file`.
+    pub fn initial_state(&self, cfg: &Config, params: EngineParams) -> Result<Vec<State>> {
+        match cfg.init.kind {
+            InitKind::File => {
+                let f = xyz::read(std::path::Path::new(&cfg.init.file))?;
+                if f.states.len() != self.n {
+                    bail!(
+                        "{} holds {} particles but `particles.n` = {}",
+                        cfg.init.file,
+                        f.states.len(),
+                        self.n
+                    );
+                }
+                Ok(f.states)
+            }
+            InitKind::Pour => {
+                let mut r = init::rng(cfg.run.seed);
+                let poured = self.pour(&mut r)?;
+                let mut e = self
+                    .engine(cfg, self.at_rest(), poured, params, 0.0)
+                    .context("settling the poured bed")?;
+                e.run_until(cfg.init.settle_time, u64::MAX);
+                Ok(e.states_at(e.time()))
+            }
+            InitKind::Fcc | InitKind::Random => {
+                bail!("the pan starts from `init.kind` = \"pour\" or \"file\"")
+            }
+        }
+    }
+}

@@ -1,0 +1,133 @@
+//! The pan scene (issue 3): lazy = reference from the same start, and energy bookkeeping
+//! with every dissipation switched off and the pan at rest.
+
+use panflow::config::Config;
+use panflow::engine::{EngineKind, EngineParams, Processed};
+use panflow::scene::pan::{Pan, PanEngine};
+
+fn config(sets: &[&str]) -> Config {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/paper.toml"))
+        .unwrap();
+    Config::from_toml(
+        &text,
+        &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
+    )
+    .unwrap()
+}
+
+/// Physical events only, pairs unordered (see tests/engine_equivalence.rs).
+fn physical(e: &mut PanEngine) -> Vec<(f64, Processed)> {
+    e.take_log()
+        .into_iter()
+        .filter(|x| {
+            !matches!(
+                x.what,
+                Processed::Stale(_) | Processed::Wall(_, panflow::engine::RECHECK)
+            )
+        })
+        .map(|x| match x.what {
+            Processed::Pair(i, j) => (x.time, Processed::Pair(i.min(j), i.max(j))),
+            w => (x.time, w),
+        })
+        .collect()
+}
+
+/// Horizon as in the box: 10³ events in N = 2175 is well under one collision per sphere,
+/// so round-off growth stays far below the 1e-9 tolerance.
+#[test]
+fn lazy_and_reference_engines_agree_in_the_pan() {
+    let cfg = config(&[]);
+    let pan = Pan::from_config(&cfg);
+    let start = pan.initial_state(&cfg, EngineParams::default()).unwrap();
+    // Start from a moving bed: let it fall and hit the moving bottom first.
+    let mut warm = pan
+        .engine(&cfg, pan.motion, start, EngineParams::default(), 0.0)
+        .unwrap();
+    warm.run_until(0.05, u64::MAX);
+    let t0 = warm.time();
+    let states = warm.states_at(t0);
+    let mk = |kind| {
+        let params = EngineParams {
+            kind,
+            ..EngineParams::default()
+        };
+        let mut e = pan
+            .engine(&cfg, pan.motion, states.clone(), params, t0)
+            .unwrap();
+        e.enable_log();
+        e.run_until(f64::INFINITY, 1000);
+        e
+    };
+    let (mut lazy, mut reference) = (mk(EngineKind::Lazy), mk(EngineKind::Reference));
+    let (a, b) = (physical(&mut lazy), physical(&mut reference));
+    assert!(a.len() > 500);
+    let n = a.len().min(b.len());
+    for k in 0..n {
+        assert_eq!(a[k].1, b[k].1, "event {k} differs");
+        assert!((a[k].0 - b[k].0).abs() < 1e-12, "event {k} time");
+    }
+    let walls = a
+        .iter()
+        .filter(|x| matches!(x.1, Processed::Wall(..)))
+        .count();
+    let pairs = a
+        .iter()
+        .filter(|x| matches!(x.1, Processed::Pair(..)))
+        .count();
+    assert!(
+        walls > 50 && pairs > 50,
+        "the horizon must hold both kinds ({walls} wall, {pairs} pair)"
+    );
+    let t = lazy.time().max(reference.time());
+    let (sa, sb) = (lazy.states_at(t), reference.states_at(t));
+    let vmax = sa.iter().map(|s| s.vel.length()).fold(0.0, f64::max);
+    let length = 2.0 * pan.radius;
+    for (p, q) in sa.iter().zip(&sb) {
+        assert!((p.pos - q.pos).length() <= 1e-9 * length);
+        assert!((p.vel - q.vel).length() <= 1e-9 * vmax);
+    }
+}
+
+fn total_energy(e: &PanEngine, pan: &Pan) -> f64 {
+    let t = e.time();
+    let inertia = 0.1 * pan.mass * pan.sigma * pan.sigma;
+    e.states_at(t)
+        .iter()
+        .map(|s| {
+            0.5 * pan.mass * s.vel.length_squared()
+                + 0.5 * inertia * s.spin.length_squared()
+                + pan.mass * pan.g * s.pos.z
+        })
+        .sum()
+}
+
+/// Every restitution 1, μ = 0, pan at rest: kinetic + potential energy is conserved to
+/// 1e-9 relative over 10⁶ events.
+#[test]
+fn energy_is_conserved_without_dissipation_in_a_pan_at_rest() {
+    let cfg = config(&[
+        "forcing.frequency_hz=0",
+        "collisions.epsilon=1",
+        "collisions.bottom_epsilon=1",
+        "collisions.wall_restitution=1",
+        "collisions.mu=0",
+        "particles.n=600",
+    ]);
+    let pan = Pan::from_config(&cfg);
+    let start = pan.initial_state(&cfg, EngineParams::default()).unwrap();
+    let mut e = pan
+        .engine(&cfg, pan.motion, start, EngineParams::default(), 0.0)
+        .unwrap();
+    let e0 = total_energy(&e, &pan);
+    e.run_until(f64::INFINITY, 1_000_000);
+    let c = e.counters();
+    assert_eq!(c.events, 1_000_000);
+    assert!(c.wall > 10_000 && c.pair > 10_000, "{c:?}");
+    let drift = (total_energy(&e, &pan) - e0) / e0;
+    eprintln!(
+        "energy drift {drift:e} over {} events ({} wall, {} pair)",
+        c.events, c.wall, c.pair
+    );
+    assert!(drift.abs() < 1e-9, "energy drift {drift:e}");
+    assert!(c.overlap_max < 1e-9);
+}
