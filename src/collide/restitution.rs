@@ -25,6 +25,8 @@ pub struct VelocityDependent {
     pub epsilon: f64,
     pub v0: f64,
     b: f64,
+    /// TC speed: impacts slower than this are elastic (0: the law exactly as Eq. 7).
+    pub elastic_below: f64,
 }
 
 impl VelocityDependent {
@@ -34,6 +36,17 @@ impl VelocityDependent {
             epsilon,
             v0,
             b: (1.0 - epsilon) * v0.powf(-0.75),
+            elastic_below: 0.0,
+        }
+    }
+
+    /// The TC model in velocity form: impacts slower than `v` are elastic. Eq. 7 alone
+    /// lets slow impacts still lose `B v^{3/4}`, so a resting bed's impact times shrink
+    /// like k^{−4/3} and sum to a finite time (collapse); below `v` the law is cut to 1.
+    pub fn with_elastic_below(self, v: f64) -> Self {
+        Self {
+            elastic_below: v,
+            ..self
         }
     }
 }
@@ -41,7 +54,9 @@ impl VelocityDependent {
 impl NormalRestitution for VelocityDependent {
     #[inline]
     fn e(&self, v: f64) -> f64 {
-        if v < self.v0 {
+        if v < self.elastic_below {
+            1.0
+        } else if v < self.v0 {
             1.0 - self.b * v.powf(0.75)
         } else {
             self.epsilon

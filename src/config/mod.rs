@@ -157,9 +157,9 @@ pub struct CollisionConfig {
     pub bottom_epsilon: f64,
     /// Normal restitution against the side wall and lid (pan).
     pub wall_restitution: f64,
-    /// TC model time t_c (s): bottom bounces with normal speed below g·t_c/2 are elastic
-    /// in the normal direction (0: off). A numerical regularisation, not in the paper: it
-    /// stops spheres sliding on the bottom from collapsing onto it.
+    /// TC model time t_c (s): pair impacts and bottom bounces with normal speed below
+    /// g·t_c/2 are elastic in the normal direction (0: off). A numerical regularisation,
+    /// not in the paper: it stops a resting or sliding bed from collapsing.
     pub tc_time: f64,
     /// Friction coefficient of the Walton model.
     pub mu: f64,

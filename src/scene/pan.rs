@@ -57,11 +57,13 @@ impl Pan {
         }
     }
 
-    /// The particle–particle law: Walton with Eq. 7 (ε = `collisions.epsilon`).
+    /// The particle–particle law: Walton with Eq. 7 (ε = `collisions.epsilon`), elastic
+    /// below the TC speed g·t_c/2.
     pub fn law(&self, cfg: &Config) -> PanLaw {
         Rough {
             sigma: self.sigma,
-            restitution: VelocityDependent::new(cfg.collisions.epsilon, self.g, self.sigma),
+            restitution: VelocityDependent::new(cfg.collisions.epsilon, self.g, self.sigma)
+                .with_elastic_below(0.5 * self.g * cfg.collisions.tc_time),
             tangential: Tangential::Coulomb {
                 mu: cfg.collisions.mu,
                 beta0: cfg.collisions.beta0,
