@@ -54,8 +54,8 @@ fn check_escapes(pan: &Pan, e: &PanEngine) -> Result<usize> {
 pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
     let pan = Pan::from_config(cfg);
     let params = engine_params(cfg);
-    let states = pan.initial_state(cfg, params)?;
-    let mut e = pan.engine(cfg, pan.motion, states, params, 0.0)?;
+    let (states, start) = pan.initial_state(cfg, params)?;
+    let mut e = pan.engine(cfg, pan.motion, states, params, start)?;
     let max_events = if cfg.run.max_events == 0 {
         u64::MAX
     } else {
@@ -66,11 +66,12 @@ pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
 
     // Equilibrate, checking the container every 100 samples.
     let dt = cfg.run.sample_every;
-    let mut t = 0.0;
+    let mut t = start;
     let mut k = 0u64;
     let mut budget_out = false;
-    while t < cfg.run.equilibrate && !budget_out {
-        t = (t + 100.0 * dt).min(cfg.run.equilibrate);
+    let t_eq = start + cfg.run.equilibrate;
+    while t < t_eq && !budget_out {
+        t = (t + 100.0 * dt).min(t_eq);
         let left = max_events.saturating_sub(e.counters().events);
         budget_out = left == 0 || e.run_until(t, left) == Stop::Events;
         check_escapes(&pan, &e)?;
@@ -145,6 +146,7 @@ pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
         "n": pan.n,
         "frequency_hz": cfg.forcing.frequency_hz,
         "alpha_deg": cfg.forcing.alpha_deg,
+        "start_time": start,
         "sim_time": e.time(),
         "events": c.events,
         "collisions": c.collisions(),

@@ -186,9 +186,28 @@ impl Pan {
         Ok(out)
     }
 
-    /// The start of a run: poured and settled in the pan at rest for `init.settle_time`,
-    /// or read from `init.file`.
-    pub fn initial_state(&self, cfg: &Config, params: EngineParams) -> Result<Vec<State>> {
+    /// The start of a run and its time: poured (and settled in the pan at rest for
+    /// `init.settle_time`) at t = 0, or read from `init.file`, continuing at the file's
+    /// `Time` so that the pan is in the pose the state was written in. A start with a
+    /// particle outside the container is refused.
+    pub fn initial_state(&self, cfg: &Config, params: EngineParams) -> Result<(Vec<State>, f64)> {
+        let (states, t0) = self.initial_state_unchecked(cfg, params)?;
+        let esc = crate::observe::flow::escapes(self, &states, t0, 1e-9 * self.sigma);
+        if let Some(&(i, depth)) = esc.first() {
+            bail!(
+                "the initial state has {} particle(s) outside the pan at t = {t0} s (particle {i} by {:.3e} σ)",
+                esc.len(),
+                depth / self.sigma
+            );
+        }
+        Ok((states, t0))
+    }
+
+    fn initial_state_unchecked(
+        &self,
+        cfg: &Config,
+        params: EngineParams,
+    ) -> Result<(Vec<State>, f64)> {
         match cfg.init.kind {
             InitKind::File => {
                 let f = xyz::read(std::path::Path::new(&cfg.init.file))?;
@@ -200,7 +219,7 @@ impl Pan {
                         self.n
                     );
                 }
-                Ok(f.states)
+                Ok((f.states, f.time))
             }
             InitKind::Pour => {
                 let mut r = init::rng(cfg.run.seed);
@@ -209,7 +228,8 @@ impl Pan {
                     .engine(cfg, self.at_rest(), poured, params, 0.0)
                     .context("settling the poured bed")?;
                 e.run_until(cfg.init.settle_time, u64::MAX);
-                Ok(e.states_at(e.time()))
+                // The forcing starts at t = 0 from the settled bed.
+                Ok((e.states_at(e.time()), 0.0))
             }
             InitKind::Fcc | InitKind::Random => {
                 bail!("the pan starts from `init.kind` = \"pour\" or \"file\"")
