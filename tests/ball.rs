@@ -25,6 +25,7 @@ fn setup(gamma: f64, e: f64, height: f64) -> Ball {
         height,
         velocity: 0.0,
         root_tolerance: 1e-12,
+        tc_speed: 0.0,
     }
 }
 

@@ -25,6 +25,19 @@ pub enum SceneKind {
     Box,
     /// The vibrated, tilted, precessing pan of Baran et al. (2007), SI units.
     Pan,
+    /// A flat floor vibrated vertically, periodic sides (the pan's kernels in isolation).
+    Plate,
+    /// One sphere on a vibrated plate.
+    Ball,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FloorLaw {
+    /// Eq. 7 at |u| with `collisions.bottom_epsilon` (the paper's bottom).
+    Eq7,
+    /// Constant restitution `collisions.restitution`.
+    Constant,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -57,6 +70,7 @@ pub struct Config {
     #[serde(rename = "box")]
     pub box_: BoxConfig,
     pub pan: PanConfig,
+    pub plate: PlateConfig,
     pub forcing: ForcingConfig,
     pub collisions: CollisionConfig,
     pub engine: EngineConfig,
@@ -103,6 +117,30 @@ pub struct PanConfig {
     pub lid_height: f64,
     /// Φ used to define the layer depth H = Nσ³/(6ΦR²) (for h₀ = 0.75 H).
     pub volume_fraction: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlateConfig {
+    /// Vertical amplitude A of the plate, metres (its height is A sin ωt).
+    pub amplitude: f64,
+    /// Side of the periodic square over the plate, in σ (`plate` scene).
+    pub length_over_sigma: f64,
+    /// Initial height of the ball's centre above z = 0, metres (`ball` scene).
+    pub ball_height: f64,
+    /// Restitution law of the floor.
+    pub law: FloorLaw,
+}
+
+impl Default for PlateConfig {
+    fn default() -> Self {
+        PlateConfig {
+            amplitude: 0.0005,
+            length_over_sigma: 20.0,
+            ball_height: 0.05,
+            law: FloorLaw::Eq7,
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -204,6 +242,7 @@ impl Default for Config {
             particles: ParticlesConfig::default(),
             box_: BoxConfig::default(),
             pan: PanConfig::default(),
+            plate: PlateConfig::default(),
             forcing: ForcingConfig::default(),
             collisions: CollisionConfig::default(),
             engine: EngineConfig::default(),

@@ -212,7 +212,33 @@ pub fn validate(c: &Config) -> Result<()> {
         false,
     )?;
     finite_in("forcing.gravity", c.forcing.gravity, 0.0, 1e4, true, false)?;
+    finite_in("plate.amplitude", c.plate.amplitude, 0.0, 1e3, false, false)?;
+    finite_in(
+        "plate.length_over_sigma",
+        c.plate.length_over_sigma,
+        3.0,
+        1e5,
+        false,
+        false,
+    )?;
+    finite_in(
+        "plate.ball_height",
+        c.plate.ball_height,
+        -1e3,
+        1e3,
+        false,
+        false,
+    )?;
     match c.scene {
+        SceneKind::Plate | SceneKind::Ball if c.init.kind != InitKind::Pour => {
+            bail!("config field `init.kind` must be \"pour\" for the plate and ball scenes")
+        }
+        SceneKind::Ball if c.plate.ball_height < c.plate.amplitude + 0.5 * c.particles.diameter => {
+            bail!(
+                "config field `plate.ball_height` = {} m puts the ball into the plate (it must exceed amplitude + σ/2)",
+                c.plate.ball_height
+            )
+        }
         SceneKind::Box if c.init.kind == InitKind::Pour => {
             bail!(
                 "config field `init.kind` = \"pour\" is for the pan; the box takes fcc, random or file"

@@ -1,5 +1,6 @@
 //! One state point from a config: build the scene, run, observe, write the outputs.
 
+mod floor;
 mod pan;
 
 use std::path::{Path, PathBuf};
@@ -45,6 +46,8 @@ pub fn run(cfg: &Config, out: &Path) -> Result<RunOutput> {
     let summary = match cfg.scene {
         SceneKind::Box => run_box(cfg, out)?,
         SceneKind::Pan => pan::run_pan(cfg, out)?,
+        SceneKind::Plate => floor::run_plate(cfg, out)?,
+        SceneKind::Ball => floor::run_ball(cfg, out)?,
     };
     std::fs::write(
         out.join("summary.json"),

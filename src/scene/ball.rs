@@ -4,8 +4,10 @@
 use glam::DVec3;
 
 use super::motion::PlateMotion;
-use super::walls::{PlateWalls, Search};
+use super::plate::floor_law;
+use super::walls::PlateWalls;
 use crate::collide::restitution::RestitutionLaw;
+use crate::config::Config;
 use crate::engine::{Elastic, Engine, EngineParams, Geometry, Gravity, Smooth, State};
 
 #[derive(Clone, Copy, Debug)]
@@ -19,9 +21,32 @@ pub struct Ball {
     pub velocity: f64,
     /// Contact tolerance in units of σ (`engine.root_tolerance`).
     pub root_tolerance: f64,
+    /// TC speed of the floor (`g t_c / 2`; 0: off). Without it a ball on the chattering
+    /// attractor collapses onto the plate: infinitely many impacts in finite time.
+    pub tc_speed: f64,
 }
 
 pub type BallEngine = Engine<Gravity, Smooth<Elastic>, PlateWalls>;
+
+impl Ball {
+    /// The `ball` scene of a config: the plate of `[plate]` at `forcing.frequency_hz`.
+    pub fn from_config(cfg: &Config) -> Ball {
+        Ball {
+            sigma: cfg.particles.diameter,
+            g: cfg.forcing.gravity,
+            plate: PlateMotion {
+                amplitude: cfg.plate.amplitude,
+                omega: std::f64::consts::TAU * cfg.forcing.frequency_hz,
+                phase: 0.0,
+            },
+            law: floor_law(cfg),
+            height: cfg.plate.ball_height,
+            velocity: 0.0,
+            root_tolerance: cfg.engine.root_tolerance,
+            tc_speed: 0.5 * cfg.forcing.gravity * cfg.collisions.tc_time,
+        }
+    }
+}
 
 /// Dimensionless acceleration `Γ = A ω² / g` of a plate.
 pub fn gamma(plate: &PlateMotion, g: f64) -> f64 {
@@ -29,15 +54,7 @@ pub fn gamma(plate: &PlateMotion, g: f64) -> f64 {
 }
 
 pub fn engine(b: &Ball) -> Result<BallEngine, String> {
-    let period = std::f64::consts::TAU / b.plate.omega.abs().max(f64::MIN_POSITIVE);
-    let walls = PlateWalls {
-        motion: b.plate,
-        sigma: b.sigma,
-        g: b.g,
-        law: b.law,
-        elastic_below: 0.0,
-        search: Search::new(b.root_tolerance * b.sigma, 0.25 * period),
-    };
+    let walls = PlateWalls::new(b.plate, b.sigma, b.g, b.law, b.tc_speed, b.root_tolerance);
     // A single cell, unbounded on every side: one particle needs no neighbours.
     let geometry = Geometry {
         origin: DVec3::splat(-b.sigma),

@@ -5,4 +5,5 @@ pub mod init;
 pub mod motion;
 pub mod pan;
 pub mod periodic_box;
+pub mod plate;
 pub mod walls;

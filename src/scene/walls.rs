@@ -83,6 +83,33 @@ pub struct PlateWalls {
     pub search: Search,
 }
 
+impl PlateWalls {
+    /// Plate walls with a contact tolerance of `root_tolerance`·σ, searched a quarter
+    /// period at a time (a free-fall time over σ for a plate at rest).
+    pub fn new(
+        motion: PlateMotion,
+        sigma: f64,
+        g: f64,
+        law: RestitutionLaw,
+        elastic_below: f64,
+        root_tolerance: f64,
+    ) -> Self {
+        let window = if motion.omega != 0.0 {
+            0.25 * std::f64::consts::TAU / motion.omega.abs()
+        } else {
+            (2.0 * sigma / g).sqrt()
+        };
+        PlateWalls {
+            motion,
+            sigma,
+            g,
+            law,
+            elastic_below,
+            search: Search::new(root_tolerance * sigma, window),
+        }
+    }
+}
+
 impl Walls for PlateWalls {
     fn predict(
         &self,
