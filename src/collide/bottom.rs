@@ -25,14 +25,30 @@ pub fn bottom_bounce(
     law: &impl NormalRestitution,
     elastic_below: f64,
 ) -> Option<DVec3> {
-    let u = v - u_wall;
-    let un = u.dot(n);
+    let un = (v - u_wall).dot(n);
     if un >= 0.0 {
         return None;
     }
-    let e = law.e(u.length());
+    Some(bottom_bounce_at(v, u_wall, n, un, law, elastic_below))
+}
+
+/// The same law with the normal relative speed `un < 0` given by the caller: a moving
+/// wall decides "approaching" with its root function's derivative, and the law must use
+/// that very number, or a grazing contact could be a root for one and not for the other.
+#[inline]
+pub fn bottom_bounce_at(
+    v: DVec3,
+    u_wall: DVec3,
+    n: DVec3,
+    un: f64,
+    law: &impl NormalRestitution,
+    elastic_below: f64,
+) -> DVec3 {
+    let u = v - u_wall;
+    let ut = u - u.dot(n) * n;
+    let e = law.e((ut.length_squared() + un * un).sqrt());
     let e_normal = if -un < elastic_below { 1.0 } else { e };
-    Some(u_wall + e * (u - un * n) - e_normal * un * n)
+    u_wall + e * ut - e_normal * un * n
 }
 
 #[cfg(test)]

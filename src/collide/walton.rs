@@ -104,10 +104,27 @@ pub fn walton_wall(
     e: f64,
     tangential: Tangential,
 ) -> (DVec3, DVec3) {
+    let gn = (v - u_wall).dot(n);
+    walton_wall_at(n, v, w, u_wall, gn, sigma, e, tangential)
+}
+
+/// The wall operator with the normal approach speed `gn` given by the caller (the wall's
+/// root function decides approach; see `bottom::bottom_bounce_at`).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn walton_wall_at(
+    n: DVec3,
+    v: DVec3,
+    w: DVec3,
+    u_wall: DVec3,
+    gn: f64,
+    sigma: f64,
+    e: f64,
+    tangential: Tangential,
+) -> (DVec3, DVec3) {
     let half = 0.5 * sigma;
     let g = v - u_wall + half * w.cross(n);
-    let gn = g.dot(n);
-    let gt = g - gn * n;
+    let gt = g - g.dot(n) * n;
     let q = INERTIA_SHAPE;
     // Per unit mass: m_n = 1, m_t = q/(1+q).
     let dv = -(1.0 + e) * gn * n - (q / (1.0 + q)) * tangential.one_plus_beta_gt(e, gn.abs(), gt);

@@ -8,14 +8,14 @@ use glam::DVec3;
 
 use super::motion::{PanMotion, PlateMotion};
 use crate::collide::Tangential;
-use crate::collide::bottom::bottom_bounce;
+use crate::collide::bottom::bottom_bounce_at;
 use crate::collide::restitution::RestitutionLaw;
-use crate::collide::walton::walton_wall;
+use crate::collide::walton::walton_wall_at;
 use crate::engine::{Particle, RECHECK, WallHit, Walls};
 use crate::predict::motion::WallMotion;
 use crate::predict::root::RootSearch;
-use crate::predict::sphere_cylinder::sphere_cylinder_time;
-use crate::predict::sphere_plane::sphere_plane_time;
+use crate::predict::sphere_cylinder::{cylinder_gap, sphere_cylinder_time};
+use crate::predict::sphere_plane::{plane_gap, sphere_plane_time};
 
 pub const BOTTOM: u8 = 0;
 pub const SIDE: u8 = 1;
@@ -141,8 +141,13 @@ impl Walls for PlateWalls {
         if wall != BOTTOM {
             return None;
         }
+        // Approach is decided by the root function's own derivative (see bottom_bounce_at).
+        let (_, rate) = plane_gap(&self.motion, p.pos, p.vel, now, 1.0, 0.5 * self.sigma);
+        if rate >= 0.0 {
+            return None;
+        }
         let (_, u) = self.motion.point(now);
-        let v = bottom_bounce(p.vel, u, DVec3::Z, &self.law, self.elastic_below)?;
+        let v = bottom_bounce_at(p.vel, u, DVec3::Z, rate, &self.law, self.elastic_below);
         let dv = v - p.vel;
         p.vel = v;
         Some(WallHit { wall, dv })
@@ -255,28 +260,41 @@ impl Walls for PanWalls {
         let half = 0.5 * self.sigma;
         let (n, _) = self.motion.normal(now);
         let v0 = p.vel;
+        // Approach is decided by each wall's root function's derivative, evaluated exactly
+        // as the search evaluates it, and the law uses that normal speed: a grazing
+        // contact is then a root for both or for neither (see bottom::bottom_bounce_at).
         match wall {
             BOTTOM => {
-                let u = self.motion.velocity_at(p.pos - half * n, now);
-                p.vel = bottom_bounce(p.vel, u, n, &self.bottom_law, self.elastic_below)?;
-            }
-            SIDE | LID => {
-                // Unit normal from the centre towards the wall.
-                let out = if wall == SIDE {
-                    let (c, _) = self.motion.point(now);
-                    (p.pos - c).truncate().extend(0.0).normalize()
-                } else {
-                    n
-                };
-                let u = self.motion.velocity_at(p.pos + half * out, now);
-                if (p.vel - u).dot(out) <= 0.0 {
+                let (_, rate) = plane_gap(&self.motion, p.pos, p.vel, now, 1.0, half);
+                if rate >= 0.0 {
                     return None;
                 }
-                let (dv, dw) = walton_wall(
+                let u = self.motion.velocity_at(p.pos - half * n, now);
+                p.vel = bottom_bounce_at(p.vel, u, n, rate, &self.bottom_law, self.elastic_below);
+            }
+            SIDE | LID => {
+                // Unit normal from the centre towards the wall, and the approach speed.
+                let (out, approach) = if wall == SIDE {
+                    let (c, _) = self.motion.point(now);
+                    let d = (p.pos - c).truncate();
+                    let (_, rate) =
+                        cylinder_gap(&self.motion, p.pos, p.vel, now, self.radius - half);
+                    (d.extend(0.0) / d.length(), -rate / (2.0 * d.length()))
+                } else {
+                    let h = self.lid.unwrap_or(f64::INFINITY) - half;
+                    let (_, rate) = plane_gap(&self.motion, p.pos, p.vel, now, -1.0, h);
+                    (n, -rate)
+                };
+                if approach <= 0.0 || !approach.is_finite() {
+                    return None;
+                }
+                let u = self.motion.velocity_at(p.pos + half * out, now);
+                let (dv, dw) = walton_wall_at(
                     out,
                     p.vel,
                     *spin,
                     u,
+                    approach,
                     self.sigma,
                     self.wall_restitution,
                     self.wall_tangential,
