@@ -152,6 +152,11 @@ pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
         "collisions": c.collisions(),
         "pair_collisions": c.pair,
         "wall_collisions": c.wall,
+        "wall_collisions_by_kind": {
+            "bottom": e.walls.search.hits()[0],
+            "side": e.walls.search.hits()[1],
+            "lid": e.walls.search.hits()[2],
+        },
         "shell_rebuilds": c.shell,
         "wall_rechecks": c.wall_rechecks,
         "stale_pops": c.stale,

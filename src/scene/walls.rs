@@ -31,6 +31,8 @@ pub struct Search {
     pub window: f64,
     searches: AtomicU64,
     iterations: AtomicU64,
+    /// Resolved collisions per wall (bottom, side, lid).
+    hits: [AtomicU64; 3],
 }
 
 impl Search {
@@ -51,6 +53,17 @@ impl Search {
         };
         self.iterations.fetch_add(it as u64, Ordering::Relaxed);
         out
+    }
+
+    fn hit(&self, wall: u8) {
+        if let Some(h) = self.hits.get(wall as usize) {
+            h.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Resolved collisions with the bottom (or plate), the side wall and the lid.
+    pub fn hits(&self) -> [u64; 3] {
+        std::array::from_fn(|k| self.hits[k].load(Ordering::Relaxed))
     }
 
     fn mean(&self) -> f64 {
@@ -150,6 +163,7 @@ impl Walls for PlateWalls {
         let v = bottom_bounce_at(p.vel, u, DVec3::Z, rate, &self.law, self.elastic_below);
         let dv = v - p.vel;
         p.vel = v;
+        self.search.hit(wall);
         Some(WallHit { wall, dv })
     }
 
@@ -304,6 +318,7 @@ impl Walls for PanWalls {
             }
             _ => return None,
         }
+        self.search.hit(wall);
         Some(WallHit {
             wall,
             dv: p.vel - v0,
