@@ -18,4 +18,9 @@ pub trait WallMotion {
     /// `(p, p')` at absolute time `t`.
     fn point(&self, t: f64) -> (DVec3, DVec3);
     fn bounds(&self) -> MotionBounds;
+    /// `((n, n'), (p, p'))` at once, for motions that share work between the two.
+    #[inline]
+    fn pose(&self, t: f64) -> ((DVec3, DVec3), (DVec3, DVec3)) {
+        (self.normal(t), self.point(t))
+    }
 }

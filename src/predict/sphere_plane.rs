@@ -16,8 +16,7 @@ use super::root::{RootSearch, earliest_root};
 /// Signed distance function of the sphere centre and its time derivative.
 #[inline]
 pub fn plane_gap(m: &impl WallMotion, r: DVec3, v: DVec3, t: f64, side: f64, h: f64) -> (f64, f64) {
-    let (n, dn) = m.normal(t);
-    let (p, dp) = m.point(t);
+    let ((n, dn), (p, dp)) = m.pose(t);
     let d = r - p;
     (side * (n.dot(d) - h), side * (dn.dot(d) + n.dot(v - dp)))
 }

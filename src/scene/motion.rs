@@ -14,16 +14,38 @@ pub struct PanMotion {
     pub tilt: f64,
     pub omega: f64,
     pub alpha: f64,
+    /// sin γ, cos γ, tan γ, sin α, cos α: the root search evaluates the pose thousands
+    /// of times per second, one `sin_cos` each.
+    trig: [f64; 5],
 }
 
 impl PanMotion {
+    pub fn new(orbit: f64, tilt: f64, omega: f64, alpha: f64) -> Self {
+        let (sg, cg) = tilt.sin_cos();
+        let (sa, ca) = alpha.sin_cos();
+        PanMotion {
+            orbit,
+            tilt,
+            omega,
+            alpha,
+            trig: [sg, cg, tilt.tan(), sa, ca],
+        }
+    }
+
+    pub fn cos_tilt(&self) -> f64 {
+        self.trig[1]
+    }
+
+    pub fn tan_tilt(&self) -> f64 {
+        self.trig[2]
+    }
+
     /// Velocity of the pan at lab point `r` (a point fixed in the pan frame there). The pan
     /// frame translates with `c(t)` without turning (Eqs. 3–5): horizontally every point
     /// moves with `c'`; vertically `z = −(x_p n_x + y_p n_y)/n_z` for fixed `(x_p, y_p)`, so
     /// `ż = −(x_p ṅ_x + y_p ṅ_y)/n_z`, i.e. `r ω tan γ sin(ωt − α − θ)` (the paper's form).
     pub fn velocity_at(&self, r: DVec3, t: f64) -> DVec3 {
-        let (c, dc) = self.point(t);
-        let (n, dn) = self.normal(t);
+        let ((n, dn), (c, dc)) = self.pose(t);
         let (xp, yp) = (r.x - c.x, r.y - c.y);
         DVec3::new(dc.x, dc.y, -(xp * dn.x + yp * dn.y) / n.z)
     }
@@ -32,20 +54,28 @@ impl PanMotion {
 impl WallMotion for PanMotion {
     #[inline]
     fn normal(&self, t: f64) -> (DVec3, DVec3) {
-        let (s, c) = (self.omega * t - self.alpha).sin_cos();
-        let (sg, cg) = self.tilt.sin_cos();
-        (
-            DVec3::new(sg * c, sg * s, cg),
-            DVec3::new(-sg * s, sg * c, 0.0) * self.omega,
-        )
+        self.pose(t).0
     }
     #[inline]
     fn point(&self, t: f64) -> (DVec3, DVec3) {
+        self.pose(t).1
+    }
+    /// One `sin_cos` of ωt; the precession phase ωt − α by the angle-difference formulas.
+    #[inline]
+    fn pose(&self, t: f64) -> ((DVec3, DVec3), (DVec3, DVec3)) {
         let (s, c) = (self.omega * t).sin_cos();
-        let a = self.orbit;
+        let [sg, cg, _, sa, ca] = self.trig;
+        let (sp, cp) = (s * ca - c * sa, c * ca + s * sa);
+        let (a, w) = (self.orbit, self.omega);
         (
-            DVec3::new(a * c, a * s, 0.0),
-            DVec3::new(-a * s, a * c, 0.0) * self.omega,
+            (
+                DVec3::new(sg * cp, sg * sp, cg),
+                DVec3::new(-sg * sp, sg * cp, 0.0) * w,
+            ),
+            (
+                DVec3::new(a * c, a * s, 0.0),
+                DVec3::new(-a * s, a * c, 0.0) * w,
+            ),
         )
     }
     fn bounds(&self) -> MotionBounds {
@@ -96,12 +126,7 @@ mod tests {
     use super::*;
 
     fn pan() -> PanMotion {
-        PanMotion {
-            orbit: 0.5,
-            tilt: 0.2,
-            omega: 7.0,
-            alpha: 2.5,
-        }
+        PanMotion::new(0.5, 0.2, 7.0, 2.5)
     }
 
     #[test]

@@ -46,12 +46,12 @@ impl Pan {
             g: cfg.forcing.gravity,
             radius,
             depth: n as f64 * sigma.powi(3) / (6.0 * cfg.pan.volume_fraction * radius * radius),
-            motion: PanMotion {
-                orbit: cfg.pan.orbit_over_sigma * sigma,
-                tilt: cfg.pan.tilt_deg.to_radians(),
+            motion: PanMotion::new(
+                cfg.pan.orbit_over_sigma * sigma,
+                cfg.pan.tilt_deg.to_radians(),
                 omega,
-                alpha: cfg.forcing.alpha_deg.to_radians(),
-            },
+                cfg.forcing.alpha_deg.to_radians(),
+            ),
             lid: (cfg.pan.lid_height > 0.0).then_some(cfg.pan.lid_height),
             frequency: cfg.forcing.frequency_hz,
         }
@@ -136,11 +136,7 @@ impl Pan {
 
     /// The pan standing still in its t = 0 pose (for settling and for conservation tests).
     pub fn at_rest(&self) -> PanMotion {
-        PanMotion {
-            omega: 0.0,
-            alpha: self.motion.alpha,
-            ..self.motion
-        }
+        PanMotion::new(self.motion.orbit, self.motion.tilt, 0.0, self.motion.alpha)
     }
 
     /// Spheres on a square lattice (spacing 1.05σ, alternate layers offset) inside the pan

@@ -195,8 +195,8 @@ impl PanWalls {
     /// positions over the whole motion).
     fn reach(&self, shell: (DVec3, DVec3)) -> [bool; 3] {
         let (lo, hi) = shell;
-        let tan = self.motion.tilt.tan().abs();
-        let cos = self.motion.tilt.cos();
+        let tan = self.motion.tan_tilt().abs();
+        let cos = self.motion.cos_tilt();
         let half = 0.5 * self.sigma;
         // Inside the pan the bottom is at most R tan γ above z = 0; a centre touches it
         // at most σ/(2 cos γ) above that.
