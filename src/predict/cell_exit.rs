@@ -27,29 +27,35 @@ fn axis_exit(x: f64, v: f64, lo: f64, hi: f64) -> (f64, bool) {
     }
 }
 
+/// The earliest of the three axis exits, with its direction code.
+#[inline(always)]
+fn earliest_face(x: (f64, bool), y: (f64, bool), z: (f64, bool)) -> CellExit {
+    let mut best = CellExit {
+        dt: x.0,
+        dir: x.1 as u8,
+    };
+    if y.0 < best.dt {
+        best = CellExit {
+            dt: y.0,
+            dir: 2 + y.1 as u8,
+        };
+    }
+    if z.0 < best.dt {
+        best = CellExit {
+            dt: z.0,
+            dir: 4 + z.1 as u8,
+        };
+    }
+    best
+}
+
 /// Exit of a cell under straight-line motion.
 #[inline(always)]
 pub fn exit_linear(pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit {
     let (tx, px) = axis_exit(pos.x, vel.x, lo.x, hi.x);
     let (ty, py) = axis_exit(pos.y, vel.y, lo.y, hi.y);
     let (tz, pz) = axis_exit(pos.z, vel.z, lo.z, hi.z);
-    let mut best = CellExit {
-        dt: tx,
-        dir: px as u8,
-    };
-    if ty < best.dt {
-        best = CellExit {
-            dt: ty,
-            dir: 2 + py as u8,
-        };
-    }
-    if tz < best.dt {
-        best = CellExit {
-            dt: tz,
-            dir: 4 + pz as u8,
-        };
-    }
-    best
+    earliest_face((tx, px), (ty, py), (tz, pz))
 }
 
 /// Offset at which `z(t) = z + v t − g t²/2` first leaves `[lo, hi)` (g > 0), and whether
@@ -103,23 +109,7 @@ pub fn exit_gravity(pos: DVec3, vel: DVec3, g: f64, lo: DVec3, hi: DVec3) -> Cel
     let (tx, px) = axis_exit(pos.x, vel.x, lo.x, hi.x);
     let (ty, py) = axis_exit(pos.y, vel.y, lo.y, hi.y);
     let (tz, pz) = exit_vertical(pos.z, vel.z, g, lo.z, hi.z);
-    let mut best = CellExit {
-        dt: tx,
-        dir: px as u8,
-    };
-    if ty < best.dt {
-        best = CellExit {
-            dt: ty,
-            dir: 2 + py as u8,
-        };
-    }
-    if tz < best.dt {
-        best = CellExit {
-            dt: tz,
-            dir: 4 + pz as u8,
-        };
-    }
-    best
+    earliest_face((tx, px), (ty, py), (tz, pz))
 }
 
 #[cfg(test)]

@@ -61,6 +61,25 @@ pub fn earliest_root(f: impl Fn(f64) -> (f64, f64), m2: f64, horizon: f64, tol: 
     }
 }
 
+/// [`earliest_root`] over `[0, min(horizon, window)]`; when the window is the shorter,
+/// "no root" only means "none yet": the search resumes from the window's end.
+pub fn earliest_root_windowed(
+    f: impl Fn(f64) -> (f64, f64),
+    m2: f64,
+    horizon: f64,
+    window: f64,
+    tol: f64,
+) -> RootSearch {
+    let span = horizon.min(window);
+    match earliest_root(f, m2, span, tol) {
+        RootSearch::None { iterations } if span < horizon => RootSearch::Resume {
+            t: span,
+            iterations,
+        },
+        r => r,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

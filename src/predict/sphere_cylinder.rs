@@ -10,7 +10,7 @@
 use glam::DVec3;
 
 use super::motion::WallMotion;
-use super::root::{RootSearch, earliest_root};
+use super::root::{RootSearch, earliest_root_windowed};
 
 #[inline]
 pub fn cylinder_gap(m: &impl WallMotion, r: DVec3, v: DVec3, t: f64, a: f64) -> (f64, f64) {
@@ -39,11 +39,5 @@ pub fn sphere_cylinder_time(
     let m2 = 2.0 * ((vh + b.p1).powi(2) + rho * b.p2);
     // Horizontal motion is straight: gravity does not enter.
     let at = |tau: f64| cylinder_gap(m, r + v * tau, v, t0 + tau, a);
-    match earliest_root(at, m2, span, 2.0 * a * tol) {
-        RootSearch::None { iterations } if span < horizon => RootSearch::Resume {
-            t: span,
-            iterations,
-        },
-        r => r,
-    }
+    earliest_root_windowed(at, m2, horizon, window, 2.0 * a * tol)
 }

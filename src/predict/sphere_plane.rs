@@ -11,7 +11,7 @@
 use glam::DVec3;
 
 use super::motion::WallMotion;
-use super::root::{RootSearch, earliest_root};
+use super::root::{RootSearch, earliest_root_windowed};
 
 /// Signed distance function of the sphere centre and its time derivative.
 #[inline]
@@ -51,11 +51,5 @@ pub fn sphere_plane_time(
         let vt = DVec3::new(v.x, v.y, v.z - g * tau);
         plane_gap(m, rt, vt, t0 + tau, side, h)
     };
-    match earliest_root(at, m2, span, tol) {
-        RootSearch::None { iterations } if span < horizon => RootSearch::Resume {
-            t: span,
-            iterations,
-        },
-        r => r,
-    }
+    earliest_root_windowed(at, m2, horizon, window, tol)
 }

@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
-use super::{engine_params, write_final_state};
+use super::{common_summary, engine_params, write_final_state};
 use crate::config::Config;
 use crate::engine::{Engine, Gravity, PairLaw, Stop};
 use crate::io::resources;
@@ -87,36 +87,24 @@ fn run_floor<P: PairLaw>(
         lattice,
         [length.is_some(), length.is_some(), false],
     )?;
-    let c = e.counters();
     let period = if plate.omega != 0.0 {
         std::f64::consts::TAU / plate.omega.abs()
     } else {
         f64::NAN
     };
     let mean_height = heights.iter().sum::<f64>() / heights.len().max(1) as f64;
-    let summary = json!({
-        "scene": scene,
-        "engine": e.kind(),
-        "n": e.len(),
-        "gamma": ball::gamma(&plate, cfg.forcing.gravity),
-        "sim_time": e.time(),
-        "events": c.events,
-        "collisions": c.collisions(),
-        "pair_collisions": c.pair,
-        "wall_collisions": c.wall,
-        "wall_rechecks": c.wall_rechecks,
-        "stale_pops": c.stale,
-        "wall_root_iterations_mean": crate::engine::Walls::mean_iterations(&e.walls),
-        "wall_seconds": wall,
-        "cpu_seconds": cpu,
-        "collisions_per_cpu_second": c.collisions() as f64 / cpu,
-        "events_per_cpu_second": c.events as f64 / cpu,
-        "overlap_max": overlap_max,
-        "escapes": 0,
-        "final_state_hash": hash,
-        "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
-        "height_above_plate_over_sigma": mean_height / sigma,
-        "impacts_per_period": impacts.len() as f64 * period / cfg.run.duration / e.len() as f64,
-    });
+    let mut summary = common_summary(scene, &e, wall, cpu, &hash, &final_path, overlap_max);
+    summary.extend(
+        json!({
+            "gamma": ball::gamma(&plate, cfg.forcing.gravity),
+            "escapes": 0,
+            "height_above_plate_over_sigma": mean_height / sigma,
+            "impacts_per_period": impacts.len() as f64 * period / cfg.run.duration / e.len() as f64,
+        })
+        .as_object()
+        .expect("an object")
+        .clone(),
+    );
+    let summary = Value::Object(summary);
     Ok(summary)
 }

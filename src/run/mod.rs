@@ -202,49 +202,37 @@ fn box_with<P: PairLaw>(
         Some(glam::DVec3::splat(length)),
         [true; 3],
     )?;
-    let c = e.counters();
     let (kt_end, ktr_end) = temperatures(&e);
     let eta = n as f64 * std::f64::consts::PI / (6.0 * length.powi(3));
     let z = BlockStats::from_blocks(&z_blocks);
     let rate = BlockStats::from_blocks(&rate_blocks);
-    let summary = json!({
-        "scene": "box",
-        "engine": e.kind(),
-        "n": n,
-        "packing_fraction": eta,
-        "box_length": length,
-        "sim_time": e.time(),
-        "events": c.events,
-        "collisions": c.collisions(),
-        "shell_rebuilds": c.shell,
-        "stale_pops": c.stale,
-        "stale_fallbacks": c.stale_fallbacks,
-        "wall_seconds": wall,
-        "cpu_seconds": cpu,
-        "collisions_per_cpu_second": c.collisions() as f64 / cpu,
-        "events_per_cpu_second": c.events as f64 / cpu,
-        "overlap_max": overlap_max,
-        "overlapped_collisions": c.overlapped_collisions,
-        "final_state_hash": hash,
-        "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
-        "pressure_z": z,
-        "collision_rate": rate,
-        "temperature": if samples > 0 { kt_sum / samples as f64 } else { kt_end },
-        "temperature_rot": if samples > 0 { ktr_sum / samples as f64 } else { ktr_end },
-        "temperature_end": kt_end,
-        "energy_drift": (total_energy(&e) - energy0) / energy0,
-        "reference": {
-            "z_hansen_goos": eos::z_hansen_goos(eta),
-            "collision_rate_enskog": eos::enskog_rate(eta, SIGMA, kt_end),
-        },
-        "calendar": {
-            "buckets": e.calendar().n_buckets(),
-            "bucket_width": e.calendar().width(),
-            "stats": format!("{:?}", e.calendar_stats()),
-        },
-        "peak_rss_bytes": resources::peak_rss_bytes(),
-        "engine_bytes_per_particle": engine_bytes as f64 / n as f64,
-    });
+    let mut summary = common_summary("box", &e, wall, cpu, &hash, &final_path, overlap_max);
+    summary.extend(
+        json!({
+            "packing_fraction": eta,
+            "box_length": length,
+            "pressure_z": z,
+            "collision_rate": rate,
+            "temperature": if samples > 0 { kt_sum / samples as f64 } else { kt_end },
+            "temperature_rot": if samples > 0 { ktr_sum / samples as f64 } else { ktr_end },
+            "temperature_end": kt_end,
+            "energy_drift": (total_energy(&e) - energy0) / energy0,
+            "reference": {
+                "z_hansen_goos": eos::z_hansen_goos(eta),
+                "collision_rate_enskog": eos::enskog_rate(eta, SIGMA, kt_end),
+            },
+            "calendar": {
+                "buckets": e.calendar().n_buckets(),
+                "bucket_width": e.calendar().width(),
+                "stats": format!("{:?}", e.calendar_stats()),
+            },
+            "engine_bytes_per_particle": engine_bytes as f64 / n as f64,
+        })
+        .as_object()
+        .expect("an object")
+        .clone(),
+    );
+    let summary = Value::Object(summary);
     if overlap_max > OVERLAP_TOLERANCE {
         std::fs::write(
             out.join("summary.json"),
@@ -282,6 +270,46 @@ pub fn write_final_state<F: crate::engine::FreeFlight, P: PairLaw, W: crate::eng
         },
     )?;
     Ok((hash, path, overlap_max))
+}
+
+/// The fields every scene's summary carries: what ran, how many events of which kind,
+/// how fast, how deep the worst overlap, and the final state.
+#[allow(clippy::too_many_arguments)]
+pub fn common_summary<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine::Walls>(
+    scene: &str,
+    e: &Engine<F, P, W>,
+    wall: f64,
+    cpu: f64,
+    hash: &str,
+    final_path: &Path,
+    overlap_max: f64,
+) -> serde_json::Map<String, Value> {
+    let c = e.counters();
+    let v = json!({
+        "scene": scene,
+        "engine": e.kind(),
+        "n": e.len(),
+        "sim_time": e.time(),
+        "events": c.events,
+        "collisions": c.collisions(),
+        "pair_collisions": c.pair,
+        "wall_collisions": c.wall,
+        "wall_rechecks": c.wall_rechecks,
+        "shell_rebuilds": c.shell,
+        "stale_pops": c.stale,
+        "stale_fallbacks": c.stale_fallbacks,
+        "wall_root_iterations_mean": e.walls.mean_iterations(),
+        "wall_seconds": wall,
+        "cpu_seconds": cpu,
+        "collisions_per_cpu_second": c.collisions() as f64 / cpu,
+        "events_per_cpu_second": c.events as f64 / cpu,
+        "overlap_max": overlap_max,
+        "overlapped_collisions": c.overlapped_collisions,
+        "final_state_hash": hash,
+        "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
+        "peak_rss_bytes": resources::peak_rss_bytes(),
+    });
+    v.as_object().expect("an object").clone()
 }
 
 /// Kinetic energy, translational plus rotational, per unit mass.

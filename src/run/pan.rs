@@ -7,9 +7,9 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
-use super::{engine_params, write_final_state};
+use super::{common_summary, engine_params, write_final_state};
 use crate::config::Config;
-use crate::engine::{Stop, Walls};
+use crate::engine::Stop;
 use crate::io::resources;
 use crate::observe::BlockStats;
 use crate::observe::flow::{self, FlowSample};
@@ -139,49 +139,33 @@ pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
     let state = label(omega_r, h_p95, &pan);
     let (hash, final_path, overlap_max) =
         write_final_state(&mut e, out, 0.5 * pan.sigma, None, [false; 3])?;
-    let c = e.counters();
-    let summary = json!({
-        "scene": "pan",
-        "engine": e.kind(),
-        "n": pan.n,
-        "frequency_hz": cfg.forcing.frequency_hz,
-        "alpha_deg": cfg.forcing.alpha_deg,
-        "start_time": start,
-        "sim_time": e.time(),
-        "events": c.events,
-        "collisions": c.collisions(),
-        "pair_collisions": c.pair,
-        "wall_collisions": c.wall,
-        "wall_collisions_by_kind": {
-            "bottom": e.walls.search.hits()[0],
-            "side": e.walls.search.hits()[1],
-            "lid": e.walls.search.hits()[2],
-        },
-        "shell_rebuilds": c.shell,
-        "wall_rechecks": c.wall_rechecks,
-        "stale_pops": c.stale,
-        "stale_fallbacks": c.stale_fallbacks,
-        "wall_root_iterations_mean": e.walls.mean_iterations(),
-        "wall_seconds": wall,
-        "cpu_seconds": cpu,
-        "collisions_per_cpu_second": c.collisions() as f64 / cpu,
-        "events_per_cpu_second": c.events as f64 / cpu,
-        "overlap_max": overlap_max,
-        "overlapped_collisions": c.overlapped_collisions,
-        "escapes": 0,
-        "final_state_hash": hash,
-        "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
-        "omega_t": omega_t,
-        "omega_r": omega_r,
-        "state": state,
-        "samples": taken,
-        "bed_height_mean_over_sigma": h_mean / pan.sigma,
-        "bed_height_p95_over_sigma": h_p95 / pan.sigma,
-        "layer_depth_over_sigma": pan.depth / pan.sigma,
-        "kinetic_energy": ke,
-        "truncated_by_max_events": budget_out,
-        "peak_rss_bytes": resources::peak_rss_bytes(),
-    });
+    let mut summary = common_summary("pan", &e, wall, cpu, &hash, &final_path, overlap_max);
+    summary.extend(
+        json!({
+            "frequency_hz": cfg.forcing.frequency_hz,
+            "alpha_deg": cfg.forcing.alpha_deg,
+            "start_time": start,
+            "wall_collisions_by_kind": {
+                "bottom": e.walls.search.hits()[0],
+                "side": e.walls.search.hits()[1],
+                "lid": e.walls.search.hits()[2],
+            },
+            "escapes": 0,
+            "omega_t": omega_t,
+            "omega_r": omega_r,
+            "state": state,
+            "samples": taken,
+            "bed_height_mean_over_sigma": h_mean / pan.sigma,
+            "bed_height_p95_over_sigma": h_p95 / pan.sigma,
+            "layer_depth_over_sigma": pan.depth / pan.sigma,
+            "kinetic_energy": ke,
+            "truncated_by_max_events": budget_out,
+        })
+        .as_object()
+        .expect("an object")
+        .clone(),
+    );
+    let summary = Value::Object(summary);
     if overlap_max > OVERLAP_TOLERANCE {
         std::fs::write(
             out.join("summary.json"),
