@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
-use super::{common_summary, engine_params, write_final_state};
+use super::{common_summary, engine_params, fail_on_overlap, write_final_state};
 use crate::config::Config;
 use crate::engine::{Engine, Gravity, PairLaw, Stop};
 use crate::io::resources;
@@ -105,6 +105,10 @@ fn run_floor<P: PairLaw>(
         .expect("an object")
         .clone(),
     );
-    let summary = Value::Object(summary);
-    Ok(summary)
+    fail_on_overlap(
+        Value::Object(summary),
+        out,
+        overlap_max,
+        super::pan::OVERLAP_TOLERANCE,
+    )
 }

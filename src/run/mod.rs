@@ -232,14 +232,24 @@ fn box_with<P: PairLaw>(
         .expect("an object")
         .clone(),
     );
-    let summary = Value::Object(summary);
-    if overlap_max > OVERLAP_TOLERANCE {
+    fail_on_overlap(Value::Object(summary), out, overlap_max, OVERLAP_TOLERANCE)
+}
+
+/// A run whose deepest overlap exceeds `tolerance` (in contact diameters) has failed:
+/// its summary is written for the record and the run ends with an error.
+pub fn fail_on_overlap(
+    summary: Value,
+    out: &Path,
+    overlap_max: f64,
+    tolerance: f64,
+) -> Result<Value> {
+    if overlap_max > tolerance {
         std::fs::write(
             out.join("summary.json"),
             serde_json::to_string_pretty(&summary)? + "\n",
         )?;
         bail!(
-            "overlap of {overlap_max:.3e} σ exceeds the tolerance {OVERLAP_TOLERANCE:e}: the run failed (summary written)"
+            "overlap of {overlap_max:.3e} σ exceeds the tolerance {tolerance:e}: the run failed (summary written)"
         );
     }
     Ok(summary)

@@ -7,7 +7,7 @@ use std::time::Instant;
 use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
-use super::{common_summary, engine_params, write_final_state};
+use super::{common_summary, engine_params, fail_on_overlap, write_final_state};
 use crate::config::Config;
 use crate::engine::Stop;
 use crate::io::resources;
@@ -165,15 +165,5 @@ pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
         .expect("an object")
         .clone(),
     );
-    let summary = Value::Object(summary);
-    if overlap_max > OVERLAP_TOLERANCE {
-        std::fs::write(
-            out.join("summary.json"),
-            serde_json::to_string_pretty(&summary)? + "\n",
-        )?;
-        bail!(
-            "overlap of {overlap_max:.3e} σ exceeds the tolerance {OVERLAP_TOLERANCE:e}: the run failed (summary written)"
-        );
-    }
-    Ok(summary)
+    fail_on_overlap(Value::Object(summary), out, overlap_max, OVERLAP_TOLERANCE)
 }
