@@ -4,7 +4,7 @@
 # from it and prints the best and median collisions per CPU-second. The machine is shared
 # and noisy: the median of several runs is the figure to quote, the best shows the
 # undisturbed speed.
-#   usage: perf/box_speed.sh [RUNS] [BINARY]
+#   usage: perf/box_speed.sh [RUNS] [BINARY]   (from the repository root)
 set -euo pipefail
 runs=${1:-5}
 bin=${2:-target/release/panflow}
@@ -13,11 +13,11 @@ mkdir -p "$work"
 [ -x "$bin" ] || cargo build --release
 for eta in 0.45 0.50; do
   start="$work/start-$eta/final_state.xyz"
-  [ -f "$start" ] || "$bin" run --set particles.n=32000 --set box.packing_fraction=$eta \
+  [ -f "$start" ] || "$bin" run configs/box.toml --set particles.n=32000 --set box.packing_fraction=$eta \
       --set run.equilibrate=2 --set run.duration=1 --out "$work/start-$eta" > /dev/null
   : > "$work/rates-$eta"
   for _ in $(seq "$runs"); do
-    "$bin" run --set init.kind=file --set init.file="$start" --set run.equilibrate=0 \
+    "$bin" run configs/box.toml --set init.kind=file --set init.file="$start" --set run.equilibrate=0 \
         --set run.duration=2 --out "$work/timing" > /dev/null
     python3 -c "import json;print(json.load(open('$work/timing/summary.json'))['collisions_per_cpu_second'])" >> "$work/rates-$eta"
   done

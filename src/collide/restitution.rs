@@ -44,7 +44,10 @@ impl NormalRestitution for VelocityDependent {
     #[inline]
     fn e(&self, v: f64) -> f64 {
         if v < self.v0 {
-            1.0 - self.b * v.powf(0.75)
+            // v^{3/4} = √(v √v): two correctly rounded square roots and a product, within
+            // about one ulp, at a fraction of `powf`'s cost (a sixth of the pair operator).
+            let root = v.sqrt();
+            1.0 - self.b * (v * root).sqrt()
         } else {
             self.epsilon
         }
@@ -80,5 +83,9 @@ mod tests {
         assert!((below - 0.6).abs() < 1e-11);
         assert_eq!(law.e(2.0 * law.v0), 0.6);
         assert!(law.e(0.5 * law.v0) > 0.6 && law.e(0.5 * law.v0) < 1.0);
+        for v in [1e-9f64, 1e-3, 0.05, 0.2, 0.33] {
+            let exact = 1.0 - law.b * v.powf(0.75);
+            assert!((law.e(v) - exact).abs() <= 2e-16, "{v}");
+        }
     }
 }

@@ -5,12 +5,24 @@
 //! neighbouring cells: the 27 around a cell. On a periodic axis the grid wraps (and a
 //! neighbour across the seam carries the image shift); on a bounded axis the outermost
 //! cells extend to ±∞, so no centre is ever outside the grid.
+//!
+//! Each cell row stores its members' shell centres next to their ids, so a shell rebuild
+//! tests the 27 cells' members in contiguous memory instead of gathering scattered
+//! per-particle centres (callgrind: ~95 instructions per candidate before, see
+//! `perf/README.md`).
 
 use glam::DVec3;
 
 use super::slots::SlotTable;
 
 const NONE: u32 = u32::MAX;
+
+/// A particle listed in a cell: its id and its shell centre.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Member {
+    pub centre: DVec3,
+    pub id: u32,
+}
 
 /// A neighbour along one axis: cell coordinate and the image shift to add to its members.
 #[derive(Clone, Copy, Debug)]
@@ -28,7 +40,7 @@ pub struct CellGrid {
     width: DVec3,
     periodic: [bool; 3],
     period: DVec3,
-    members: SlotTable,
+    members: SlotTable<Member>,
     nbr: [Vec<[AxisNeighbour; 3]>; 3],
 }
 
@@ -99,7 +111,7 @@ impl CellGrid {
             width,
             periodic,
             period: extent,
-            members: SlotTable::new(ncell, 8),
+            members: SlotTable::new(ncell, 4),
             nbr,
         })
     }
@@ -166,22 +178,50 @@ impl CellGrid {
     }
 
     #[inline(always)]
-    pub fn members(&self, c: u32) -> &[u32] {
+    pub fn members(&self, c: u32) -> &[Member] {
         self.members.row(c)
     }
 
-    pub fn insert(&mut self, c: u32, id: u32) {
-        self.members.push(c, id);
+    pub fn insert(&mut self, c: u32, id: u32, centre: DVec3) {
+        self.members.push(c, Member { centre, id });
     }
 
     pub fn remove(&mut self, c: u32, id: u32) {
         self.members
-            .remove_where(c, |x| x == id, "particle not in its cell");
+            .remove_where(c, |m| m.id == id, "particle not in its cell");
     }
 
-    /// Visit every particle in the 27 cells around `c` with the image shift of its cell
+    /// Move `id`'s shell centre within cell `c`.
+    pub fn recentre(&mut self, c: u32, id: u32, centre: DVec3) {
+        self.members.replace_where(
+            c,
+            |m| m.id == id,
+            Member { centre, id },
+            "particle not in its cell",
+        );
+    }
+
+    /// Visit every member of the 27 cells around `c` with the image shift of its cell
     /// and that image's code (`(ix+1) + 3(iy+1) + 9(iz+1)` for offsets in periods).
-    pub fn for_each_neighbour(&self, c: u32, mut f: impl FnMut(u32, DVec3, u8)) {
+    #[inline(always)]
+    pub fn for_each_neighbour(&self, c: u32, mut f: impl FnMut(&Member, DVec3, u8)) {
+        self.for_each_neighbour_row(c, |row, shift, code| {
+            for m in row {
+                f(m, shift, code);
+            }
+        });
+    }
+
+    /// Ask for the member rows of the 27 cells around `c` (large systems, where they are
+    /// not in cache: the rows are then loaded together rather than one after another).
+    #[inline(always)]
+    pub fn prefetch_neighbourhood(&self, c: u32) {
+        self.for_each_neighbour_row(c, |row, _, _| super::prefetch(row.as_ptr()));
+    }
+
+    /// The 27 cells' member rows, with each cell's image shift and code.
+    #[inline(always)]
+    fn for_each_neighbour_row(&self, c: u32, mut f: impl FnMut(&[Member], DVec3, u8)) {
         let k = self.coords(c);
         let nx = self.dims[0];
         let nxy = nx * self.dims[1];
@@ -200,9 +240,7 @@ impl CellGrid {
                     }
                     let shift = DVec3::new(x.shift, y.shift, z.shift);
                     let code = ((x.image + 1) + 3 * (y.image + 1) + 9 * (z.image + 1)) as u8;
-                    for &j in self.members(row + x.index) {
-                        f(j, shift, code);
-                    }
+                    f(self.members(row + x.index), shift, code);
                 }
             }
         }
@@ -269,13 +307,13 @@ mod tests {
         let mut g = CellGrid::new(DVec3::ZERO, DVec3::splat(3.5), 1.0, [true; 3]).unwrap();
         assert_eq!(g.dims(), [3, 3, 3]);
         for c in 0..27 {
-            g.insert(c, c);
+            g.insert(c, c, DVec3::ZERO);
         }
         let shifts = g.image_shifts();
         let mut seen = vec![];
-        g.for_each_neighbour(0, |j, s, code| {
+        g.for_each_neighbour(0, |m, s, code| {
             assert_eq!(shifts[code as usize], s);
-            seen.push((j, s));
+            seen.push((m.id, s));
         });
         seen.sort_by_key(|x| x.0);
         assert_eq!(seen.len(), 27);
@@ -310,10 +348,14 @@ mod tests {
     fn full_cells_grow() {
         let mut g = CellGrid::new(DVec3::ZERO, DVec3::splat(3.3), 1.0, [true; 3]).unwrap();
         for id in 0..20 {
-            g.insert(4, id);
+            g.insert(4, id, DVec3::splat(id as f64));
         }
         g.remove(4, 7);
-        assert_eq!(g.members(4).len(), 19);
-        assert!(!g.members(4).contains(&7));
+        g.recentre(4, 8, DVec3::ONE);
+        let m = g.members(4);
+        assert_eq!(m.len(), 19);
+        assert!(m.iter().all(|m| m.id != 7));
+        assert!(m.iter().any(|m| m.id == 8 && m.centre == DVec3::ONE));
+        assert!(m.iter().any(|m| m.id == 9 && m.centre == DVec3::splat(9.0)));
     }
 }

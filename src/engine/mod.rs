@@ -94,6 +94,9 @@ impl Default for EngineParams {
 /// Shell half-width chosen from the measurements in `perf/README.md`.
 pub const DEFAULT_SHELL: f64 = 0.2;
 
+/// Particle tables larger than this get their partners prefetched in `predict`.
+const PREFETCH_ABOVE_BYTES: usize = 1 << 20;
+
 /// Why `run_until` returned.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stop {
@@ -117,12 +120,17 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     calendar: Calendar,
     cells: CellGrid,
     lists: NeighbourLists,
-    /// Shell centres (the positions of the last rebuild), indexed by the grid.
+    /// Shell centres (the positions of the last rebuild). The grid keeps a copy in its
+    /// cell rows for neighbour searches; `rebuild_shell` updates both.
     centres: Vec<DVec3>,
     half_width: f64,
-    shifts: [DVec3; 27],
-    /// Reused buffer of rebuild candidates.
-    scratch: Vec<(u32, DVec3, u8)>,
+    /// Image shifts by code, padded to 32 so that any 5-bit code indexes without a
+    /// bounds check in the list scan.
+    shifts: [DVec3; 32],
+    /// Whether `predict` prefetches its partners' records (large systems only).
+    prefetch_partners: bool,
+    /// Reused buffer of a rebuild's new list entries.
+    scratch: Vec<u32>,
     scratch_old: Vec<u32>,
     queue: QueueParams,
     /// External id of each internal index: particles are stored in cell order so that
@@ -174,7 +182,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             let pos = cells.wrap(s.pos);
             let mut p = Particle::new(pos, s.vel, t0);
             p.cell = cells.cell_of(pos);
-            cells.insert(p.cell, i as u32);
+            cells.insert(p.cell, i as u32, pos);
             particles.push(p);
             centres.push(pos);
         }
@@ -193,19 +201,18 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         let mut lists = NeighbourLists::new(n);
         for i in 0..n as u32 {
             let xi = centres[i as usize];
-            cells.for_each_neighbour(particles[i as usize].cell, |j, shift, code| {
-                if j != i
-                    && neighbours::shells_touch(
-                        centres[j as usize] + shift - xi,
-                        2.0 * half_width,
-                        d,
-                    )
+            cells.for_each_neighbour(particles[i as usize].cell, |m, shift, code| {
+                if m.id != i && neighbours::shells_touch(m.centre + shift - xi, 2.0 * half_width, d)
                 {
-                    lists.push(i, neighbours::pack(j, code));
+                    lists.push(i, neighbours::pack(m.id, code));
                 }
             });
         }
-        let shifts = cells.image_shifts();
+        let image_shifts = cells.image_shifts();
+        let shifts = std::array::from_fn(|k| image_shifts.get(k).copied().unwrap_or_default());
+        // Prefetching partners pays only when their records do not stay in L2 (2 MiB per
+        // core here, shared with the lists and the calendar): measured in perf/pan.md.
+        let prefetch_partners = n * std::mem::size_of::<Particle>() > PREFETCH_ABOVE_BYTES;
         let mut engine = Engine {
             flight,
             law,
@@ -223,6 +230,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             centres,
             half_width,
             shifts,
+            prefetch_partners,
             scratch: Vec::new(),
             scratch_old: Vec::new(),
             queue: params.queue,
@@ -584,29 +592,31 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.particles[iu].pos = pos;
         self.centres[iu] = pos;
         let c = self.cells.cell_of(pos);
-        if c != self.particles[iu].cell {
-            self.cells.remove(self.particles[iu].cell, i);
-            self.cells.insert(c, i);
+        let was = self.particles[iu].cell;
+        if c != was {
+            self.cells.remove(was, i);
+            self.cells.insert(c, i, pos);
             self.particles[iu].cell = c;
+        } else {
+            self.cells.recentre(c, i, pos);
         }
         let d = self.law.max_contact();
         let two_h = 2.0 * self.half_width;
-        // Gather the candidates, request their centres, then test them: the misses overlap.
-        let mut candidates: Vec<(u32, DVec3, u8)> = std::mem::take(&mut self.scratch);
-        candidates.clear();
-        self.cells.for_each_neighbour(c, |j, shift, code| {
-            if j != i {
-                prefetch(&self.centres[j as usize]);
-                candidates.push((j, shift, code));
+        // The cells hold their members' centres: the test reads contiguous rows.
+        if self.prefetch_partners {
+            self.cells.prefetch_neighbourhood(c);
+        }
+        let mut found = std::mem::take(&mut self.scratch);
+        found.clear();
+        self.cells.for_each_neighbour(c, |m, shift, code| {
+            if m.id != i && neighbours::shells_touch(m.centre + shift - pos, two_h, d) {
+                found.push(neighbours::pack(m.id, code));
             }
         });
-        for &(j, shift, code) in &candidates {
-            if !neighbours::shells_touch(self.centres[j as usize] + shift - pos, two_h, d) {
-                continue;
-            }
-            let e = neighbours::pack(j, code);
+        for &e in &found {
+            let (j, image) = neighbours::unpack(e);
             self.lists.push(i, e);
-            let mirrored = neighbours::pack(i, neighbours::mirror(code));
+            let mirrored = neighbours::pack(i, neighbours::mirror(image as u8));
             if let Some(k) = old.iter().position(|&o| o == e) {
                 old.swap_remove(k);
             } else if let Some(k) = old.iter().position(|&o| neighbours::unpack(o).0 == j) {
@@ -620,7 +630,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         for &o in &old {
             self.lists.remove(neighbours::unpack(o).0, i);
         }
-        self.scratch = candidates;
+        self.scratch = found;
         self.scratch_old = old;
         self.counters.shell += 1;
     }
@@ -709,8 +719,10 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         let list = self.lists.of(i);
         // Ask for every partner's cache line first: the scan's branches would otherwise
         // serialise the misses.
-        for &e in list {
-            prefetch(&particles[neighbours::unpack(e).0 as usize]);
+        if self.prefetch_partners {
+            for &e in list {
+                prefetch(&particles[neighbours::unpack(e).0 as usize]);
+            }
         }
         for &e in list {
             let (j, image) = neighbours::unpack(e);
@@ -807,7 +819,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
 
 /// Hint that `p` will be read soon (a no-op where the target has no prefetch instruction).
 #[inline(always)]
-fn prefetch<T>(p: *const T) {
+pub(crate) fn prefetch<T>(p: *const T) {
     #[cfg(target_arch = "x86_64")]
     // SAFETY: prefetching is a hint; it never faults, whatever the address.
     unsafe {

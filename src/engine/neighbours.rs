@@ -74,14 +74,14 @@ impl NeighbourLists {
     /// Remove partner `j` from `i`'s list.
     pub fn remove(&mut self, i: u32, j: u32) {
         self.0
-            .remove_where(i, |e| e & INDEX_MASK == j, "neighbour lists are symmetric");
+            .remove_where(i, |&e| e & INDEX_MASK == j, "neighbour lists are symmetric");
     }
 
     /// Replace the entry for partner `j` in `i`'s list.
     pub fn replace(&mut self, i: u32, j: u32, e: u32) {
         self.0.replace_where(
             i,
-            |x| x & INDEX_MASK == j,
+            |&x| x & INDEX_MASK == j,
             e,
             "neighbour lists are symmetric",
         );

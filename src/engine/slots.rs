@@ -1,20 +1,20 @@
-//! Short lists of `u32` in one flat table: row `r` holds up to `cap` entries at
+//! Short lists in one flat table: row `r` holds up to `cap` entries at
 //! `[r·cap, r·cap + len[r])`. Cell members and neighbour lists are both this shape; rows
 //! are contiguous so a scan touches one or two cache lines, and the capacity doubles for
 //! all rows on the rare overflow.
 
 #[derive(Clone, Debug)]
-pub struct SlotTable {
+pub struct SlotTable<T = u32> {
     cap: usize,
-    entries: Vec<u32>,
+    entries: Vec<T>,
     len: Vec<u16>,
 }
 
-impl SlotTable {
+impl<T: Copy + Default> SlotTable<T> {
     pub fn new(rows: usize, cap: usize) -> Self {
         SlotTable {
             cap,
-            entries: vec![0; rows * cap],
+            entries: vec![T::default(); rows * cap],
             len: vec![0; rows],
         }
     }
@@ -24,16 +24,16 @@ impl SlotTable {
     }
 
     pub fn bytes(&self) -> usize {
-        self.entries.len() * 4 + self.len.len() * 2
+        self.entries.len() * std::mem::size_of::<T>() + self.len.len() * 2
     }
 
     #[inline(always)]
-    pub fn row(&self, r: u32) -> &[u32] {
+    pub fn row(&self, r: u32) -> &[T] {
         let base = r as usize * self.cap;
         &self.entries[base..base + self.len[r as usize] as usize]
     }
 
-    pub fn push(&mut self, r: u32, e: u32) {
+    pub fn push(&mut self, r: u32, e: T) {
         if self.len[r as usize] as usize == self.cap {
             self.grow();
         }
@@ -44,15 +44,15 @@ impl SlotTable {
 
     /// Index in row `r` of the first entry matching `pred`; panics if none: callers keep
     /// their tables consistent, and an inconsistency must not pass silently.
-    fn find(&self, r: u32, pred: impl Fn(u32) -> bool, what: &str) -> usize {
+    fn find(&self, r: u32, pred: impl Fn(&T) -> bool, what: &str) -> usize {
         self.row(r)
             .iter()
-            .position(|&e| pred(e))
+            .position(pred)
             .unwrap_or_else(|| panic!("{what}"))
     }
 
     /// Remove the first entry of row `r` matching `pred` (order is not kept).
-    pub fn remove_where(&mut self, r: u32, pred: impl Fn(u32) -> bool, what: &str) {
+    pub fn remove_where(&mut self, r: u32, pred: impl Fn(&T) -> bool, what: &str) {
         let k = self.find(r, pred, what);
         let base = r as usize * self.cap;
         let n = self.len[r as usize] as usize;
@@ -61,7 +61,7 @@ impl SlotTable {
     }
 
     /// Overwrite the first entry of row `r` matching `pred`.
-    pub fn replace_where(&mut self, r: u32, pred: impl Fn(u32) -> bool, e: u32, what: &str) {
+    pub fn replace_where(&mut self, r: u32, pred: impl Fn(&T) -> bool, e: T, what: &str) {
         let k = self.find(r, pred, what);
         self.entries[r as usize * self.cap + k] = e;
     }
@@ -72,7 +72,7 @@ impl SlotTable {
 
     fn grow(&mut self) {
         let cap = self.cap * 2;
-        let mut entries = vec![0; self.len.len() * cap];
+        let mut entries = vec![T::default(); self.len.len() * cap];
         for (r, &n) in self.len.iter().enumerate() {
             let n = n as usize;
             entries[r * cap..r * cap + n]
@@ -89,12 +89,12 @@ mod tests {
 
     #[test]
     fn rows_grow_remove_and_replace() {
-        let mut t = SlotTable::new(3, 4);
+        let mut t = SlotTable::<u32>::new(3, 4);
         for e in 0..40 {
             t.push(1, e);
         }
-        t.remove_where(1, |e| e == 7, "missing");
-        t.replace_where(1, |e| e == 8, 99, "missing");
+        t.remove_where(1, |&e| e == 7, "missing");
+        t.replace_where(1, |&e| e == 8, 99, "missing");
         assert_eq!(t.row(1).len(), 39);
         assert!(!t.row(1).contains(&7) && t.row(1).contains(&99));
         assert!(t.row(0).is_empty() && t.row(2).is_empty());

@@ -10,6 +10,7 @@ pub mod root;
 pub mod sphere_cylinder;
 pub mod sphere_plane;
 pub mod sphere_sphere;
+pub mod trig;
 
 pub use cell_exit::{CellExit, exit_gravity, exit_linear, exit_vertical};
 pub use sphere_sphere::{pair_hits_within, pair_time, pair_time_growing};

@@ -3,13 +3,17 @@
 
 use glam::DVec3;
 
-/// Bounds `|n'| ≤ n1`, `|n''| ≤ n2`, `|p'| ≤ p1`, `|p''| ≤ p2` over all time.
+/// Bounds `|n'| ≤ n1`, `|n''| ≤ n2`, `|p'| ≤ p1`, `|p''| ≤ p2` and `|n·p''| ≤ np2` over
+/// all time. `np2` is what a plane's distance function sees of the point's acceleration:
+/// for the pan it is `sin γ` of `p2` (the orbit is horizontal), which keeps the plane
+/// search's derivative bound, and so its step count, down.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MotionBounds {
     pub n1: f64,
     pub n2: f64,
     pub p1: f64,
     pub p2: f64,
+    pub np2: f64,
 }
 
 pub trait WallMotion {

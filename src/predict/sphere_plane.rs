@@ -4,7 +4,7 @@
 //! contact plane; with `side = +1` (above the plane: bottom, plate) or `−1` (below it:
 //! lid), `F(τ) = side·(n(t+τ)·(r(τ) − p(t+τ)) − h)` is positive inside. Its second
 //! derivative `n''·(r−p) + 2n'·(r'−p') + n·(r''−p'')` is bounded on `[0, T]` by
-//! `n2 ρ + 2 n1 (|v| + gT + p1) + g + p2`, with `ρ = |r − p| + (|v| + p1) T + gT²/2`,
+//! `n2 ρ + 2 n1 (|v| + gT + p1) + g + np2`, with `ρ = |r − p| + (|v| + p1) T + gT²/2`,
 //! so `predict::root` finds the earliest contact with certainty (error bound there:
 //! reported at most `tol` in distance before contact, never after).
 
@@ -41,7 +41,7 @@ pub fn sphere_plane_time(
     let speed = v.length();
     let (p0, _) = m.point(t0);
     let rho = (r - p0).length() + (speed + b.p1) * span + 0.5 * g * span * span;
-    let m2 = b.n2 * rho + 2.0 * b.n1 * (speed + g * span + b.p1) + g + b.p2;
+    let m2 = b.n2 * rho + 2.0 * b.n1 * (speed + g * span + b.p1) + g + b.np2;
     let at = |tau: f64| {
         let rt = DVec3::new(
             r.x + v.x * tau,

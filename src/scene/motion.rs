@@ -7,6 +7,7 @@
 use glam::DVec3;
 
 use crate::predict::motion::{MotionBounds, WallMotion};
+use crate::predict::trig::sin_cos;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PanMotion {
@@ -61,9 +62,9 @@ impl WallMotion for PanMotion {
         self.pose(t).1
     }
     /// One `sin_cos` of ωt; the precession phase ωt − α by the angle-difference formulas.
-    #[inline]
+    #[inline(always)]
     fn pose(&self, t: f64) -> ((DVec3, DVec3), (DVec3, DVec3)) {
-        let (s, c) = (self.omega * t).sin_cos();
+        let (s, c) = sin_cos(self.omega * t);
         let [sg, cg, _, sa, ca] = self.trig;
         let (sp, cp) = (s * ca - c * sa, c * ca + s * sa);
         let (a, w) = (self.orbit, self.omega);
@@ -79,12 +80,13 @@ impl WallMotion for PanMotion {
         )
     }
     fn bounds(&self) -> MotionBounds {
-        let (w, sg) = (self.omega.abs(), self.tilt.sin().abs());
+        let (w, sg) = (self.omega.abs(), self.trig[0].abs());
         MotionBounds {
             n1: w * sg,
             n2: w * w * sg,
             p1: self.orbit * w,
             p2: self.orbit * w * w,
+            np2: sg * self.orbit * w * w,
         }
     }
 }
@@ -104,7 +106,7 @@ impl WallMotion for PlateMotion {
     }
     #[inline]
     fn point(&self, t: f64) -> (DVec3, DVec3) {
-        let (s, c) = (self.omega * t + self.phase).sin_cos();
+        let (s, c) = sin_cos(self.omega * t + self.phase);
         (
             DVec3::new(0.0, 0.0, self.amplitude * s),
             DVec3::new(0.0, 0.0, self.amplitude * self.omega * c),
@@ -117,6 +119,7 @@ impl WallMotion for PlateMotion {
             n2: 0.0,
             p1: self.amplitude * w,
             p2: self.amplitude * w * w,
+            np2: self.amplitude * w * w,
         }
     }
 }
@@ -179,6 +182,11 @@ mod tests {
             assert!(((dn2 - dn) / h).length() <= b.n2 * (1.0 + 1e-3));
             let (_, dp) = m.point(t);
             assert!(dp.length() <= b.p1 * (1.0 + 1e-12));
+            let (n, _) = m.normal(t);
+            let (_, dp2) = m.point(t + h);
+            let acc = (dp2 - dp) / h;
+            assert!(acc.length() <= b.p2 * (1.0 + 1e-3));
+            assert!(n.dot(acc).abs() <= b.np2 * (1.0 + 1e-3));
         }
     }
 }
