@@ -6,6 +6,7 @@
 //! reference values and fits.
 
 pub mod analysis;
+pub mod bench;
 pub mod collide;
 pub mod config;
 pub mod engine;

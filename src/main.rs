@@ -35,6 +35,28 @@ enum Command {
     Sweep(SweepArgs),
     /// Draw the paper's figures from a sweep or run folder into DIR/figures (PNG and SVG).
     Figures { dir: PathBuf },
+    /// Time the standard workloads, lazy against reference engine from the same start,
+    /// and print the table (results also in RESULTS/<workload>.json).
+    Bench {
+        /// Shorter runs (CI).
+        #[arg(long)]
+        quick: bool,
+        /// Alternate lazy and reference this many times per workload (median reported).
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+        /// Only workloads whose name contains this.
+        #[arg(long, default_value = "")]
+        only: String,
+        /// Fail unless the lazy engine is at least 8x the reference on the N = 32000 box.
+        #[arg(long)]
+        guard: bool,
+        /// Where the workloads' starts and runs are kept (starts are reused).
+        #[arg(long, default_value = "target/panflow-bench")]
+        work: PathBuf,
+        /// Where the JSON results go.
+        #[arg(long, default_value = "perf/results")]
+        results: PathBuf,
+    },
     /// Print the full config (defaults merged with CONFIG and --set) as TOML.
     Config {
         config: Option<PathBuf>,
@@ -137,6 +159,21 @@ fn main() -> Result<()> {
         Command::Figures { dir } => {
             for p in panflow::figures::draw(&dir)? {
                 println!("wrote {}", p.display());
+            }
+        }
+        Command::Bench {
+            quick,
+            rounds,
+            only,
+            guard,
+            work,
+            results,
+        } => {
+            let r = panflow::bench::run(quick, rounds, &only, &work, &results)?;
+            print!("{}", panflow::bench::table(&r));
+            println!("wrote {}/*.json", results.display());
+            if guard {
+                println!("{}", panflow::bench::guard(&r)?);
             }
         }
         Command::Config { config, set } => {

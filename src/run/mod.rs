@@ -321,6 +321,9 @@ pub fn common_summary<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine
         "final_state_hash": hash,
         "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
         "peak_rss_bytes": resources::peak_rss_bytes(),
+        // The engine's own tables (particles, lists, grid, calendar): per run, where the
+        // process-wide peak above also counts whatever ran before in the same process.
+        "engine_bytes": e.bytes(),
     });
     v.as_object().expect("an object").clone()
 }

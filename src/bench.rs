@@ -1,0 +1,335 @@
+//! `panflow bench`: the standard workloads, each run by the lazy and the reference engine
+//! from the same start for the same number of events, alternately, in one process. Only
+//! ratios measured in one sitting are compared (the machine is shared and noisy), so the
+//! table's absolute rates are for orientation and the guard judges the ratio alone.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::config::Config;
+
+const BOX_CONFIG: &str = include_str!("../configs/box.toml");
+const LARGE_CONFIG: &str = include_str!("../configs/large.toml");
+
+/// The CI guard: the lazy engine must beat the reference by at least this factor on the
+/// N = 32000 box (issue 5).
+pub const GUARD_RATIO: f64 = 8.0;
+/// The workload the guard judges.
+pub const GUARD_WORKLOAD: &str = "box-32000-eta0.50";
+
+/// One standard workload: how its start is made and how many events each engine runs.
+#[derive(Clone, Debug)]
+pub struct Workload {
+    pub name: &'static str,
+    /// Config text the start and the timed runs use.
+    config: &'static str,
+    /// Overrides for making the start (packing, particle number, forcing time).
+    start: Vec<String>,
+    /// Events per timed run (lazy and reference alike).
+    events: u64,
+    /// Events of the lazy-only steady run that gives the table's absolute rates: long
+    /// enough (tens of events per particle) that the restart's fresh shells no longer
+    /// matter.
+    steady: u64,
+}
+
+/// The table of issue 5: elastic box N = 32000 at η = 0.30, 0.45, 0.50, the paper pan
+/// (N = 2175) and the large pan (N = 15000) at 25.5 Hz, 144°. `quick` shortens every run
+/// (and the box starts' equilibration) for CI.
+pub fn workloads(quick: bool) -> Vec<Workload> {
+    // Each run is several events per particle, so shells and lists are past the restart's
+    // transient (a fresh start has every shell centred: no rebuilds for ~N events).
+    let events = |full: f64, short: f64| if quick { short } else { full } as u64;
+    let boxed = |name, eta: &str| Workload {
+        name,
+        config: BOX_CONFIG,
+        start: vec![
+            "particles.n=32000".into(),
+            format!("box.packing_fraction={eta}"),
+            format!("run.equilibrate={}", if quick { 0.5 } else { 2.0 }),
+            "run.duration=0.1".into(),
+        ],
+        events: events(3e5, 1e5),
+        steady: events(3e6, 1e6),
+    };
+    let pan = |name, config, events| Workload {
+        name,
+        config,
+        start: vec!["run.equilibrate=0.5".into(), "run.duration=0.01".into()],
+        events,
+        steady: events,
+    };
+    vec![
+        boxed("box-32000-eta0.30", "0.30"),
+        boxed("box-32000-eta0.45", "0.45"),
+        boxed(GUARD_WORKLOAD, "0.50"),
+        pan("pan-2175", crate::config::DEFAULT_CONFIG, events(1e6, 2e5)),
+        pan("pan-15000", LARGE_CONFIG, events(2e5, 5e4)),
+    ]
+}
+
+/// What one engine did in one timed run.
+#[derive(Clone, Debug, Serialize)]
+pub struct EngineRun {
+    pub engine: String,
+    pub events: u64,
+    pub cpu_seconds: f64,
+    pub events_per_cpu_second: f64,
+    pub collisions_per_cpu_second: f64,
+    pub pair_collisions: u64,
+    pub wall_collisions: u64,
+    /// Bottom (or plate), side wall, lid.
+    pub wall_collisions_by_kind: Value,
+    pub shell_rebuilds: u64,
+    pub stale_pops: u64,
+    pub stale_fallbacks: u64,
+    pub wall_rechecks: u64,
+    pub wall_root_iterations_mean: f64,
+    pub engine_bytes: u64,
+    pub peak_rss_bytes: u64,
+}
+
+/// One workload's result: every round's lazy and reference runs and their ratios.
+#[derive(Clone, Debug, Serialize)]
+pub struct WorkloadResult {
+    pub name: String,
+    pub n: u64,
+    pub events_per_run: u64,
+    /// The lazy-only steady run (the table's absolute rates and event mix).
+    pub steady: EngineRun,
+    pub lazy: Vec<EngineRun>,
+    pub reference: Vec<EngineRun>,
+    /// Lazy over reference events per CPU-second, per round (same start, same events).
+    pub ratios: Vec<f64>,
+    pub ratio_median: f64,
+    pub bytes_per_particle: f64,
+}
+
+/// Run the workloads whose names contain `only` (all when empty), `rounds` times each,
+/// starts cached under `work`; writes `results/<name>.json`.
+pub fn run(
+    quick: bool,
+    rounds: usize,
+    only: &str,
+    work: &Path,
+    results: &Path,
+) -> Result<Vec<WorkloadResult>> {
+    std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
+    let mut out = Vec::new();
+    for w in workloads(quick)
+        .into_iter()
+        .filter(|w| w.name.contains(only))
+    {
+        let r = run_workload(&w, quick, rounds.max(1), work)?;
+        let path = results.join(format!("{}.json", w.name));
+        crate::io::write_atomic(&path, (serde_json::to_string_pretty(&r)? + "\n").as_bytes())?;
+        out.push(r);
+    }
+    if out.is_empty() {
+        bail!("no workload matches {only:?}");
+    }
+    Ok(out)
+}
+
+fn run_workload(w: &Workload, quick: bool, rounds: usize, work: &Path) -> Result<WorkloadResult> {
+    let dir = work.join(if quick { "quick" } else { "full" }).join(w.name);
+    let start = make_start(w, &dir)?;
+    let (mut lazy, mut reference, mut ratios) = (vec![], vec![], vec![]);
+    let mut n = 0;
+    for round in 0..rounds {
+        let l = timed(w, &start, "lazy", &dir.join(format!("lazy-{round}")))?;
+        let r = timed(
+            w,
+            &start,
+            "reference",
+            &dir.join(format!("reference-{round}")),
+        )?;
+        n = l.1;
+        ratios.push(l.0.events_per_cpu_second / r.0.events_per_cpu_second);
+        lazy.push(l.0);
+        reference.push(r.0);
+    }
+    let steady = if w.steady == w.events {
+        lazy[0].clone()
+    } else {
+        let long = Workload {
+            events: w.steady,
+            ..w.clone()
+        };
+        timed(&long, &start, "lazy", &dir.join("lazy-steady"))?.0
+    };
+    let ratio_median = median(&ratios);
+    let bytes_per_particle = steady.engine_bytes as f64 / n.max(1) as f64;
+    Ok(WorkloadResult {
+        name: w.name.to_string(),
+        n,
+        events_per_run: w.events,
+        steady,
+        lazy,
+        reference,
+        ratios,
+        ratio_median,
+        bytes_per_particle,
+    })
+}
+
+/// The workload's start state, made once and reused (`final_state.xyz` of a short run).
+fn make_start(w: &Workload, dir: &Path) -> Result<PathBuf> {
+    let start_dir = dir.join("start");
+    let path = start_dir.join("final_state.xyz");
+    if !path.exists() {
+        let cfg = Config::from_toml(w.config, &w.start)?;
+        crate::run::run(&cfg, &start_dir)
+            .with_context(|| format!("making the start of {}", w.name))?;
+    }
+    Ok(path)
+}
+
+fn timed(w: &Workload, start: &Path, engine: &str, out: &Path) -> Result<(EngineRun, u64)> {
+    let sets = vec![
+        "init.kind=file".to_string(),
+        format!("init.file={}", start.display()),
+        format!("run.max_events={}", w.events),
+        // The event cap ends the run, not the clock.
+        "run.equilibrate=1e9".into(),
+        format!("engine.kind={engine}"),
+    ];
+    let cfg = Config::from_toml(w.config, &sets)?;
+    let s = crate::run::run(&cfg, out)?.summary;
+    let u = |k: &str| s[k].as_u64().unwrap_or(0);
+    let f = |k: &str| s[k].as_f64().unwrap_or(0.0);
+    Ok((
+        EngineRun {
+            engine: engine.to_string(),
+            events: u("events"),
+            cpu_seconds: f("cpu_seconds"),
+            events_per_cpu_second: f("events_per_cpu_second"),
+            collisions_per_cpu_second: f("collisions_per_cpu_second"),
+            pair_collisions: u("pair_collisions"),
+            wall_collisions: u("wall_collisions"),
+            wall_collisions_by_kind: s["wall_collisions_by_kind"].clone(),
+            shell_rebuilds: u("shell_rebuilds"),
+            stale_pops: u("stale_pops"),
+            stale_fallbacks: u("stale_fallbacks"),
+            wall_rechecks: u("wall_rechecks"),
+            wall_root_iterations_mean: f("wall_root_iterations_mean"),
+            engine_bytes: u("engine_bytes"),
+            peak_rss_bytes: u("peak_rss_bytes"),
+        },
+        u("n"),
+    ))
+}
+
+fn median(x: &[f64]) -> f64 {
+    let mut v = x.to_vec();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        k if k % 2 == 1 => v[k / 2],
+        k => 0.5 * (v[k / 2 - 1] + v[k / 2]),
+    }
+}
+
+/// The printed table: one line per workload. Rates and event mix come from the steady
+/// lazy run; the ratio is the median over rounds of same-start, same-events pairs.
+pub fn table(results: &[WorkloadResult]) -> String {
+    let mut s = format!(
+        "{:<18} {:>6} {:>8} {:>9} {:>9} {:>8} {:>9} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}\n",
+        "workload",
+        "N",
+        "steady",
+        "lazy ev/s",
+        "lazy co/s",
+        "same-K",
+        "ref ev/s",
+        "ratio",
+        "pair%",
+        "wall%",
+        "shell%",
+        "stale%",
+        "B/part"
+    );
+    for r in results {
+        let l = &r.steady;
+        let pct = |k: u64| 100.0 * k as f64 / l.events.max(1) as f64;
+        let rates: Vec<f64> = r
+            .reference
+            .iter()
+            .map(|e| e.events_per_cpu_second)
+            .collect();
+        s += &format!(
+            "{:<18} {:>6} {:>8} {:>8.3}M {:>8.3}M {:>8} {:>8.4}M {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.0}\n",
+            r.name,
+            r.n,
+            l.events,
+            l.events_per_cpu_second / 1e6,
+            l.collisions_per_cpu_second / 1e6,
+            r.events_per_run,
+            median(&rates) / 1e6,
+            r.ratio_median,
+            pct(l.pair_collisions),
+            pct(l.wall_collisions),
+            pct(l.shell_rebuilds),
+            pct(l.stale_pops),
+            r.bytes_per_particle,
+        );
+    }
+    s
+}
+
+/// The guard's verdict on the N = 32000 box: `Err` names the measured ratio when the lazy
+/// engine is less than [`GUARD_RATIO`] times the reference (median over rounds).
+pub fn guard(results: &[WorkloadResult]) -> Result<String> {
+    let Some(r) = results.iter().find(|r| r.name == GUARD_WORKLOAD) else {
+        bail!("the guard needs the {GUARD_WORKLOAD} workload");
+    };
+    let text = format!(
+        "{}: lazy/reference = {:.1} (rounds: {:?}), required ≥ {GUARD_RATIO}",
+        r.name,
+        r.ratio_median,
+        r.ratios
+            .iter()
+            .map(|x| (x * 10.0).round() / 10.0)
+            .collect::<Vec<_>>()
+    );
+    if r.ratio_median >= GUARD_RATIO {
+        Ok(format!("guard passed: {text}"))
+    } else {
+        bail!("guard FAILED: {text}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn workloads_are_the_issue_table_and_parse() {
+        let w = workloads(true);
+        let names: Vec<_> = w.iter().map(|w| w.name).collect();
+        assert_eq!(
+            names,
+            [
+                "box-32000-eta0.30",
+                "box-32000-eta0.45",
+                GUARD_WORKLOAD,
+                "pan-2175",
+                "pan-15000"
+            ]
+        );
+        for w in &w {
+            let cfg = Config::from_toml(w.config, &w.start).unwrap();
+            let n = cfg.particles.n;
+            assert!(n == 32000 || n == 2175 || n == 15000, "{}: {n}", w.name);
+        }
+    }
+
+    #[test]
+    fn median_of_odd_and_even() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
+    }
+}
