@@ -606,14 +606,20 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         if self.prefetch_partners {
             self.cells.prefetch_neighbourhood(c);
         }
+        // Branch-free compaction: every candidate is written, and the count advances only
+        // for touching shells (about one in four, at random: a branch there mispredicted
+        // often). The buffer keeps its length as capacity; entries past `k` are junk.
         let mut found = std::mem::take(&mut self.scratch);
-        found.clear();
+        let mut k = 0;
         self.cells.for_each_neighbour(c, |m, shift, code| {
-            if m.id != i && neighbours::shells_touch(m.centre + shift - pos, two_h, d) {
-                found.push(neighbours::pack(m.id, code));
+            if k == found.len() {
+                found.push(0);
             }
+            found[k] = neighbours::pack(m.id, code);
+            let touch = neighbours::shells_touch(m.centre + shift - pos, two_h, d);
+            k += ((m.id != i) & touch) as usize;
         });
-        for &e in &found {
+        for &e in &found[..k] {
             let (j, image) = neighbours::unpack(e);
             self.lists.push(i, e);
             let mirrored = neighbours::pack(i, neighbours::mirror(image as u8));

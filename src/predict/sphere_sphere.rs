@@ -48,10 +48,17 @@ pub fn pair_hits_within(dr: DVec3, dv: DVec3, d2: f64, horizon: f64) -> bool {
     let c = dr.length_squared() - d2;
     let v2 = dv.length_squared();
     let q_t = (v2 * horizon + 2.0 * b) * horizon + c;
-    let vertex_before = b + v2 * horizon > 0.0;
     let disc = b * b - v2 * c;
-    // Bitwise `&`/`|` on bools: evaluated without branches.
-    (b < 0.0) & ((c <= 0.0) | (q_t <= 0.0) | (vertex_before & (disc >= 0.0)))
+    // Sign bits, not comparisons: LLVM turned `(b < 0) & …` on bools into an early branch
+    // on `b`, which half the neighbours take at random (cachegrind: ~14 mispredicts per
+    // event in the list scan). Each test is a sign bit of a value shifted by the smallest
+    // normal number, so `x ≤ 0` becomes `x − tiny < 0`: looser by 2.2e-308 only, and a
+    // looser sieve is still safe (a pass only means `pair_time` is asked).
+    let neg = |x: f64| (x - f64::MIN_POSITIVE).to_bits();
+    let approaching = b.to_bits();
+    let vertex_before = neg(-(b + v2 * horizon));
+    let bits = approaching & (neg(c) | neg(q_t) | (vertex_before & neg(-disc)));
+    bits >> 63 != 0
 }
 
 /// Contact offset for spheres whose common diameter grows linearly, `d(t) = d + a t`
