@@ -184,11 +184,8 @@ impl Calendar {
         match self.heap.len() {
             0 | 1 => None,
             2 => Some(self.heap[1].1),
-            _ => Some(if Self::less(self.heap[1], self.heap[2]) {
-                self.heap[1].1
-            } else {
-                self.heap[2].1
-            }),
+            // Which child is earlier is a coin toss: index arithmetic, not a branch.
+            _ => Some(self.heap[1 + Self::less(self.heap[2], self.heap[1]) as usize].1),
         }
     }
 
@@ -315,8 +312,9 @@ impl Calendar {
 
     #[inline]
     fn less(a: (f64, u32), b: (f64, u32)) -> bool {
-        // Ties broken by id so the order is a total, reproducible one.
-        a.0 < b.0 || (a.0 == b.0 && a.1 < b.1)
+        // Ties broken by id so the order is a total, reproducible one. Bitwise operators:
+        // the tie test is rarely needed, and short-circuiting it cost a branch.
+        (a.0 < b.0) | ((a.0 == b.0) & (a.1 < b.1))
     }
 
     fn sift_up(&mut self, mut k: usize) {

@@ -750,12 +750,12 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         if solo_t == f64::INFINITY && j1 == NO_PARTNER {
             return Event::NEVER;
         }
+        // A select, not a branch (whether a partner exists is a coin toss here): the
+        // load reads a valid record either way and the result is masked.
+        let last = particles.len() - 1;
         let counter = |j: u32| {
-            if j == NO_PARTNER {
-                0
-            } else {
-                particles[j as usize].counter
-            }
+            let c = particles[(j as usize).min(last)].counter;
+            if j == NO_PARTNER { 0 } else { c }
         };
         let mut best = Event {
             time: solo_t + now,
