@@ -587,7 +587,6 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         let mut old = std::mem::take(&mut self.scratch_old);
         old.clear();
         old.extend_from_slice(self.lists.of(i));
-        self.lists.clear(i);
         let pos = self.cells.wrap(self.particles[iu].pos);
         self.particles[iu].pos = pos;
         self.centres[iu] = pos;
@@ -621,7 +620,6 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         });
         for &e in &found[..k] {
             let (j, image) = neighbours::unpack(e);
-            self.lists.push(i, e);
             let mirrored = neighbours::pack(i, neighbours::mirror(image as u8));
             if let Some(k) = old.iter().position(|&o| o == e) {
                 old.swap_remove(k);
@@ -632,6 +630,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 self.lists.push(j, mirrored);
             }
         }
+        // Our own list in one write (its old entries are in `old`).
+        self.lists.set(i, &found[..k]);
         // Partners whose shells no longer touch ours.
         for &o in &old {
             self.lists.remove(neighbours::unpack(o).0, i);

@@ -87,8 +87,9 @@ impl NeighbourLists {
         );
     }
 
-    pub fn clear(&mut self, i: u32) {
-        self.0.clear(i);
+    /// Replace `i`'s whole list.
+    pub fn set(&mut self, i: u32, entries: &[u32]) {
+        self.0.set_row(i, entries);
     }
 }
 

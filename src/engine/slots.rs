@@ -66,8 +66,14 @@ impl<T: Copy + Default> SlotTable<T> {
         self.entries[r as usize * self.cap + k] = e;
     }
 
-    pub fn clear(&mut self, r: u32) {
-        self.len[r as usize] = 0;
+    /// Overwrite row `r` with `entries`.
+    pub fn set_row(&mut self, r: u32, entries: &[T]) {
+        while entries.len() > self.cap {
+            self.grow();
+        }
+        let base = r as usize * self.cap;
+        self.entries[base..base + entries.len()].copy_from_slice(entries);
+        self.len[r as usize] = entries.len() as u16;
     }
 
     fn grow(&mut self) {
@@ -98,5 +104,9 @@ mod tests {
         assert_eq!(t.row(1).len(), 39);
         assert!(!t.row(1).contains(&7) && t.row(1).contains(&99));
         assert!(t.row(0).is_empty() && t.row(2).is_empty());
+        let long: Vec<u32> = (100..200).collect();
+        t.set_row(2, &long);
+        assert_eq!(t.row(2), &long[..]);
+        assert_eq!(t.row(1).len(), 39, "growing keeps the other rows");
     }
 }
