@@ -11,9 +11,14 @@
 //! quadratically (Newton-like once `MF ≪ F'²`) and pass a grazing minimum in about
 //! `√(2F/M)`-sized steps.
 //!
-//! Error bound: `Root(t)` has `0 ≤ F(t) ≤ tol` and no root in `[0, t)`: the contact is
-//! reported at most `tol` (in `F`'s units) before it happens, never after. A point with
-//! `F ≤ tol` that is not approaching (`F' ≥ 0`) is stepped over, not reported.
+//! Error bound: `Root(t)` has `−δ ≤ F(t) ≤ tol` and no root in `[0, t)`, where `δ` is
+//! the round-off of evaluating `F` itself: a few ulps of the coordinates it subtracts
+//! (~1e-17 m in the pan) plus `|F'|` times an ulp of the absolute time at which the wall
+//! is posed (1.8e-15 s at t = 10 s: ~1e-15 m, 1e-13 σ, in the pan). The contact is
+//! reported at most `tol` (in `F`'s units) before it happens, and after it by no more
+//! than that round-off: the last step is proven root-free in exact arithmetic.
+//! `tests/kernels_proptest.rs` checks exactly this bound; it found both parts. A point with `F ≤ tol` that is not approaching
+//! (`F' ≥ 0`) is stepped over, not reported.
 
 /// What the search found.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -6,7 +6,9 @@
 //! derivative `n''·(r−p) + 2n'·(r'−p') + n·(r''−p'')` is bounded on `[0, T]` by
 //! `n2 ρ + 2 n1 (|v| + gT + p1) + g + np2`, with `ρ = |r − p| + (|v| + p1) T + gT²/2`,
 //! so `predict::root` finds the earliest contact with certainty (error bound there:
-//! reported at most `tol` in distance before contact, never after).
+//! reported at most `tol` in distance before contact, and after it by no more than the
+//! round-off of the distance: a few ulps of the coordinates plus the wall's speed times an
+//! ulp of the absolute time).
 
 use glam::DVec3;
 
