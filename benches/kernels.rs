@@ -4,9 +4,37 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use glam::DVec3;
-use panflow::collide::{Tangential, walton_pair};
+use panflow::collide::bottom::bottom_bounce_at;
+use panflow::collide::{Tangential, VelocityDependent, walton_pair};
 use panflow::engine::Calendar;
-use panflow::predict::{exit_linear, pair_hits_within, pair_time};
+use panflow::predict::motion::WallMotion;
+use panflow::predict::root::RootSearch;
+use panflow::predict::sphere_cylinder::sphere_cylinder_time;
+use panflow::predict::sphere_plane::sphere_plane_time;
+use panflow::predict::trig::sin_cos;
+use panflow::predict::{exit_gravity, exit_linear, pair_hits_within, pair_time};
+use panflow::scene::motion::PanMotion;
+
+const SIGMA: f64 = 0.0115;
+const G: f64 = 9.81;
+
+/// The paper's pan at 25.5 Hz, 144°.
+fn pan() -> PanMotion {
+    PanMotion::new(
+        0.5 * SIGMA,
+        1.5f64.to_radians(),
+        std::f64::consts::TAU * 25.5,
+        144f64.to_radians(),
+    )
+}
+
+/// Offset of a search's outcome (what a caller keeps), so nothing is optimised away.
+fn offset(r: RootSearch) -> f64 {
+    match r {
+        RootSearch::Root { t, .. } | RootSearch::Resume { t, .. } => t,
+        RootSearch::None { iterations } => iterations as f64,
+    }
+}
 
 /// Reproducible inputs without an RNG dependency in the benches.
 fn inputs(n: usize) -> Vec<(DVec3, DVec3)> {
@@ -57,6 +85,120 @@ fn kernels(c: &mut Criterion) {
                     .dt
                 })
                 .sum::<f64>()
+        })
+    });
+    c.bench_function("exit_gravity (1024 particles)", |b| {
+        b.iter(|| {
+            pairs
+                .iter()
+                .map(|&(p, v)| {
+                    exit_gravity(
+                        black_box(p * 0.1),
+                        black_box(v),
+                        9.81,
+                        DVec3::splat(-0.2),
+                        DVec3::splat(0.2),
+                    )
+                    .dt
+                })
+                .sum::<f64>()
+        })
+    });
+    c.bench_function("sin_cos (1024 angles)", |b| {
+        b.iter(|| {
+            pairs
+                .iter()
+                .map(|&(p, _)| sin_cos(black_box(p.x * 300.0)).0)
+                .sum::<f64>()
+        })
+    });
+    // Wall searches: spheres in the bottom layer of the paper's pan, moving at bed speeds,
+    // searched over a shell-exit-like horizon.
+    let m = pan();
+    let walls: Vec<(DVec3, DVec3, f64)> = pairs
+        .iter()
+        .map(|&(p, v)| {
+            let xy = p.truncate() * 0.08;
+            let ((n, _), (c, _)) = m.pose(0.3);
+            let z = c.z - (n.x * (xy.x - c.x) + n.y * (xy.y - c.y)) / n.z;
+            let r = DVec3::new(xy.x, xy.y, z + 0.5 * SIGMA / n.z + 0.2 * SIGMA * p.z.abs());
+            (r, v * 0.3, 0.3)
+        })
+        .collect();
+    let tol = 1e-12 * SIGMA;
+    c.bench_function("bottom root search (1024 spheres)", |b| {
+        b.iter(|| {
+            walls
+                .iter()
+                .map(|&(r, v, t0)| {
+                    offset(sphere_plane_time(
+                        &m,
+                        black_box(r),
+                        black_box(v),
+                        G,
+                        t0,
+                        1.0,
+                        0.5 * SIGMA,
+                        0.005,
+                        0.01,
+                        tol,
+                    ))
+                })
+                .sum::<f64>()
+        })
+    });
+    c.bench_function("lid root search (1024 spheres)", |b| {
+        b.iter(|| {
+            walls
+                .iter()
+                .map(|&(r, v, t0)| {
+                    offset(sphere_plane_time(
+                        &m,
+                        black_box(r),
+                        black_box(v),
+                        G,
+                        t0,
+                        -1.0,
+                        1.5 * SIGMA,
+                        0.005,
+                        0.01,
+                        tol,
+                    ))
+                })
+                .sum::<f64>()
+        })
+    });
+    c.bench_function("side-wall root search (1024 spheres)", |b| {
+        let a = 12.0 * SIGMA;
+        b.iter(|| {
+            walls
+                .iter()
+                .map(|&(r, v, t0)| {
+                    offset(sphere_cylinder_time(
+                        &m,
+                        black_box(r * 1.7),
+                        black_box(v),
+                        t0,
+                        a,
+                        0.005,
+                        0.01,
+                        tol,
+                    ))
+                })
+                .sum::<f64>()
+        })
+    });
+    let law = VelocityDependent::new(0.8, G, SIGMA);
+    c.bench_function("bottom law (1024 bounces)", |b| {
+        b.iter(|| {
+            let mut acc = DVec3::ZERO;
+            for &(r, v, t0) in &walls {
+                let (n, _) = m.normal(t0);
+                let u = m.velocity_at(r, t0);
+                let un = (v - u).dot(n).min(-1e-3);
+                acc += bottom_bounce_at(black_box(v), u, n, un, &law, 1e-4 * G / 2.0);
+            }
+            acc
         })
     });
     let tang = Tangential::Coulomb {
