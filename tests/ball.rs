@@ -126,3 +126,26 @@ fn period_two_just_above_gamma2() {
         assert!((w[0] + w[1] - 2.0).abs() < 1e-6);
     }
 }
+
+/// A ball dropped onto a plate at rest with constant e bounces infinitely often before
+/// `t* = t₀ (1 + 2e/(1 − e))` (inelastic collapse of one particle): the engine must stop
+/// there and say so, not run on with a frozen clock.
+#[test]
+fn inelastic_collapse_of_a_bouncing_ball_is_detected_at_its_time() {
+    let (e_rest, height) = (0.5, 0.05);
+    let b = setup(0.0, e_rest, height);
+    let mut e = ball::engine(&b).unwrap();
+    let stop = e.run_until(f64::INFINITY, 100_000_000);
+    assert_eq!(stop, panflow::engine::Stop::Runaway, "at t = {}", e.time());
+    let t0 = (2.0 * (height - 0.5 * SIGMA) / G).sqrt();
+    let t_star = t0 * (1.0 + 2.0 * e_rest / (1.0 - e_rest));
+    // Each impact is reported up to root_tolerance·σ/v early, which grows as the bounces
+    // die out (v → 0): the last of them resolve t* to about 1e-8 s (3e-8 relative).
+    assert!(
+        (e.time() - t_star).abs() < 1e-6 * t_star,
+        "stopped at {} s, collapse at {t_star} s",
+        e.time()
+    );
+    let report = e.runaway_report();
+    assert!(report.contains("id 0 (0 pair,"), "{report}");
+}

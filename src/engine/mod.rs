@@ -104,7 +104,17 @@ pub enum Stop {
     Events,
     /// Nothing left to happen.
     Exhausted,
+    /// The event rate diverged in vanishing simulated time (inelastic collapse, a
+    /// particle chattering at rest): see [`Engine::runaway_report`].
+    Runaway,
 }
+
+/// Events between runaway checks (a power of two: the check is a mask).
+const RUNAWAY_WINDOW: u64 = 1 << 22;
+/// A window whose event rate exceeds the run's earlier mean rate by this factor is a
+/// runaway. Healthy runs change their rate by far less (a settling pour, the onset of
+/// a gas: factors of 10–100); a collapse or a stopped clock diverges without bound.
+const RUNAWAY_FACTOR: f64 = 1e6;
 
 pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     pub flight: F,
@@ -138,6 +148,8 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     ids: Vec<u32>,
     time: f64,
     counters: Counters,
+    /// Runaway watch: events and time at the last check, and the time at construction.
+    watch: (u64, f64, f64),
     /// Σ over pair collisions of `r_ij · Δp_i / m` (the collision virial).
     virial: f64,
     log: Option<Vec<LogEntry>>,
@@ -237,6 +249,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             ids,
             time: t0,
             counters: Counters::default(),
+            watch: (0, t0, t0),
             virial: 0.0,
             log: None,
             wall_log: None,
@@ -453,7 +466,60 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             }
             self.step::<REFERENCE>();
             done += 1;
+            if self.counters.events & (RUNAWAY_WINDOW - 1) == 0 && self.runaway() {
+                return Stop::Runaway;
+            }
         }
+    }
+
+    /// Whether the last window's event rate diverged: more than `RUNAWAY_FACTOR` times
+    /// the run's mean rate before it, or a clock that moved by no more than a few ulps.
+    fn runaway(&mut self) -> bool {
+        let (events0, time0, start) = self.watch;
+        let window = self.counters.events - events0;
+        let span = self.time - time0;
+        self.watch.0 = self.counters.events;
+        self.watch.1 = self.time;
+        let stopped = span <= 64.0 * f64::EPSILON * self.time.abs().max(f64::MIN_POSITIVE);
+        let before = time0 - start;
+        let diverged = events0 > 0
+            && before > 0.0
+            && (window as f64) * before > RUNAWAY_FACTOR * (events0 as f64) * span;
+        stopped || diverged
+    }
+
+    /// A diagnosis after [`Stop::Runaway`]: the time, the window's rate against the
+    /// run's, and the particles most involved in the next 10⁴ events (external ids, with
+    /// their pair and wall events).
+    pub fn runaway_report(&mut self) -> String {
+        let (t, events) = (self.time, self.counters.events);
+        let mut count: std::collections::HashMap<u32, (u32, u32)> = Default::default();
+        for _ in 0..10_000 {
+            match self.step::<false>() {
+                Some(Processed::Pair(a, b)) => {
+                    count.entry(a).or_default().0 += 1;
+                    count.entry(b).or_default().0 += 1;
+                }
+                Some(Processed::Wall(a, _)) => count.entry(a).or_default().1 += 1,
+                Some(_) => {}
+                None => break,
+            }
+        }
+        let span = self.time - t;
+        let mut top: Vec<_> = count.into_iter().collect();
+        top.sort_by_key(|&(id, (p, w))| (std::cmp::Reverse(p + w), id));
+        let who: Vec<String> = top
+            .iter()
+            .take(5)
+            .map(|&(i, (p, w))| format!("id {} ({p} pair, {w} wall)", self.ids[i as usize]))
+            .collect();
+        format!(
+            "runaway event rate at t = {t:.9} s after {events} events: the next 10^4 events \
+             advanced the clock by {span:.3e} s (inelastic collapse, or a particle chattering \
+             at rest). Most involved: {}. The TC model (collisions.tc_time, \
+             collisions.wall_tc_time) bounds such contact rates.",
+            who.join(", ")
+        )
     }
 
     /// One event. Returns what it did.

@@ -54,7 +54,7 @@ fn run_floor<P: PairLaw>(
     while t < end {
         t = (t + dt).min(end);
         let left = max_events.saturating_sub(e.counters().events);
-        if left == 0 || e.run_until(t, left) == Stop::Events {
+        if left == 0 || super::advance(&mut e, t, left)? == Stop::Events {
             break;
         }
         let (p, _) = plate.point(t);

@@ -27,6 +27,18 @@ pub struct RunOutput {
     pub out_dir: PathBuf,
 }
 
+/// `run_until` for the run protocols: a runaway fails the run with its diagnosis.
+pub(crate) fn advance<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine::Walls>(
+    e: &mut Engine<F, P, W>,
+    t: f64,
+    budget: u64,
+) -> Result<crate::engine::Stop> {
+    match e.run_until(t, budget) {
+        crate::engine::Stop::Runaway => bail!("{}", e.runaway_report()),
+        stop => Ok(stop),
+    }
+}
+
 pub fn engine_params(cfg: &Config) -> EngineParams {
     EngineParams {
         kind: cfg.engine.kind,
@@ -141,7 +153,7 @@ fn box_with<P: PairLaw>(
     let wall0 = Instant::now();
     let cpu0 = resources::thread_cpu_seconds();
 
-    e.run_until(cfg.run.equilibrate, max_events);
+    advance(&mut e, cfg.run.equilibrate, max_events)?;
 
     // Averaging: blocks for Z and the collision rate, a clock for temperatures.
     let t0 = e.time();
@@ -158,7 +170,7 @@ fn box_with<P: PairLaw>(
         loop {
             let t_stop = next_sample.min(t_block);
             let budget = max_events.saturating_sub(e.counters().events);
-            if budget == 0 || e.run_until(t_stop, budget) == crate::engine::Stop::Events {
+            if budget == 0 || advance(&mut e, t_stop, budget)? == crate::engine::Stop::Events {
                 break;
             }
             if e.time() >= next_sample {

@@ -58,7 +58,7 @@ pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
     while t < t_eq && !budget_out {
         t = (t + 100.0 * dt).min(t_eq);
         let left = max_events.saturating_sub(e.counters().events);
-        budget_out = left == 0 || e.run_until(t, left) == Stop::Events;
+        budget_out = left == 0 || super::advance(&mut e, t, left)? == Stop::Events;
         check_escapes(&pan, &e)?;
     }
 
@@ -83,7 +83,7 @@ pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
         k += 1;
         let ts = t0 + k as f64 * dt;
         let left = max_events.saturating_sub(e.counters().events);
-        if left == 0 || e.run_until(ts, left) == Stop::Events {
+        if left == 0 || super::advance(&mut e, ts, left)? == Stop::Events {
             budget_out = true;
             break;
         }

@@ -137,7 +137,9 @@ pub fn compress_random(
     let mut t = 0.0;
     while t < t_end {
         t = (t + 1.0).min(t_end);
-        e.run_until(t, u64::MAX);
+        if e.run_until(t, u64::MAX) == crate::engine::Stop::Runaway {
+            anyhow::bail!("compressing the start: {}", e.runaway_report());
+        }
         let mut v: Vec<DVec3> = e.states_at(t).iter().map(|s| s.vel).collect();
         rescale_to(&mut v, 1.0);
         e.set_velocities(&v, None);

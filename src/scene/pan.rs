@@ -222,7 +222,9 @@ impl Pan {
                 let mut e = self
                     .engine(cfg, self.at_rest(), poured, params, 0.0)
                     .context("settling the poured bed")?;
-                e.run_until(cfg.init.settle_time, u64::MAX);
+                if e.run_until(cfg.init.settle_time, u64::MAX) == crate::engine::Stop::Runaway {
+                    bail!("settling the poured bed: {}", e.runaway_report());
+                }
                 // The forcing starts at t = 0 from the settled bed.
                 Ok((e.states_at(e.time()), 0.0))
             }
