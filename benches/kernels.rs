@@ -126,48 +126,34 @@ fn kernels(c: &mut Criterion) {
         })
         .collect();
     let tol = 1e-12 * SIGMA;
-    c.bench_function("bottom root search (1024 spheres)", |b| {
-        b.iter(|| {
-            walls
-                .iter()
-                .map(|&(r, v, t0)| {
-                    offset(sphere_plane_time(
-                        &m,
-                        black_box(r),
-                        black_box(v),
-                        G,
-                        t0,
-                        1.0,
-                        0.5 * SIGMA,
-                        0.005,
-                        0.01,
-                        tol,
-                    ))
-                })
-                .sum::<f64>()
-        })
-    });
-    c.bench_function("lid root search (1024 spheres)", |b| {
-        b.iter(|| {
-            walls
-                .iter()
-                .map(|&(r, v, t0)| {
-                    offset(sphere_plane_time(
-                        &m,
-                        black_box(r),
-                        black_box(v),
-                        G,
-                        t0,
-                        -1.0,
-                        1.5 * SIGMA,
-                        0.005,
-                        0.01,
-                        tol,
-                    ))
-                })
-                .sum::<f64>()
-        })
-    });
+    // The bottom (centre above the plane, σ/2 from it) and a lid 1.5σ above the bottom
+    // (centre below it) are the same search with a side and an offset.
+    for (name, side, offset_h) in [
+        ("bottom root search (1024 spheres)", 1.0, 0.5 * SIGMA),
+        ("lid root search (1024 spheres)", -1.0, 1.5 * SIGMA),
+    ] {
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                walls
+                    .iter()
+                    .map(|&(r, v, t0)| {
+                        offset(sphere_plane_time(
+                            &m,
+                            black_box(r),
+                            black_box(v),
+                            G,
+                            t0,
+                            side,
+                            offset_h,
+                            0.005,
+                            0.01,
+                            tol,
+                        ))
+                    })
+                    .sum::<f64>()
+            })
+        });
+    }
     c.bench_function("side-wall root search (1024 spheres)", |b| {
         let a = 12.0 * SIGMA;
         b.iter(|| {

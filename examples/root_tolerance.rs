@@ -46,22 +46,12 @@ fn engine_impact(b: &Ball) -> (f64, f64) {
     }
 }
 
-/// First root of the gap by a fine scan and bisection (independent of the engine).
+#[path = "../tests/support/plate_impact.rs"]
+mod plate_impact;
+
 fn reference_impact(b: &Ball) -> f64 {
     let p = b.plate;
-    let gap = |t: f64| {
-        b.height - 0.5 * G * t * t - 0.5 * SIGMA - p.amplitude * (p.omega * t + p.phase).sin()
-    };
-    let (mut t, dt) = (0.0, 1e-6);
-    while gap(t + dt) > 0.0 {
-        t += dt;
-    }
-    let (mut lo, mut hi) = (t, t + dt);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if gap(mid) > 0.0 { lo = mid } else { hi = mid }
-    }
-    0.5 * (lo + hi)
+    plate_impact::first_plate_impact(b.height, 0.5 * SIGMA, G, p.amplitude, p.omega, p.phase)
 }
 
 fn main() {

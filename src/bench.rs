@@ -75,6 +75,7 @@ pub fn workloads(quick: bool) -> Vec<Workload> {
 #[derive(Clone, Debug, Serialize)]
 pub struct EngineRun {
     pub engine: String,
+    pub n: u64,
     pub events: u64,
     pub cpu_seconds: f64,
     pub events_per_cpu_second: f64,
@@ -138,7 +139,6 @@ fn run_workload(w: &Workload, quick: bool, rounds: usize, work: &Path) -> Result
     let dir = work.join(if quick { "quick" } else { "full" }).join(w.name);
     let start = make_start(w, &dir)?;
     let (mut lazy, mut reference, mut ratios) = (vec![], vec![], vec![]);
-    let mut n = 0;
     for round in 0..rounds {
         let l = timed(w, &start, "lazy", &dir.join(format!("lazy-{round}")))?;
         let r = timed(
@@ -147,10 +147,9 @@ fn run_workload(w: &Workload, quick: bool, rounds: usize, work: &Path) -> Result
             "reference",
             &dir.join(format!("reference-{round}")),
         )?;
-        n = l.1;
-        ratios.push(l.0.events_per_cpu_second / r.0.events_per_cpu_second);
-        lazy.push(l.0);
-        reference.push(r.0);
+        ratios.push(l.events_per_cpu_second / r.events_per_cpu_second);
+        lazy.push(l);
+        reference.push(r);
     }
     let steady = if w.steady == w.events {
         lazy[0].clone()
@@ -159,8 +158,9 @@ fn run_workload(w: &Workload, quick: bool, rounds: usize, work: &Path) -> Result
             events: w.steady,
             ..w.clone()
         };
-        timed(&long, &start, "lazy", &dir.join("lazy-steady"))?.0
+        timed(&long, &start, "lazy", &dir.join("lazy-steady"))?
     };
+    let n = steady.n;
     let ratio_median = median(&ratios);
     let bytes_per_particle = steady.engine_bytes as f64 / n.max(1) as f64;
     Ok(WorkloadResult {
@@ -188,7 +188,7 @@ fn make_start(w: &Workload, dir: &Path) -> Result<PathBuf> {
     Ok(path)
 }
 
-fn timed(w: &Workload, start: &Path, engine: &str, out: &Path) -> Result<(EngineRun, u64)> {
+fn timed(w: &Workload, start: &Path, engine: &str, out: &Path) -> Result<EngineRun> {
     let sets = vec![
         "init.kind=file".to_string(),
         format!("init.file={}", start.display()),
@@ -201,26 +201,24 @@ fn timed(w: &Workload, start: &Path, engine: &str, out: &Path) -> Result<(Engine
     let s = crate::run::run(&cfg, out)?.summary;
     let u = |k: &str| s[k].as_u64().unwrap_or(0);
     let f = |k: &str| s[k].as_f64().unwrap_or(0.0);
-    Ok((
-        EngineRun {
-            engine: engine.to_string(),
-            events: u("events"),
-            cpu_seconds: f("cpu_seconds"),
-            events_per_cpu_second: f("events_per_cpu_second"),
-            collisions_per_cpu_second: f("collisions_per_cpu_second"),
-            pair_collisions: u("pair_collisions"),
-            wall_collisions: u("wall_collisions"),
-            wall_collisions_by_kind: s["wall_collisions_by_kind"].clone(),
-            shell_rebuilds: u("shell_rebuilds"),
-            stale_pops: u("stale_pops"),
-            stale_fallbacks: u("stale_fallbacks"),
-            wall_rechecks: u("wall_rechecks"),
-            wall_root_iterations_mean: f("wall_root_iterations_mean"),
-            engine_bytes: u("engine_bytes"),
-            peak_rss_bytes: u("peak_rss_bytes"),
-        },
-        u("n"),
-    ))
+    Ok(EngineRun {
+        engine: engine.to_string(),
+        n: u("n"),
+        events: u("events"),
+        cpu_seconds: f("cpu_seconds"),
+        events_per_cpu_second: f("events_per_cpu_second"),
+        collisions_per_cpu_second: f("collisions_per_cpu_second"),
+        pair_collisions: u("pair_collisions"),
+        wall_collisions: u("wall_collisions"),
+        wall_collisions_by_kind: s["wall_collisions_by_kind"].clone(),
+        shell_rebuilds: u("shell_rebuilds"),
+        stale_pops: u("stale_pops"),
+        stale_fallbacks: u("stale_fallbacks"),
+        wall_rechecks: u("wall_rechecks"),
+        wall_root_iterations_mean: f("wall_root_iterations_mean"),
+        engine_bytes: u("engine_bytes"),
+        peak_rss_bytes: u("peak_rss_bytes"),
+    })
 }
 
 fn median(x: &[f64]) -> f64 {

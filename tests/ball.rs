@@ -43,23 +43,12 @@ fn impacts(b: &Ball, count: usize) -> Vec<f64> {
     out
 }
 
-/// First root of the free fall onto the plate, by a fine scan and bisection to the last
-/// bit: independent of the engine's derivative-bound stepping.
+#[path = "support/plate_impact.rs"]
+mod plate_impact;
+
 fn reference_first_impact(b: &Ball) -> f64 {
-    let gap = |t: f64| {
-        b.height - 0.5 * G * t * t - 0.5 * SIGMA - b.plate.amplitude * (b.plate.omega * t).sin()
-    };
-    let mut t = 0.0;
-    let dt = 1e-5;
-    while gap(t + dt) > 0.0 {
-        t += dt;
-    }
-    let (mut lo, mut hi) = (t, t + dt);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if gap(mid) > 0.0 { lo = mid } else { hi = mid }
-    }
-    0.5 * (lo + hi)
+    let p = b.plate;
+    plate_impact::first_plate_impact(b.height, 0.5 * SIGMA, G, p.amplitude, p.omega, p.phase)
 }
 
 #[test]

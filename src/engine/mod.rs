@@ -116,6 +116,14 @@ const RUNAWAY_WINDOW: u64 = 1 << 22;
 /// a gas: factors of 10–100); a collapse or a stopped clock diverges without bound.
 const RUNAWAY_FACTOR: f64 = 1e6;
 
+/// Where the runaway watch last looked: event count and time, and the run's start time.
+#[derive(Clone, Copy, Debug)]
+struct Watch {
+    events: u64,
+    time: f64,
+    start: f64,
+}
+
 pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     pub flight: F,
     pub law: P,
@@ -148,8 +156,8 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     ids: Vec<u32>,
     time: f64,
     counters: Counters,
-    /// Runaway watch: events and time at the last check, and the time at construction.
-    watch: (u64, f64, f64),
+    /// Runaway watch (see `runaway`).
+    watch: Watch,
     /// Σ over pair collisions of `r_ij · Δp_i / m` (the collision virial).
     virial: f64,
     log: Option<Vec<LogEntry>>,
@@ -249,7 +257,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             ids,
             time: t0,
             counters: Counters::default(),
-            watch: (0, t0, t0),
+            watch: Watch {
+                events: 0,
+                time: t0,
+                start: t0,
+            },
             virial: 0.0,
             log: None,
             wall_log: None,
@@ -475,27 +487,31 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
     /// Whether the last window's event rate diverged: more than `RUNAWAY_FACTOR` times
     /// the run's mean rate before it, or a clock that moved by no more than a few ulps.
     fn runaway(&mut self) -> bool {
-        let (events0, time0, start) = self.watch;
-        let window = self.counters.events - events0;
-        let span = self.time - time0;
-        self.watch.0 = self.counters.events;
-        self.watch.1 = self.time;
+        let last = self.watch;
+        let window = self.counters.events - last.events;
+        let span = self.time - last.time;
+        self.watch.events = self.counters.events;
+        self.watch.time = self.time;
         let stopped = span <= 64.0 * f64::EPSILON * self.time.abs().max(f64::MIN_POSITIVE);
-        let before = time0 - start;
-        let diverged = events0 > 0
+        let before = last.time - last.start;
+        let diverged = last.events > 0
             && before > 0.0
-            && (window as f64) * before > RUNAWAY_FACTOR * (events0 as f64) * span;
+            && (window as f64) * before > RUNAWAY_FACTOR * (last.events as f64) * span;
         stopped || diverged
     }
 
-    /// A diagnosis after [`Stop::Runaway`]: the time, the window's rate against the
-    /// run's, and the particles most involved in the next 10⁴ events (external ids, with
-    /// their pair and wall events).
+    /// A diagnosis after [`Stop::Runaway`]: the time, how far the next 10⁴ events move
+    /// the clock, and the particles most involved in them (external ids, with their pair
+    /// and wall events).
     pub fn runaway_report(&mut self) -> String {
         let (t, events) = (self.time, self.counters.events);
         let mut count: std::collections::HashMap<u32, (u32, u32)> = Default::default();
         for _ in 0..10_000 {
-            match self.step::<false>() {
+            let processed = match self.kind {
+                EngineKind::Lazy => self.step::<false>(),
+                EngineKind::Reference => self.step::<true>(),
+            };
+            match processed {
                 Some(Processed::Pair(a, b)) => {
                     count.entry(a).or_default().0 += 1;
                     count.entry(b).or_default().0 += 1;
