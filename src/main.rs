@@ -30,6 +30,10 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "panflow-out")]
         out: PathBuf,
+        /// Continue the killed run in DIR from its checkpoint (`run.checkpoint_every`),
+        /// under the config it was started with.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "set", "out"])]
+        resume: Option<PathBuf>,
     },
     /// Run a grid of state points (f, α) in parallel; resumable and shardable.
     Sweep(SweepArgs),
@@ -148,10 +152,18 @@ fn main() -> Result<()> {
         config: None,
         set: vec![],
         out: PathBuf::from("panflow-out"),
+        resume: None,
     }) {
-        Command::Run { config, set, out } => {
-            let cfg = Config::load(config.as_deref(), &set)?;
-            let r = panflow::run::run(&cfg, &out)?;
+        Command::Run {
+            config,
+            set,
+            out,
+            resume,
+        } => {
+            let r = match resume {
+                Some(dir) => panflow::run::resume(&dir)?,
+                None => panflow::run::run(&Config::load(config.as_deref(), &set)?, &out)?,
+            };
             println!("{}", panflow::run::human_summary(&r.summary));
             println!("wrote {}", r.out_dir.join("summary.json").display());
         }

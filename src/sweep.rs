@@ -205,7 +205,13 @@ pub fn run_sweep(
     todo.par_iter().for_each(|&p| {
         let cfg = point_config(base, p);
         let dir = point_dir(out, p);
-        match crate::run::run(&cfg, &dir) {
+        // A point killed after a checkpoint goes on from it; any other starts afresh.
+        let result = if crate::run::can_resume(&dir) {
+            crate::run::resume(&dir)
+        } else {
+            crate::run::run(&cfg, &dir)
+        };
+        match result {
             Ok(r) => {
                 let ev = r.summary["events"].as_u64().unwrap_or(0);
                 let total = events.fetch_add(ev, Ordering::Relaxed) + ev;

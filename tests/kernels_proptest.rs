@@ -1,12 +1,11 @@
 //! Property tests of the prediction kernels (issue 6): for random inputs, a predicted
 //! time gives contact within the kernel's stated bound, and no earlier contact exists
-//! (dense sampling plus local refinement of every sampled minimum); the config loader
-//! never panics, whatever text it is given.
+//! (dense sampling plus local refinement of every sampled minimum). The config loader's
+//! fuzz target is in tests/config_input.rs.
 
 use glam::DVec3;
 use proptest::prelude::*;
 
-use panflow::config::{Config, DEFAULT_CONFIG};
 use panflow::predict::motion::WallMotion;
 use panflow::predict::root::RootSearch;
 use panflow::predict::sphere_cylinder::{cylinder_gap, sphere_cylinder_time};
@@ -174,36 +173,5 @@ proptest! {
         };
         let clear_until = found.unwrap_or(horizon);
         prop_assert!(min_on(|s| gap(s).0, clear_until * (1.0 - 1e-9)) > 0.0, "earlier contact missed");
-    }
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
-
-    /// Arbitrary text as a config: an error or a config, never a panic.
-    #[test]
-    fn config_loader_never_panics_on_text(text in "\\PC{0,200}") {
-        let _ = Config::from_toml(&text, &[]);
-    }
-
-    /// Arbitrary `--set` overrides of real and made-up keys with arbitrary values.
-    #[test]
-    fn config_overrides_never_panic(
-        key in prop::sample::select(vec![
-            "particles.n", "particles.diameter", "pan.radius_over_sigma", "pan.lid_height",
-            "forcing.frequency_hz", "forcing.alpha_deg", "collisions.epsilon", "engine.shell",
-            "engine.root_tolerance", "run.duration", "run.blocks", "init.kind", "scene",
-            "no.such", "pan", "",
-        ]),
-        value in prop_oneof![
-            "\\PC{0,20}".boxed(),
-            any::<f64>().prop_map(|x| format!("{x:e}")).boxed(),
-            any::<i64>().prop_map(|x| x.to_string()).boxed(),
-            Just("nan".to_string()).boxed(),
-            Just("inf".to_string()).boxed(),
-            Just("-1".to_string()).boxed(),
-        ],
-    ) {
-        let _ = Config::from_toml(DEFAULT_CONFIG, &[format!("{key}={value}")]);
     }
 }

@@ -53,6 +53,17 @@ pub enum CollisionModel {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
+pub enum Invariants {
+    /// Always on: overlap depth at every collision, escapes every 100 samples, the clock
+    /// never running backwards, the final state finite.
+    Cheap,
+    /// Also, at every sample of the pan (every 100 in equilibration): every state finite,
+    /// a full overlap scan, every particle inside, the calendar against the particles.
+    Full,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum InitKind {
     /// Pan: spheres placed on a lattice above the bottom, released, settled in the pan at rest.
     Pour,
@@ -98,6 +109,12 @@ pub struct RunConfig {
     /// Pan: record the momentum given to the bottom in the frame rotating with ωt over
     /// the whole averaging time (Fig. 6).
     pub bottom_map: bool,
+    /// Pan: write `checkpoint.bin` every this many simulated seconds (0: never); `panflow
+    /// run --resume DIR` continues from it. The engine is rebuilt from the checkpointed
+    /// state at each one, so a resumed run repeats the uninterrupted run bit for bit.
+    pub checkpoint_every: f64,
+    /// How much checking runs alongside the physics: "cheap" or "full".
+    pub invariants: Invariants,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -277,6 +294,8 @@ impl Default for RunConfig {
             sample_every: 0.001,
             field_snapshots: 0,
             bottom_map: false,
+            checkpoint_every: 0.0,
+            invariants: Invariants::Cheap,
         }
     }
 }

@@ -33,6 +33,19 @@ pub fn validate(c: &Config) -> Result<()> {
         true,
         false,
     )?;
+    finite_in(
+        "run.checkpoint_every",
+        c.run.checkpoint_every,
+        0.0,
+        1e12,
+        false,
+        false,
+    )?;
+    if c.run.checkpoint_every > 0.0 && c.scene != SceneKind::Pan {
+        bail!(
+            "config field `run.checkpoint_every` is supported by the pan scene only (set it to 0)"
+        );
+    }
     if c.run.blocks < 2 {
         bail!(
             "config field `run.blocks` = {} must be at least 2",

@@ -1,8 +1,8 @@
 //! What every run reports: events by kind, stale pops, overlaps, clamps.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Counters {
     pub events: u64,
     pub pair: u64,
@@ -18,6 +18,9 @@ pub struct Counters {
     /// stable rule) and the deepest such overlap, in units of the contact distance.
     pub overlapped_collisions: u64,
     pub overlap_max: f64,
+    /// Pair collisions whose impulse was lost to rounding and that were made to separate
+    /// by the smallest kick instead (see `Engine::separate`).
+    pub roundoff_separations: u64,
 }
 
 impl Counters {

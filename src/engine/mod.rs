@@ -117,11 +117,27 @@ const RUNAWAY_WINDOW: u64 = 1 << 22;
 const RUNAWAY_FACTOR: f64 = 1e6;
 
 /// Where the runaway watch last looked: event count and time, and the run's start time.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Watch {
     events: u64,
     time: f64,
     start: f64,
+}
+
+/// What a checkpoint keeps of an engine: the synchronised states and the run's tallies.
+/// An engine built from `states` at `time` and given the rest by [`Engine::restore`] is
+/// the one a rebuild of the original gives, bit for bit, so a run that rebuilds at each
+/// checkpoint continues identically whether or not it was killed in between.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Snapshot {
+    pub time: f64,
+    /// In external id order.
+    pub states: Vec<State>,
+    /// TC memory in external id order (empty without the TC model).
+    pub last_contact: Vec<f64>,
+    pub counters: Counters,
+    watch: Watch,
+    virial: f64,
 }
 
 pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
@@ -161,6 +177,10 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     /// Σ over pair collisions of `r_ij · Δp_i / m` (the collision virial).
     virial: f64,
     log: Option<Vec<LogEntry>>,
+    /// The first broken invariant seen inside the loop (see [`Engine::fault`]).
+    fault: Option<String>,
+    /// The deepest overlapped collision: external ids and time.
+    deepest: (u32, u32, f64),
     /// Resolved wall hits `(time, position, hit)`, when an observer asked for them.
     wall_log: Option<Vec<(f64, DVec3, walls::WallHit)>>,
 }
@@ -264,6 +284,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             },
             virial: 0.0,
             log: None,
+            fault: None,
+            deepest: (0, 0, f64::NAN),
             wall_log: None,
         };
         engine.rebuild_calendar();
@@ -424,6 +446,51 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.advance_all(t);
     }
 
+    /// Bring every particle to the current time and take what a checkpoint keeps.
+    pub fn snapshot(&mut self) -> Snapshot {
+        self.sync_all();
+        let mut last_contact = vec![0.0; self.last_contact.len()];
+        for (&t, &id) in self.last_contact.iter().zip(&self.ids) {
+            last_contact[id as usize] = t;
+        }
+        Snapshot {
+            time: self.time,
+            states: self.states_at(self.time),
+            last_contact,
+            counters: self.counters,
+            watch: self.watch,
+            virial: self.virial,
+        }
+    }
+
+    /// Give an engine just built from `s.states` at `s.time` the snapshot's tallies and TC
+    /// memory. Refuses a snapshot of another size, time or TC setting.
+    pub fn restore(&mut self, s: &Snapshot) -> Result<(), String> {
+        if s.states.len() != self.len()
+            || s.time != self.time
+            || s.last_contact.len() != self.last_contact.len()
+        {
+            return Err(format!(
+                "the snapshot ({} particles at t = {}, TC memory {}) does not match the engine \
+                 ({} at t = {}, TC memory {})",
+                s.states.len(),
+                s.time,
+                s.last_contact.len(),
+                self.len(),
+                self.time,
+                self.last_contact.len()
+            ));
+        }
+        for (t, &id) in self.last_contact.iter_mut().zip(&self.ids) {
+            *t = s.last_contact[id as usize];
+        }
+        self.counters = s.counters;
+        self.watch = s.watch;
+        self.virial = s.virial;
+        // The TC memory enters resolutions only, never predictions: the calendar stands.
+        Ok(())
+    }
+
     /// Replace velocities and spins (thermostat, quench): every event is re-predicted.
     /// Velocities and spins are given in external id order.
     pub fn set_velocities(&mut self, vel: &[DVec3], spin: Option<&[DVec3]>) {
@@ -542,7 +609,9 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
     #[inline]
     pub fn step<const REFERENCE: bool>(&mut self) -> Option<Processed> {
         let (i, t) = self.calendar.pop()?;
-        debug_assert!(t >= self.time, "time went backwards: {t} < {}", self.time);
+        if t < self.time {
+            self.note_time_reversal(i, t);
+        }
         self.time = t;
         if REFERENCE {
             self.advance_all(t);
@@ -622,6 +691,98 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             });
         }
         Some(what)
+    }
+
+    /// A popped event earlier than the clock: a broken calendar or prediction. The run
+    /// goes on to the end of its stretch, where [`Engine::fault`] stops it.
+    #[cold]
+    #[inline(never)]
+    fn note_time_reversal(&mut self, i: ParticleId, t: f64) {
+        if self.fault.is_none() {
+            self.fault = Some(format!(
+                "time ran backwards: event {} of particle {} at t = {t:.17e} s precedes the \
+                 clock {:.17e} s",
+                self.counters.events + 1,
+                self.ids[i as usize],
+                self.time
+            ));
+        }
+    }
+
+    /// A pair found closer than contact when it collides (resolved at once, per the stable
+    /// rule); the deepest is remembered with its particles for the report.
+    #[cold]
+    #[inline(never)]
+    fn note_overlap(&mut self, i: ParticleId, j: ParticleId, depth: f64, t: f64) {
+        self.counters.overlapped_collisions += 1;
+        if depth > self.counters.overlap_max {
+            self.counters.overlap_max = depth;
+            self.deepest = (self.ids[i as usize], self.ids[j as usize], t);
+        }
+    }
+
+    /// The cheap invariants kept inside the loop: the clock never ran backwards, and no
+    /// collision was found deeper than `overlap_tol` contact diameters. The first
+    /// violation, named by particles (external ids), event and time.
+    pub fn fault(&self, overlap_tol: f64) -> Option<String> {
+        if let Some(f) = &self.fault {
+            return Some(f.clone());
+        }
+        let c = self.counters;
+        (c.overlap_max > overlap_tol).then(|| {
+            let (a, b, t) = self.deepest;
+            format!(
+                "particles {a} and {b} collided overlapping by {:.3e} contact diameters at \
+                 t = {t:.17e} s (tolerance {overlap_tol:e}; {} overlapped collisions in all)",
+                c.overlap_max, c.overlapped_collisions
+            )
+        })
+    }
+
+    /// The full check (`run.invariants = "full"`), O(N): every state finite and no
+    /// particle ahead of the clock; each calendar entry equal to its particle's stored
+    /// event and not in the past; no pair closer than `1 − overlap_tol` contact distances.
+    /// The first violation, named by particles (external ids) and time.
+    pub fn check_invariants(&self, overlap_tol: f64) -> Result<(), String> {
+        let t = self.time;
+        for (i, p) in self.particles.iter().enumerate() {
+            let id = self.ids[i];
+            let spin = self.spins.get(i).copied().unwrap_or_default();
+            if !(p.pos.is_finite() && p.vel.is_finite() && spin.is_finite() && p.time.is_finite()) {
+                return Err(format!(
+                    "particle {id} has a non-finite state at t = {t:.17e} s: position {}, \
+                     velocity {}, spin {spin}, own time {}",
+                    p.pos, p.vel, p.time
+                ));
+            }
+            if p.time > t {
+                return Err(format!(
+                    "particle {id} is ahead of the clock: own time {:.17e} s > {t:.17e} s",
+                    p.time
+                ));
+            }
+            let (ev, queued) = (self.events[i].time, self.calendar.time_of(i as u32));
+            if ev.to_bits() != queued.to_bits() {
+                return Err(format!(
+                    "the calendar holds t = {queued:.17e} s for particle {id}, whose next \
+                     event is at {ev:.17e} s"
+                ));
+            }
+            if ev < t {
+                return Err(format!(
+                    "particle {id}'s next event at {ev:.17e} s lies before the clock {t:.17e} s"
+                ));
+            }
+        }
+        let (depth, i, j) = self.deepest_overlap();
+        if depth > overlap_tol {
+            return Err(format!(
+                "particles {} and {} overlap by {depth:.3e} contact diameters at t = {t:.17e} s \
+                 (tolerance {overlap_tol:e})",
+                self.ids[i as usize], self.ids[j as usize]
+            ));
+        }
+        Ok(())
     }
 
     /// TC model: whether `i`'s previous contact lies less than `t_c` before `t`. Such a
@@ -734,8 +895,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         let n = dr / dist;
         let d = self.law.contact(t);
         if dist < d * (1.0 - 1e-14) {
-            self.counters.overlapped_collisions += 1;
-            self.counters.overlap_max = self.counters.overlap_max.max((d - dist) / d);
+            self.note_overlap(i, j, (d - dist) / d, t);
         }
         let (wi, wj) = if P::SPIN {
             (self.spins[iu], self.spins[ju])
@@ -752,6 +912,9 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.touch(j, t);
         self.particles[iu].vel += imp.dv_i;
         self.particles[ju].vel -= imp.dv_i;
+        if dr.dot(self.particles[ju].vel - self.particles[iu].vel) < 0.0 {
+            self.separate(iu, ju, dr, n);
+        }
         if P::SPIN {
             self.spins[iu] += imp.dw;
             self.spins[ju] += imp.dw;
@@ -760,6 +923,32 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.particles[iu].counter = self.particles[iu].counter.wrapping_add(1);
         self.particles[ju].counter = self.particles[ju].counter.wrapping_add(1);
         self.counters.pair += 1;
+    }
+
+    /// Round-off guard after a pair collision. A pair that meets at a relative normal
+    /// speed below the resolution of its own velocities (spheres touching at rest with
+    /// identical velocities, or `e = 0`) can come out of the impulse still approaching in
+    /// floating point, and would collide again at once, forever: a frozen clock. Such a
+    /// pair leaves with the smallest equal and opposite normal kick, doubled from one ulp
+    /// of its largest velocity component, that makes it separate as `predict` sees it
+    /// (the same `dr`, the same subtraction). Momentum is kept to rounding; the energy
+    /// change is of order ulp(|v|)·|v|.
+    #[cold]
+    #[inline(never)]
+    fn separate(&mut self, iu: usize, ju: usize, dr: DVec3, n: DVec3) {
+        let (vi, vj) = (self.particles[iu].vel, self.particles[ju].vel);
+        let scale = vi.abs().max(vj.abs()).max_element().max(f64::MIN_POSITIVE);
+        let mut kick = scale * f64::EPSILON;
+        for _ in 0..64 {
+            let (a, b) = (vi - n * kick, vj + n * kick);
+            if dr.dot(b - a) >= 0.0 {
+                self.particles[iu].vel = a;
+                self.particles[ju].vel = b;
+                self.counters.roundoff_separations += 1;
+                return;
+            }
+            kick *= 2.0;
+        }
     }
 
     #[inline(always)]
@@ -867,9 +1056,14 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
     /// Largest overlap depth between any two particles now, in units of the contact
     /// distance (a scan over the cell grid; for checks, not for the hot loop).
     pub fn overlap_scan(&self) -> f64 {
+        self.deepest_overlap().0
+    }
+
+    /// The deepest overlap now (in contact diameters, 0 if none) and its pair (internal).
+    fn deepest_overlap(&self) -> (f64, u32, u32) {
         let t = self.time;
         let d = self.law.contact(t);
-        let mut worst: f64 = 0.0;
+        let mut worst = (0.0, 0, 0);
         // Any two particles closer than d have touching shells, so they are listed.
         for i in 0..self.len() as u32 {
             let ri = self.position_at(i, t);
@@ -877,7 +1071,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 let (j, image) = neighbours::unpack(e);
                 if j > i {
                     let dist = (self.position_at(j, t) + self.shifts[image] - ri).length();
-                    worst = worst.max((d - dist) / d);
+                    let depth = (d - dist) / d;
+                    // NaN compares false: a NaN distance is the finiteness check's to name.
+                    if depth > worst.0 {
+                        worst = (depth, i, j);
+                    }
                 }
             }
         }

@@ -35,7 +35,7 @@ impl Particle {
 }
 
 /// A particle's state at one instant, as handed to and from scenes, files and observers.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct State {
     pub pos: DVec3,
     pub vel: DVec3,

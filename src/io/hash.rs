@@ -2,16 +2,25 @@
 
 use crate::engine::State;
 
-/// FNV-1a (64 bit) over the little-endian bits of every position and velocity component.
+/// FNV-1a (64 bit) offset basis: the hash of no bytes.
+pub const FNV_START: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// FNV-1a (64 bit): continue hash `h` over `bytes`.
+pub fn fnv1a(mut h: u64, bytes: &[u8]) -> u64 {
+    for &byte in bytes {
+        h ^= byte as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// FNV-1a over the little-endian bits of every position and velocity component.
 pub fn state_hash(states: &[State]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut h = FNV_START;
     for s in states {
         for v in [s.pos, s.vel] {
             for x in v.to_array() {
-                for byte in x.to_bits().to_le_bytes() {
-                    h ^= byte as u64;
-                    h = h.wrapping_mul(0x0000_0100_0000_01b3);
-                }
+                h = fnv1a(h, &x.to_bits().to_le_bytes());
             }
         }
     }

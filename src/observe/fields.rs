@@ -17,7 +17,7 @@ use serde_json::{Value, json};
 use crate::engine::State;
 
 /// Sums of velocity components and counts on a regular 2-d grid.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 struct Grid {
     origin: DVec2,
     cell: f64,
@@ -68,7 +68,7 @@ impl Grid {
 }
 
 /// Velocity fields of the bottom layer and the central vertical plane.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct VelocityField {
     sigma: f64,
     bottom: Grid,
@@ -116,7 +116,7 @@ impl VelocityField {
 }
 
 /// Momentum transfer to the bottom in the frame rotating with ωt.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct BottomMap {
     grid: Grid,
     omega: f64,

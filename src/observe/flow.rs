@@ -7,7 +7,7 @@ use crate::predict::motion::WallMotion;
 use crate::scene::pan::Pan;
 
 /// One sample of the bed.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FlowSample {
     /// Eq. 9: mean angular velocity about the lab z axis (rad/s; > 0 counter-clockwise).
     pub omega_t: f64,

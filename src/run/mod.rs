@@ -1,5 +1,6 @@
 //! One state point from a config: build the scene, run, observe, write the outputs.
 
+pub mod checkpoint;
 mod floor;
 mod pan;
 
@@ -39,6 +40,46 @@ pub(crate) fn advance<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine
     }
 }
 
+/// Between stretches of a run: the loop's cheap invariants and, with `run.invariants =
+/// "full"`, the engine's full check. A violation writes the state beside the outputs
+/// (`violation_state.xyz`, for a bug report) and stops the run, naming what broke.
+pub(crate) fn check_invariants<
+    F: crate::engine::FreeFlight,
+    P: PairLaw,
+    W: crate::engine::Walls,
+>(
+    e: &Engine<F, P, W>,
+    cfg: &Config,
+    overlap_tol: f64,
+    radius: f64,
+    out: &Path,
+) -> Result<()> {
+    let mut problem = e.fault(overlap_tol);
+    if problem.is_none() && cfg.run.invariants == crate::config::Invariants::Full {
+        problem = e.check_invariants(overlap_tol).err();
+    }
+    let Some(msg) = problem else {
+        return Ok(());
+    };
+    let path = out.join("violation_state.xyz");
+    let frame = xyz::Frame {
+        states: e.states_at(e.time()),
+        radius,
+        time: e.time(),
+        lattice: None,
+        pbc: [false; 3],
+    };
+    let written = match xyz::write(&path, &frame) {
+        Ok(()) => format!("the state is in {} for a bug report", path.display()),
+        Err(err) => format!("writing the state failed too: {err:#}"),
+    };
+    bail!(
+        "invariant violated after {} events at t = {:.9} s: {msg}; {written}",
+        e.counters().events,
+        e.time()
+    )
+}
+
 pub fn engine_params(cfg: &Config) -> EngineParams {
     EngineParams {
         kind: cfg.engine.kind,
@@ -56,16 +97,55 @@ pub fn engine_params(cfg: &Config) -> EngineParams {
 pub fn run(cfg: &Config, out: &Path) -> Result<RunOutput> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join("config.toml"), cfg.to_toml())?;
+    // A fresh run must not leave an older run's checkpoint to be resumed by mistake.
+    let old = checkpoint::path(out);
+    if old.exists() {
+        std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
+    }
     let summary = match cfg.scene {
         SceneKind::Box => run_box(cfg, out)?,
         SceneKind::Pan => pan::run_pan(cfg, out)?,
         SceneKind::Plate => floor::run_plate(cfg, out)?,
         SceneKind::Ball => floor::run_ball(cfg, out)?,
     };
+    finish(summary, out)
+}
+
+/// Continue the run in `dir` from its checkpoint (`run.checkpoint_every`), with the
+/// config the checkpoint was written under.
+pub fn resume(dir: &Path) -> Result<RunOutput> {
+    if !can_resume(dir) {
+        if dir.join("summary.json").exists() {
+            bail!(
+                "the run in {} has finished (summary.json): nothing to resume",
+                dir.display()
+            );
+        }
+        bail!(
+            "{} holds no checkpoint: the run was not started with `run.checkpoint_every` > 0, \
+             or was killed before its first checkpoint (start it again)",
+            dir.display()
+        );
+    }
+    let summary = pan::resume_pan(dir)?;
+    finish(summary, dir)
+}
+
+/// Whether `dir` holds a checkpoint to resume from.
+pub fn can_resume(dir: &Path) -> bool {
+    checkpoint::path(dir).exists()
+}
+
+fn finish(summary: Value, out: &Path) -> Result<RunOutput> {
     crate::io::write_atomic(
         &out.join("summary.json"),
         (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
     )?;
+    // The run is whole: its checkpoint is spent.
+    let spent = checkpoint::path(out);
+    if spent.exists() {
+        std::fs::remove_file(&spent).with_context(|| format!("removing {}", spent.display()))?;
+    }
     Ok(RunOutput {
         summary,
         out_dir: out.to_path_buf(),
@@ -330,6 +410,7 @@ pub fn common_summary<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine
         "events_per_cpu_second": c.events as f64 / cpu,
         "overlap_max": overlap_max,
         "overlapped_collisions": c.overlapped_collisions,
+        "roundoff_separations": c.roundoff_separations,
         "final_state_hash": hash,
         "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
         "peak_rss_bytes": resources::peak_rss_bytes(),

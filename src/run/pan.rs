@@ -4,13 +4,14 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 
-use super::{common_summary, engine_params, fail_on_overlap, write_final_state};
+use super::{checkpoint, common_summary, engine_params, fail_on_overlap, write_final_state};
 use crate::analysis::state::{classify, tangential};
-use crate::config::Config;
-use crate::engine::Stop;
+use crate::config::{Config, Invariants};
+use crate::engine::{Snapshot, Stop};
 use crate::io::resources;
 use crate::observe::BlockStats;
 use crate::observe::fields::{BottomMap, VelocityField};
@@ -36,11 +37,144 @@ fn check_escapes(pan: &Pan, e: &PanEngine) -> Result<usize> {
     Ok(0)
 }
 
+/// What a pan run has done besides its engine's state: the clocks of its two phases and
+/// the observers' sums. Together with an engine [`Snapshot`] it is the checkpoint.
+#[derive(Serialize, Deserialize)]
+struct Progress {
+    start: f64,
+    /// End of the last equilibration stretch.
+    t: f64,
+    /// Start of the sampling, once equilibration is over.
+    t0: Option<f64>,
+    /// Samples taken so far.
+    k: u64,
+    budget_out: bool,
+    block_sums: Vec<FlowSample>,
+    acc: FlowSample,
+    in_block: u64,
+    all: FlowSample,
+    taken: u64,
+    field: Option<VelocityField>,
+    map: Option<BottomMap>,
+    /// Simulated time of the next checkpoint (∞: none).
+    next_checkpoint: f64,
+    /// Wall and CPU seconds of the processes before this one.
+    wall_before: f64,
+    cpu_before: f64,
+}
+
+/// The checkpoint of a pan run: the config it runs under, its progress, its engine.
+#[derive(Serialize, Deserialize)]
+struct PanCheckpoint {
+    config: String,
+    progress: Progress,
+    engine: Snapshot,
+    search: [u64; 5],
+}
+
 pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
     let pan = Pan::from_config(cfg);
     let params = engine_params(cfg);
     let (states, start) = pan.initial_state(cfg, params)?;
-    let mut e = pan.engine(cfg, pan.motion, states, params, start)?;
+    let e = pan.engine(cfg, pan.motion, states, params, start)?;
+    let progress = Progress::new(start, cfg.run.checkpoint_every);
+    drive(cfg, &pan, e, progress, out)
+}
+
+/// Continue the pan run in `dir` from its checkpoint.
+pub fn resume_pan(dir: &Path) -> Result<Value> {
+    let ck: PanCheckpoint = checkpoint::read(dir)?;
+    let cfg = Config::from_toml(&ck.config, &[]).context("the checkpoint's config")?;
+    let pan = Pan::from_config(&cfg);
+    let e = rebuilt(&cfg, &pan, &ck.engine, ck.search, ck.progress.map.is_some())?;
+    drive(&cfg, &pan, e, ck.progress, dir)
+}
+
+/// An engine built afresh from a snapshot, with its tallies: the same engine whether the
+/// snapshot was just taken or read back from a file.
+fn rebuilt(
+    cfg: &Config,
+    pan: &Pan,
+    snap: &Snapshot,
+    search: [u64; 5],
+    wall_log: bool,
+) -> Result<PanEngine> {
+    let params = engine_params(cfg);
+    let mut e = pan.engine(cfg, pan.motion, snap.states.clone(), params, snap.time)?;
+    e.restore(snap).map_err(anyhow::Error::msg)?;
+    e.walls.search.restore_tallies(search);
+    if wall_log {
+        e.enable_wall_log();
+    }
+    Ok(e)
+}
+
+/// Write the checkpoint and continue from it exactly as a resumed run will: the engine is
+/// rebuilt from the snapshot just written.
+fn checkpoint_now(
+    cfg: &Config,
+    pan: &Pan,
+    e: &mut PanEngine,
+    p: &mut Progress,
+    spent: (f64, f64),
+    out: &Path,
+) -> Result<()> {
+    let every = cfg.run.checkpoint_every;
+    let now = e.time();
+    // The next multiple of `every` after now, counted from the start (no drift).
+    p.next_checkpoint = p.start + every * (((now - p.start) / every).floor() + 1.0);
+    let snap = e.snapshot();
+    let search = e.walls.search.tallies();
+    let wall_log = p.map.is_some();
+    *e = rebuilt(cfg, pan, &snap, search, false)?;
+    if wall_log {
+        e.enable_wall_log();
+    }
+    let (wall_before, cpu_before) = (p.wall_before, p.cpu_before);
+    p.wall_before += spent.0;
+    p.cpu_before += spent.1;
+    let ck = PanCheckpoint {
+        config: cfg.to_toml(),
+        progress: std::mem::replace(p, Progress::new(0.0, 0.0)),
+        engine: snap,
+        search,
+    };
+    let written = checkpoint::write(out, &ck);
+    *p = ck.progress;
+    p.wall_before = wall_before;
+    p.cpu_before = cpu_before;
+    written
+}
+
+impl Progress {
+    /// A run starting at `start`, checkpointed every `every` simulated seconds (0: never).
+    fn new(start: f64, every: f64) -> Progress {
+        Progress {
+            start,
+            t: start,
+            t0: None,
+            k: 0,
+            budget_out: false,
+            block_sums: Vec::new(),
+            acc: FlowSample::default(),
+            in_block: 0,
+            all: FlowSample::default(),
+            taken: 0,
+            field: None,
+            map: None,
+            next_checkpoint: if every > 0.0 {
+                start + every
+            } else {
+                f64::INFINITY
+            },
+            wall_before: 0.0,
+            cpu_before: 0.0,
+        }
+    }
+}
+
+/// Equilibrate, then sample on the clock, from wherever `p` says the run stands.
+fn drive(cfg: &Config, pan: &Pan, mut e: PanEngine, mut p: Progress, out: &Path) -> Result<Value> {
     let max_events = if cfg.run.max_events == 0 {
         u64::MAX
     } else {
@@ -48,93 +182,119 @@ pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
     };
     let wall0 = Instant::now();
     let cpu0 = resources::thread_cpu_seconds();
+    let spent = || {
+        (
+            wall0.elapsed().as_secs_f64(),
+            resources::thread_cpu_seconds() - cpu0,
+        )
+    };
+    let check =
+        |e: &PanEngine| super::check_invariants(e, cfg, OVERLAP_TOLERANCE, 0.5 * pan.sigma, out);
+    let full = cfg.run.invariants == Invariants::Full;
 
     // Equilibrate, checking the container every 100 samples.
     let dt = cfg.run.sample_every;
-    let mut t = start;
-    let mut k = 0u64;
-    let mut budget_out = false;
-    let t_eq = start + cfg.run.equilibrate;
-    while t < t_eq && !budget_out {
-        t = (t + 100.0 * dt).min(t_eq);
-        let left = max_events.saturating_sub(e.counters().events);
-        budget_out = left == 0 || super::advance(&mut e, t, left)? == Stop::Events;
-        check_escapes(&pan, &e)?;
+    let t_eq = p.start + cfg.run.equilibrate;
+    if p.t0.is_none() {
+        while p.t < t_eq && !p.budget_out {
+            p.t = (p.t + 100.0 * dt).min(t_eq);
+            let left = max_events.saturating_sub(e.counters().events);
+            p.budget_out = left == 0 || super::advance(&mut e, p.t, left)? == Stop::Events;
+            check_escapes(pan, &e)?;
+            check(&e)?;
+            if e.time() >= p.next_checkpoint && !p.budget_out {
+                checkpoint_now(cfg, pan, &mut e, &mut p, spent(), out)?;
+            }
+        }
+        // Sample on the clock; blocks of equal length give the error bars.
+        p.t0 = Some(e.time());
+        let reach = pan.radius + pan.motion.orbit;
+        p.field = (cfg.run.field_snapshots > 0)
+            .then(|| VelocityField::new(pan.sigma, reach, 3.0 * pan.depth));
+        p.map = cfg.run.bottom_map.then(|| {
+            e.enable_wall_log();
+            BottomMap::new(pan.sigma, reach, pan.motion.omega, cfg.forcing.alpha_deg)
+        });
     }
-
-    // Sample on the clock; blocks of equal length give the error bars.
-    let t0 = e.time();
-    let reach = pan.radius + pan.motion.orbit;
-    let mut field = (cfg.run.field_snapshots > 0)
-        .then(|| VelocityField::new(pan.sigma, reach, 3.0 * pan.depth));
-    let mut map = cfg.run.bottom_map.then(|| {
-        e.enable_wall_log();
-        BottomMap::new(pan.sigma, reach, pan.motion.omega, cfg.forcing.alpha_deg)
-    });
+    let t0 = p.t0.expect("set above");
     let samples = (cfg.run.duration / dt).round() as u64;
     let nb = cfg.run.blocks as u64;
     let per_block = (samples / nb).max(1);
-    let mut block_sums: Vec<FlowSample> = Vec::new();
-    let mut acc = FlowSample::default();
-    let mut in_block = 0u64;
-    let mut all = FlowSample::default();
-    let mut taken = 0u64;
-    while k < samples && !budget_out {
-        k += 1;
+    while p.k < samples && !p.budget_out {
+        p.k += 1;
+        let k = p.k;
         let ts = t0 + k as f64 * dt;
         let left = max_events.saturating_sub(e.counters().events);
         if left == 0 || super::advance(&mut e, ts, left)? == Stop::Events {
-            budget_out = true;
+            p.budget_out = true;
             break;
         }
         let states = e.states_at(ts);
-        let s = flow::sample(&pan, &states, ts);
-        if let Some(f) = field.as_mut()
+        let s = flow::sample(pan, &states, ts);
+        if let Some(f) = p.field.as_mut()
             && k <= cfg.run.field_snapshots
         {
             f.add(&states, pan.motion.point(ts).0, pan.motion.normal(ts).0);
         }
-        if let Some(m) = map.as_mut() {
+        if let Some(m) = p.map.as_mut() {
             for (th, pos, hit) in e.drain_wall_log() {
                 if hit.wall == BOTTOM {
                     m.add(th, pos - pan.motion.point(th).0, pan.mass * hit.dv.length());
                 }
             }
         }
-        if k.is_multiple_of(100) {
-            let esc = flow::escapes(&pan, &states, ts, ESCAPE_TOLERANCE * pan.sigma);
+        if full || k.is_multiple_of(100) {
+            let esc = flow::escapes(pan, &states, ts, ESCAPE_TOLERANCE * pan.sigma);
             if !esc.is_empty() {
-                check_escapes(&pan, &e)?;
+                check_escapes(pan, &e)?;
             }
+            check(&e)?;
         }
-        for (a, b) in [(&mut acc, s), (&mut all, s)] {
+        for (a, b) in [(&mut p.acc, s), (&mut p.all, s)] {
             a.omega_t += b.omega_t;
             a.omega_r += b.omega_r;
             a.height_mean += b.height_mean;
             a.height_p95 += b.height_p95;
             a.kinetic += b.kinetic;
         }
-        taken += 1;
-        in_block += 1;
-        if in_block == per_block {
-            if let Some(map) = map.as_mut() {
+        p.taken += 1;
+        p.in_block += 1;
+        if p.in_block == per_block {
+            if let Some(map) = p.map.as_mut() {
                 map.end_block();
             }
-            let m = in_block as f64;
-            block_sums.push(FlowSample {
+            let m = p.in_block as f64;
+            let acc = p.acc;
+            p.block_sums.push(FlowSample {
                 omega_t: acc.omega_t / m,
                 omega_r: acc.omega_r / m,
                 height_mean: acc.height_mean / m,
                 height_p95: acc.height_p95 / m,
                 kinetic: acc.kinetic / m,
             });
-            acc = FlowSample::default();
-            in_block = 0;
+            p.acc = FlowSample::default();
+            p.in_block = 0;
+        }
+        if ts >= p.next_checkpoint && p.k < samples {
+            checkpoint_now(cfg, pan, &mut e, &mut p, spent(), out)?;
         }
     }
-    let wall = wall0.elapsed().as_secs_f64();
-    let cpu = resources::thread_cpu_seconds() - cpu0;
-    check_escapes(&pan, &e)?;
+    check(&e)?;
+    let Progress {
+        block_sums,
+        all,
+        taken,
+        field,
+        map,
+        budget_out,
+        start,
+        wall_before,
+        cpu_before,
+        ..
+    } = p;
+    let (wall, cpu) = spent();
+    let (wall, cpu) = (wall + wall_before, cpu + cpu_before);
+    check_escapes(pan, &e)?;
 
     let stats = |f: fn(&FlowSample) -> f64| {
         BlockStats::from_blocks(&block_sums.iter().map(f).collect::<Vec<_>>())

@@ -61,6 +61,27 @@ impl Search {
         }
     }
 
+    /// The tallies (searches, iterations, hits per wall), for a checkpoint.
+    pub fn tallies(&self) -> [u64; 5] {
+        let h = self.hits();
+        [
+            self.searches.load(Ordering::Relaxed),
+            self.iterations.load(Ordering::Relaxed),
+            h[0],
+            h[1],
+            h[2],
+        ]
+    }
+
+    /// Carry a checkpoint's tallies into a fresh search.
+    pub fn restore_tallies(&self, t: [u64; 5]) {
+        self.searches.store(t[0], Ordering::Relaxed);
+        self.iterations.store(t[1], Ordering::Relaxed);
+        for (h, v) in self.hits.iter().zip(&t[2..]) {
+            h.store(*v, Ordering::Relaxed);
+        }
+    }
+
     /// Resolved collisions with the bottom (or plate), the side wall and the lid.
     pub fn hits(&self) -> [u64; 3] {
         std::array::from_fn(|k| self.hits[k].load(Ordering::Relaxed))

@@ -1,0 +1,149 @@
+//! Checkpoint and restart (issue 6): a run killed with SIGKILL at any moment leaves a
+//! whole checkpoint or none, and its resumption ends with the same events and
+//! `final_state_hash` as the run that was never interrupted.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use panflow::io::hash::{FNV_START, fnv1a};
+use panflow::run::checkpoint;
+use serde_json::Value;
+
+const BIN: &str = env!("CARGO_BIN_EXE_panflow");
+
+/// The paper's pan, short: 0.6 s simulated with a checkpoint every 0.05 s (12 of them,
+/// in equilibration and in sampling).
+const ARGS: &[&str] = &[
+    "--set",
+    "run.equilibrate=0.3",
+    "--set",
+    "run.duration=0.3",
+    "--set",
+    "run.checkpoint_every=0.05",
+    "--set",
+    "run.bottom_map=true",
+    "--set",
+    "run.field_snapshots=100",
+];
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("panflow-ckpt-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run_args(out: &Path) -> Vec<String> {
+    let mut a = vec!["run".to_string()];
+    a.extend(ARGS.iter().map(|s| s.to_string()));
+    a.extend(["--out".into(), out.display().to_string()]);
+    a
+}
+
+fn finish(args: &[String]) {
+    let st = Command::new(BIN)
+        .args(args)
+        .stdout(Stdio::null())
+        .status()
+        .unwrap();
+    assert!(st.success(), "panflow {args:?} failed");
+}
+
+fn summary(dir: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The facts a resumed run must reproduce exactly (the maps by a hash of their text).
+fn outcome(dir: &Path) -> (String, u64, u64, String, u64) {
+    let s = summary(dir);
+    let bottom_map = std::fs::read_to_string(dir.join("bottom_map.json")).unwrap();
+    let field = std::fs::read_to_string(dir.join("velocity_field.json")).unwrap();
+    (
+        s["final_state_hash"].as_str().unwrap().to_string(),
+        s["events"].as_u64().unwrap(),
+        s["wall_collisions"].as_u64().unwrap(),
+        format!("{} {}", s["omega_t"], s["omega_r"]),
+        fnv1a(FNV_START, format!("{bottom_map}{field}").as_bytes()),
+    )
+}
+
+/// Start a run, SIGKILL it after `delay`, and return whether it was still running then.
+fn start_and_kill(args: &[String], delay: Duration) -> bool {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(delay);
+    let running = child.try_wait().unwrap().is_none();
+    child.kill().unwrap_or(()); // SIGKILL on Unix
+    child.wait().unwrap();
+    running
+}
+
+#[test]
+fn killed_runs_resume_to_the_uninterrupted_result() {
+    let whole = scratch("whole");
+    let t0 = Instant::now();
+    finish(&run_args(&whole));
+    let span = t0.elapsed();
+    let expected = outcome(&whole);
+    assert!(
+        !checkpoint::path(&whole).exists(),
+        "a finished run leaves no checkpoint"
+    );
+
+    // Kill at spread moments of the run (including before the first checkpoint and
+    // during writes), check what is left, resume, compare.
+    let mut resumed = 0;
+    for k in 1..=8 {
+        let dir = scratch(&format!("kill{k}"));
+        let killed = start_and_kill(&run_args(&dir), span.mul_f64(k as f64 / 9.0));
+        if !killed {
+            continue; // this machine ran it faster than the reference run
+        }
+        if !checkpoint::path(&dir).exists() {
+            continue; // killed before the first checkpoint: nothing to resume, nothing lost
+        }
+        checkpoint::verify(&dir).unwrap();
+        // Kill the resumed run once more, then let it finish.
+        let again = vec![
+            "run".to_string(),
+            "--resume".into(),
+            dir.display().to_string(),
+        ];
+        start_and_kill(&again, span.mul_f64(0.3));
+        if checkpoint::path(&dir).exists() {
+            checkpoint::verify(&dir).unwrap();
+            finish(&again);
+        }
+        assert_eq!(outcome(&dir), expected, "kill {k}");
+        resumed += 1;
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    assert!(
+        resumed >= 3,
+        "only {resumed} kills landed after a checkpoint"
+    );
+    std::fs::remove_dir_all(&whole).unwrap();
+}
+
+#[test]
+fn a_damaged_or_missing_checkpoint_is_refused_by_name() {
+    let dir = scratch("damaged");
+    std::fs::create_dir_all(&dir).unwrap();
+    let resume = |d: &Path| {
+        let o = Command::new(BIN)
+            .args(["run", "--resume", &d.display().to_string()])
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    assert!(resume(&dir).contains("holds no checkpoint"));
+    std::fs::write(checkpoint::path(&dir), b"PFCKPT01 truncated").unwrap();
+    let e = resume(&dir);
+    assert!(e.contains("checkpoint.bin") && e.contains("hash"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
