@@ -66,6 +66,9 @@ enum Command {
         config: Option<PathBuf>,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Print the reference of every field instead (docs/config.md).
+        #[arg(long, conflicts_with_all = ["config", "set"])]
+        reference: bool,
     },
 }
 
@@ -188,8 +191,16 @@ fn main() -> Result<()> {
                 println!("{}", panflow::bench::guard(&r)?);
             }
         }
-        Command::Config { config, set } => {
-            print!("{}", Config::load(config.as_deref(), &set)?.to_toml());
+        Command::Config {
+            config,
+            set,
+            reference,
+        } => {
+            if reference {
+                print!("{}", panflow::config::reference::markdown());
+            } else {
+                print!("{}", Config::load(config.as_deref(), &set)?.to_toml());
+            }
         }
     }
     Ok(())

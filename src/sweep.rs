@@ -95,9 +95,10 @@ fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-/// The seed of a point from the base seed and the point's coordinates alone.
+/// The seed of a point from the base seed and the point's coordinates alone, in 63 bits
+/// so that the point's `config.toml` reads back (TOML integers are signed 64-bit).
 pub fn point_seed(base: u64, p: Point) -> u64 {
-    mix(mix(mix(base) ^ p.frequency_hz.to_bits()) ^ p.alpha_deg.to_bits())
+    mix(mix(mix(base) ^ p.frequency_hz.to_bits()) ^ p.alpha_deg.to_bits()) >> 1
 }
 
 /// Folder of a point inside a sweep folder.

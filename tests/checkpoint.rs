@@ -1,6 +1,6 @@
 //! Checkpoint and restart (issue 6): a run killed with SIGKILL at any moment leaves a
-//! whole checkpoint or none, and its resumption ends with the same events and
-//! `final_state_hash` as the run that was never interrupted.
+//! whole checkpoint or none, and its resumption ends with the same events,
+//! `final_state_hash`, maps and trajectory as the run that was never interrupted.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -25,6 +25,8 @@ const ARGS: &[&str] = &[
     "run.bottom_map=true",
     "--set",
     "run.field_snapshots=100",
+    "--set",
+    "output.trajectory_every=0.02",
 ];
 
 fn scratch(name: &str) -> PathBuf {
@@ -53,17 +55,24 @@ fn summary(dir: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
-/// The facts a resumed run must reproduce exactly (the maps by a hash of their text).
+/// The facts a resumed run must reproduce exactly (the maps and the trajectory by a hash
+/// of their text: a resumed trajectory has every frame once).
 fn outcome(dir: &Path) -> (String, u64, u64, String, u64) {
     let s = summary(dir);
     let bottom_map = std::fs::read_to_string(dir.join("bottom_map.json")).unwrap();
     let field = std::fs::read_to_string(dir.join("velocity_field.json")).unwrap();
+    let frames = std::fs::read_to_string(dir.join("trajectory.xyz")).unwrap();
+    assert_eq!(
+        frames.matches("Properties=").count(),
+        31,
+        "frames 0, 0.02, …, 0.6"
+    );
     (
         s["final_state_hash"].as_str().unwrap().to_string(),
         s["events"].as_u64().unwrap(),
         s["wall_collisions"].as_u64().unwrap(),
         format!("{} {}", s["omega_t"], s["omega_r"]),
-        fnv1a(FNV_START, format!("{bottom_map}{field}").as_bytes()),
+        fnv1a(FNV_START, format!("{bottom_map}{field}{frames}").as_bytes()),
     )
 }
 

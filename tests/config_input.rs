@@ -79,6 +79,40 @@ fn impossible_systems_are_refused_before_any_work() {
     assert!(err.contains("particles.n") && err.contains("lid"), "{err}");
 }
 
+#[test]
+fn the_reference_documents_every_field_the_loader_accepts() {
+    use panflow::config::reference::{Allowed, FIELDS, markdown};
+    use std::collections::BTreeSet;
+    let loaded: BTreeSet<String> = leaves().into_iter().map(|(n, _)| n).collect();
+    let listed: BTreeSet<String> = FIELDS.iter().map(|f| f.name.to_string()).collect();
+    let undocumented: Vec<_> = loaded.difference(&listed).collect();
+    let stale: Vec<_> = listed.difference(&loaded).collect();
+    assert!(
+        undocumented.is_empty(),
+        "fields without an entry in src/config/reference.rs: {undocumented:?}"
+    );
+    assert!(
+        stale.is_empty(),
+        "listed fields the loader does not have: {stale:?}"
+    );
+    for f in FIELDS {
+        assert!(!f.doc.is_empty(), "{} has no description", f.name);
+        if let Allowed::Choice(words) = f.allowed {
+            for w in words {
+                if let Some(e) = refusal(&format!("{}={w}", f.name)) {
+                    assert!(!e.contains("unknown variant"), "{}: {w}: {e}", f.name);
+                }
+            }
+        }
+    }
+    let page =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/config.md")).unwrap();
+    assert!(
+        page == markdown(),
+        "docs/config.md is out of date: run `panflow config --reference > docs/config.md`"
+    );
+}
+
 /// TOML-ish text: known section and key names, values of every kind, and noise.
 fn toml_text() -> impl Strategy<Value = String> {
     let names: Vec<String> = leaves().into_iter().map(|(n, _)| n).collect();

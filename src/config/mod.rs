@@ -3,6 +3,7 @@
 //! Every field has a default (the paper's value where the paper has one). Unknown keys,
 //! wrong types and impossible values are refused before any work, naming the dotted field.
 
+pub mod reference;
 mod validate;
 
 use std::path::Path;
@@ -86,6 +87,24 @@ pub struct Config {
     pub collisions: CollisionConfig,
     pub engine: EngineConfig,
     pub init: InitConfig,
+    pub output: OutputConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Pan: a trajectory frame every this many simulated seconds (0: none).
+    pub trajectory_every: f64,
+    pub trajectory_format: crate::io::trajectory::Format,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        OutputConfig {
+            trajectory_every: 0.0,
+            trajectory_format: crate::io::trajectory::Format::Xyz,
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -279,6 +298,7 @@ impl Default for Config {
             collisions: CollisionConfig::default(),
             engine: EngineConfig::default(),
             init: InitConfig::default(),
+            output: OutputConfig::default(),
         }
     }
 }

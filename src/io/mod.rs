@@ -1,7 +1,11 @@
-//! Files in and out: extended XYZ states, state hashes, process resource readings.
+//! Files in and out: extended XYZ states and trajectories, VTK and LAMMPS frames, state
+//! hashes, process resource readings.
 
 pub mod hash;
+pub mod lammps;
 pub mod resources;
+pub mod trajectory;
+pub mod vtk;
 pub mod xyz;
 
 use std::path::Path;

@@ -15,6 +15,7 @@ use glam::{DVec2, DVec3};
 use serde_json::{Value, json};
 
 use crate::engine::State;
+use crate::io::vtk::Image;
 
 /// Sums of velocity components and counts on a regular 2-d grid.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
@@ -45,6 +46,49 @@ impl Grid {
             let i = k.y as usize * self.nx + k.x as usize;
             self.sum[i] += v;
             self.count[i] += 1;
+        }
+    }
+
+    /// The grid as VTK cell data: `value` turns a cell's mean (zero below `min_count`
+    /// samples) into a 3-vector; `vertical` lays the grid's second axis along z (a
+    /// vertical plane through the axis) instead of y.
+    fn image(
+        &self,
+        name: &str,
+        min_count: u64,
+        vertical: bool,
+        value: impl Fn(DVec2) -> DVec3,
+    ) -> Image {
+        let cells = self.nx * self.ny;
+        let mut v = Vec::with_capacity(3 * cells);
+        for i in 0..cells {
+            let mean = if self.count[i] >= min_count && self.count[i] > 0 {
+                value(self.sum[i] / self.count[i] as f64)
+            } else {
+                DVec3::ZERO
+            };
+            v.extend(mean.to_array());
+        }
+        let (origin, dims) = if vertical {
+            (
+                DVec3::new(self.origin.x, -0.5 * self.cell, self.origin.y),
+                [self.nx, 1, self.ny],
+            )
+        } else {
+            (self.origin.extend(0.0), [self.nx, self.ny, 1])
+        };
+        Image {
+            origin,
+            spacing: self.cell,
+            dims,
+            arrays: vec![
+                (name.to_string(), 3, v),
+                (
+                    "samples".into(),
+                    1,
+                    self.count.iter().map(|&c| c as f64).collect(),
+                ),
+            ],
         }
     }
 
@@ -103,6 +147,23 @@ impl VelocityField {
             }
         }
         self.snapshots += 1;
+    }
+
+    /// The bottom layer (x, y) and the vertical plane (x, z) as VTK images of the mean
+    /// velocity (m/s), with the samples per cell; cells under 10 samples read 0.
+    pub fn to_vtk(&self) -> [(&'static str, Image); 2] {
+        [
+            (
+                "velocity_bottom_layer.vti",
+                self.bottom
+                    .image("velocity", 10, false, |m| DVec3::new(m.x, m.y, 0.0)),
+            ),
+            (
+                "velocity_vertical_plane.vti",
+                self.plane
+                    .image("velocity", 10, true, |m| DVec3::new(m.x, 0.0, m.y)),
+            ),
+        ]
     }
 
     pub fn to_json(&self) -> Value {
@@ -207,6 +268,23 @@ impl BottomMap {
         } else {
             0.0
         }
+    }
+
+    /// The map as a VTK image in the rotating frame: momentum per cell per second (the
+    /// first component; kg m/s²) and the hits per cell.
+    pub fn to_vtk(&self, seconds: f64) -> Image {
+        let g = &self.grid;
+        let mut im = g.image("momentum_per_second", 1, false, |m| {
+            DVec3::new(m.x, 0.0, 0.0)
+        });
+        // The grid keeps sums; the image wants the total per cell per second.
+        im.arrays[0] = (
+            "momentum_per_second".into(),
+            1,
+            g.sum.iter().map(|s| s.x / seconds).collect(),
+        );
+        im.arrays[1].0 = "hits".into();
+        im
     }
 
     /// Momentum per square per second over `seconds` of sampling.

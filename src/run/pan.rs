@@ -13,6 +13,7 @@ use crate::analysis::state::{classify, tangential};
 use crate::config::{Config, Invariants};
 use crate::engine::{Snapshot, Stop};
 use crate::io::resources;
+use crate::io::trajectory::{Mark, Trajectory};
 use crate::observe::BlockStats;
 use crate::observe::fields::{BottomMap, VelocityField};
 use crate::observe::flow::{self, FlowSample};
@@ -58,6 +59,9 @@ struct Progress {
     map: Option<BottomMap>,
     /// Simulated time of the next checkpoint (∞: none).
     next_checkpoint: f64,
+    /// Simulated time of the next trajectory frame (∞: none), and the frames so far.
+    next_frame: f64,
+    trajectory: Mark,
     /// Wall and CPU seconds of the processes before this one.
     wall_before: f64,
     cpu_before: f64,
@@ -66,7 +70,7 @@ struct Progress {
 /// The checkpoint of a pan run: the config it runs under, its progress, its engine.
 #[derive(Serialize, Deserialize)]
 struct PanCheckpoint {
-    config: String,
+    config: Config,
     progress: Progress,
     engine: Snapshot,
     search: [u64; 5],
@@ -77,14 +81,15 @@ pub fn run_pan(cfg: &Config, out: &Path) -> Result<Value> {
     let params = engine_params(cfg);
     let (states, start) = pan.initial_state(cfg, params)?;
     let e = pan.engine(cfg, pan.motion, states, params, start)?;
-    let progress = Progress::new(start, cfg.run.checkpoint_every);
+    let progress = Progress::new(start, cfg);
     drive(cfg, &pan, e, progress, out)
 }
 
 /// Continue the pan run in `dir` from its checkpoint.
 pub fn resume_pan(dir: &Path) -> Result<Value> {
     let ck: PanCheckpoint = checkpoint::read(dir)?;
-    let cfg = Config::from_toml(&ck.config, &[]).context("the checkpoint's config")?;
+    let cfg = ck.config;
+    crate::config::validate(&cfg).context("the checkpoint's config")?;
     let pan = Pan::from_config(&cfg);
     let e = rebuilt(&cfg, &pan, &ck.engine, ck.search, ck.progress.map.is_some())?;
     drive(&cfg, &pan, e, ck.progress, dir)
@@ -116,13 +121,14 @@ fn checkpoint_now(
     pan: &Pan,
     e: &mut PanEngine,
     p: &mut Progress,
+    traj: &mut Option<Trajectory>,
     spent: (f64, f64),
     out: &Path,
 ) -> Result<()> {
-    let every = cfg.run.checkpoint_every;
-    let now = e.time();
-    // The next multiple of `every` after now, counted from the start (no drift).
-    p.next_checkpoint = p.start + every * (((now - p.start) / every).floor() + 1.0);
+    p.next_checkpoint = next_multiple(p.start, cfg.run.checkpoint_every, e.time());
+    if let Some(tr) = traj.as_mut() {
+        p.trajectory = tr.flush()?;
+    }
     let snap = e.snapshot();
     let search = e.walls.search.tallies();
     let wall_log = p.map.is_some();
@@ -134,8 +140,8 @@ fn checkpoint_now(
     p.wall_before += spent.0;
     p.cpu_before += spent.1;
     let ck = PanCheckpoint {
-        config: cfg.to_toml(),
-        progress: std::mem::replace(p, Progress::new(0.0, 0.0)),
+        config: cfg.clone(),
+        progress: std::mem::replace(p, Progress::new(0.0, &Config::default())),
         engine: snap,
         search,
     };
@@ -146,9 +152,32 @@ fn checkpoint_now(
     written
 }
 
+/// The first multiple of `every` after `now`, counted from `start` (no drift).
+fn next_multiple(start: f64, every: f64, now: f64) -> f64 {
+    start + every * (((now - start) / every).floor() + 1.0)
+}
+
+/// Write a trajectory frame at `t` if one is due.
+fn frame_if_due(
+    traj: &mut Option<Trajectory>,
+    p: &mut Progress,
+    every: f64,
+    t: f64,
+    states: impl FnOnce() -> Vec<crate::engine::State>,
+) -> Result<()> {
+    if let Some(tr) = traj.as_mut()
+        && t >= p.next_frame
+    {
+        tr.write(&states(), t)?;
+        p.next_frame = next_multiple(p.start, every, t);
+    }
+    Ok(())
+}
+
 impl Progress {
-    /// A run starting at `start`, checkpointed every `every` simulated seconds (0: never).
-    fn new(start: f64, every: f64) -> Progress {
+    /// A run starting at `start` under `cfg`'s checkpoint and trajectory clocks.
+    fn new(start: f64, cfg: &Config) -> Progress {
+        let first = |every: f64, at: f64| if every > 0.0 { at } else { f64::INFINITY };
         Progress {
             start,
             t: start,
@@ -162,11 +191,9 @@ impl Progress {
             taken: 0,
             field: None,
             map: None,
-            next_checkpoint: if every > 0.0 {
-                start + every
-            } else {
-                f64::INFINITY
-            },
+            next_checkpoint: first(cfg.run.checkpoint_every, start + cfg.run.checkpoint_every),
+            next_frame: first(cfg.output.trajectory_every, start),
+            trajectory: Mark::default(),
             wall_before: 0.0,
             cpu_before: 0.0,
         }
@@ -191,20 +218,39 @@ fn drive(cfg: &Config, pan: &Pan, mut e: PanEngine, mut p: Progress, out: &Path)
     let check =
         |e: &PanEngine| super::check_invariants(e, cfg, OVERLAP_TOLERANCE, 0.5 * pan.sigma, out);
     let full = cfg.run.invariants == Invariants::Full;
+    let frame_every = cfg.output.trajectory_every;
+    let mut traj = (frame_every > 0.0)
+        .then(|| {
+            Trajectory::open(
+                out,
+                cfg.output.trajectory_format,
+                0.5 * pan.sigma,
+                p.trajectory.clone(),
+            )
+        })
+        .transpose()?;
 
     // Equilibrate, checking the container every 100 samples.
     let dt = cfg.run.sample_every;
     let t_eq = p.start + cfg.run.equilibrate;
     if p.t0.is_none() {
         while p.t < t_eq && !p.budget_out {
-            p.t = (p.t + 100.0 * dt).min(t_eq);
+            let now = p.t;
+            frame_if_due(&mut traj, &mut p, frame_every, now, || e.states_at(now))?;
+            // Stretches end at frames too, so that frames fall on their clock.
+            p.t = (p.t + 100.0 * dt).min(t_eq).min(p.next_frame);
             let left = max_events.saturating_sub(e.counters().events);
             p.budget_out = left == 0 || super::advance(&mut e, p.t, left)? == Stop::Events;
             check_escapes(pan, &e)?;
             check(&e)?;
             if e.time() >= p.next_checkpoint && !p.budget_out {
-                checkpoint_now(cfg, pan, &mut e, &mut p, spent(), out)?;
+                checkpoint_now(cfg, pan, &mut e, &mut p, &mut traj, spent(), out)?;
             }
+        }
+        if !p.budget_out {
+            frame_if_due(&mut traj, &mut p, frame_every, e.time(), || {
+                e.states_at(e.time())
+            })?;
         }
         // Sample on the clock; blocks of equal length give the error bars.
         p.t0 = Some(e.time());
@@ -231,6 +277,7 @@ fn drive(cfg: &Config, pan: &Pan, mut e: PanEngine, mut p: Progress, out: &Path)
         }
         let states = e.states_at(ts);
         let s = flow::sample(pan, &states, ts);
+        frame_if_due(&mut traj, &mut p, frame_every, ts, || states.clone())?;
         if let Some(f) = p.field.as_mut()
             && k <= cfg.run.field_snapshots
         {
@@ -276,10 +323,17 @@ fn drive(cfg: &Config, pan: &Pan, mut e: PanEngine, mut p: Progress, out: &Path)
             p.in_block = 0;
         }
         if ts >= p.next_checkpoint && p.k < samples {
-            checkpoint_now(cfg, pan, &mut e, &mut p, spent(), out)?;
+            checkpoint_now(cfg, pan, &mut e, &mut p, &mut traj, spent(), out)?;
         }
     }
     check(&e)?;
+    let frames = match traj.as_mut() {
+        Some(tr) => {
+            tr.flush()?;
+            tr.frames()
+        }
+        None => 0,
+    };
     let Progress {
         block_sums,
         all,
@@ -305,7 +359,13 @@ fn drive(cfg: &Config, pan: &Pan, mut e: PanEngine, mut p: Progress, out: &Path)
     let (h_mean, h_p95, ke) = (all.height_mean / m, all.height_p95 / m, all.kinetic / m);
     let state = classify(omega_r, h_mean / pan.depth).name();
     let mut maps = serde_json::Map::new();
+    let write_image = |name: &str, im: &crate::io::vtk::Image| {
+        crate::io::vtk::write(&out.join(name), &crate::io::vtk::image_data(im))
+    };
     if let Some(f) = &field {
+        for (name, im) in f.to_vtk() {
+            write_image(name, &im)?;
+        }
         crate::io::write_atomic(
             &out.join("velocity_field.json"),
             serde_json::to_string(&f.to_json())?.as_bytes(),
@@ -314,6 +374,7 @@ fn drive(cfg: &Config, pan: &Pan, mut e: PanEngine, mut p: Progress, out: &Path)
     }
     if let Some(m) = &map {
         let seconds = e.time() - t0;
+        write_image("bottom_map.vti", &m.to_vtk(seconds))?;
         crate::io::write_atomic(
             &out.join("bottom_map.json"),
             serde_json::to_string(&m.to_json(seconds))?.as_bytes(),
@@ -348,6 +409,7 @@ fn drive(cfg: &Config, pan: &Pan, mut e: PanEngine, mut p: Progress, out: &Path)
             "layer_depth_over_sigma": pan.depth / pan.sigma,
             "kinetic_energy": ke,
             "truncated_by_max_events": budget_out,
+            "trajectory_frames": frames,
         })
         .as_object()
         .expect("an object")

@@ -1,0 +1,116 @@
+//! VTK XML files for ParaView and VTK: particles as PolyData (`.vtp`, one per frame, each
+//! sphere a vertex carrying velocity, omega, radius and id), frames indexed by time in a
+//! `.pvd` collection, and 2-d maps as ImageData (`.vti`). ASCII with every number in
+//! Rust's shortest round-trip form, so nothing is lost and no C library is needed.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::Result;
+use glam::DVec3;
+
+use crate::engine::State;
+
+const HEAD: &str = "<?xml version=\"1.0\"?>\n";
+
+/// Space-separated values, shortest round-trip form.
+fn join<T: std::fmt::Debug>(values: impl Iterator<Item = T>) -> String {
+    let mut s = String::new();
+    for (k, v) in values.enumerate() {
+        if k > 0 {
+            s.push(' ');
+        }
+        let _ = write!(s, "{v:?}");
+    }
+    s
+}
+
+fn array(name: &str, kind: &str, components: usize, values: String) -> String {
+    format!(
+        "        <DataArray type=\"{kind}\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"ascii\">{values}</DataArray>\n"
+    )
+}
+
+fn xyz(v: &[DVec3]) -> String {
+    join(v.iter().flat_map(|p| p.to_array()))
+}
+
+/// One frame of particles: positions, and as point data `velocity`, `omega`, `radius` and
+/// `id` (the external index); the time is a `TimeValue` field.
+pub fn polydata(states: &[State], radius: f64, time: f64) -> String {
+    let n = states.len();
+    let pos: Vec<DVec3> = states.iter().map(|s| s.pos).collect();
+    let vel: Vec<DVec3> = states.iter().map(|s| s.vel).collect();
+    let spin: Vec<DVec3> = states.iter().map(|s| s.spin).collect();
+    let mut out = String::with_capacity(n * 220 + 1024);
+    out += HEAD;
+    out += "<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n  <PolyData>\n";
+    let _ = writeln!(
+        out,
+        "    <FieldData>\n      <DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{time:?}</DataArray>\n    </FieldData>"
+    );
+    let _ = writeln!(
+        out,
+        "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">"
+    );
+    out += "      <Points>\n";
+    out += &array("position", "Float64", 3, xyz(&pos));
+    out += "      </Points>\n      <PointData Scalars=\"radius\" Vectors=\"velocity\">\n";
+    out += &array("velocity", "Float64", 3, xyz(&vel));
+    out += &array("omega", "Float64", 3, xyz(&spin));
+    out += &array("radius", "Float64", 1, join(std::iter::repeat_n(radius, n)));
+    out += &array("id", "Int64", 1, join(0..n as i64));
+    out += "      </PointData>\n      <Verts>\n";
+    out += &array("connectivity", "Int64", 1, join(0..n as i64));
+    out += &array("offsets", "Int64", 1, join(1..=n as i64));
+    out += "      </Verts>\n    </Piece>\n  </PolyData>\n</VTKFile>\n";
+    out
+}
+
+/// A `.pvd` collection: `(time, file relative to the .pvd)` per frame.
+pub fn collection(frames: &[(f64, String)]) -> String {
+    let mut out = String::from(HEAD);
+    out += "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  <Collection>\n";
+    for (t, file) in frames {
+        let _ = writeln!(
+            out,
+            "    <DataSet timestep=\"{t:?}\" group=\"\" part=\"0\" file=\"{file}\"/>"
+        );
+    }
+    out += "  </Collection>\n</VTKFile>\n";
+    out
+}
+
+/// A regular grid of cells: `dims` cells along x, y, z (one of them 1 for a map),
+/// with cell arrays `(name, components, values)`, x fastest.
+pub struct Image {
+    pub origin: DVec3,
+    pub spacing: f64,
+    pub dims: [usize; 3],
+    pub arrays: Vec<(String, usize, Vec<f64>)>,
+}
+
+pub fn image_data(im: &Image) -> String {
+    let [nx, ny, nz] = im.dims;
+    let extent = format!("0 {nx} 0 {ny} 0 {nz}");
+    let mut out = String::from(HEAD);
+    out += "<VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n";
+    let o = im.origin;
+    let s = im.spacing;
+    let _ = writeln!(
+        out,
+        "  <ImageData WholeExtent=\"{extent}\" Origin=\"{:?} {:?} {:?}\" Spacing=\"{s:?} {s:?} {s:?}\">\n    <Piece Extent=\"{extent}\">\n      <CellData>",
+        o.x, o.y, o.z
+    );
+    for (name, components, values) in &im.arrays {
+        debug_assert_eq!(values.len(), nx * ny * nz * components);
+        out += &array(name, "Float64", *components, join(values.iter()));
+    }
+    out += "      </CellData>\n    </Piece>\n  </ImageData>\n</VTKFile>\n";
+    out
+}
+
+/// Write a file atomically (ParaView may be reading the folder while the run goes on).
+pub fn write(path: &Path, text: &str) -> Result<()> {
+    crate::io::write_atomic(path, text.as_bytes())
+}
