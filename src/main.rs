@@ -72,11 +72,9 @@ enum Command {
     },
 }
 
+/// The points of a sweep and its base config.
 #[derive(Args)]
-#[command(args_conflicts_with_subcommands = true)]
-struct SweepArgs {
-    #[command(subcommand)]
-    action: Option<SweepAction>,
+struct GridArgs {
     /// Base TOML config (the embedded default when absent).
     config: Option<PathBuf>,
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -90,6 +88,40 @@ struct SweepArgs {
     /// The documented quick grid: 6 frequencies (10–55 Hz) × 8 phase shifts, 1 s + 0.5 s.
     #[arg(long)]
     quick: bool,
+}
+
+impl GridArgs {
+    fn resolve(self) -> Result<(Config, Vec<panflow::sweep::Point>)> {
+        let mut set = self.set;
+        let (freqs, alphas) = if self.quick {
+            set.push(format!(
+                "run.equilibrate={}",
+                panflow::sweep::QUICK_EQUILIBRATE
+            ));
+            set.push(format!("run.duration={}", panflow::sweep::QUICK_DURATION));
+            (
+                panflow::sweep::QUICK_FREQUENCIES,
+                panflow::sweep::QUICK_ALPHAS,
+            )
+        } else {
+            (self.frequencies.as_str(), self.alphas.as_str())
+        };
+        let cfg = Config::load(self.config.as_deref(), &set)?;
+        let points = panflow::sweep::grid(
+            &panflow::sweep::parse_axis(freqs)?,
+            &panflow::sweep::parse_axis(alphas)?,
+        );
+        Ok((cfg, points))
+    }
+}
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    action: Option<SweepAction>,
+    #[command(flatten)]
+    grid: GridArgs,
     /// Run only the points whose index modulo N is I (0 ≤ I < N).
     #[arg(long, value_name = "I/N")]
     shard: Option<String>,
@@ -100,35 +132,56 @@ struct SweepArgs {
 
 #[derive(Subcommand)]
 enum SweepAction {
+    /// Write the plan of a sweep (DIR/manifest.json, DIR/sweep.toml) for a job array.
+    Plan {
+        #[command(flatten)]
+        grid: GridArgs,
+        #[arg(long, default_value = "panflow-sweep")]
+        out: PathBuf,
+    },
+    /// Run point K of the sweep planned in DIR (K = $SLURM_ARRAY_TASK_ID in a job array).
+    Run {
+        dir: PathBuf,
+        #[arg(long, value_name = "K")]
+        index: usize,
+    },
     /// Gather the finished points of DIR into DIR/phase.csv.
     Collect { dir: PathBuf },
 }
 
 fn sweep(a: SweepArgs) -> Result<()> {
-    if let Some(SweepAction::Collect { dir }) = a.action {
-        let (path, n) = panflow::sweep::collect(&dir)?;
-        println!("wrote {} ({n} points)", path.display());
-        return Ok(());
+    match a.action {
+        Some(SweepAction::Collect { dir }) => {
+            let (path, n) = panflow::sweep::collect(&dir)?;
+            println!("wrote {} ({n} points)", path.display());
+            return Ok(());
+        }
+        Some(SweepAction::Plan { grid, out }) => {
+            let (cfg, points) = grid.resolve()?;
+            let n = panflow::sweep::plan(&cfg, &points, &out)?;
+            println!(
+                "planned {n} points in {}: run them with `panflow sweep run {} --index K`, K = 0 … {} \
+                 (sbatch --array=0-{} configs/slurm/sweep.sbatch)",
+                out.join("manifest.json").display(),
+                out.display(),
+                n - 1,
+                n - 1
+            );
+            return Ok(());
+        }
+        Some(SweepAction::Run { dir, index }) => {
+            let (p, s) = panflow::sweep::run_index(&dir, index)?;
+            println!(
+                "point {index}: f = {} Hz, α = {}°: {}",
+                p.frequency_hz,
+                p.alpha_deg,
+                s["state"].as_str().unwrap_or("?")
+            );
+            return Ok(());
+        }
+        None => {}
     }
-    let mut set = a.set;
-    let (freqs, alphas) = if a.quick {
-        set.push(format!(
-            "run.equilibrate={}",
-            panflow::sweep::QUICK_EQUILIBRATE
-        ));
-        set.push(format!("run.duration={}", panflow::sweep::QUICK_DURATION));
-        (
-            panflow::sweep::QUICK_FREQUENCIES,
-            panflow::sweep::QUICK_ALPHAS,
-        )
-    } else {
-        (a.frequencies.as_str(), a.alphas.as_str())
-    };
-    let cfg = Config::load(a.config.as_deref(), &set)?;
-    let points = panflow::sweep::grid(
-        &panflow::sweep::parse_axis(freqs)?,
-        &panflow::sweep::parse_axis(alphas)?,
-    );
+    let (cfg, points) = a.grid.resolve()?;
     let shard = match a.shard.as_deref() {
         Some(s) => panflow::sweep::parse_shard(s)?,
         None => (0, 1),

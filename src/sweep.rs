@@ -3,7 +3,11 @@
 //!
 //! A point's result depends only on the base config and its own coordinates: its seed is
 //! derived from the base seed and (f, α), never from which other points run or in which
-//! order, so a resumed, sharded or reordered sweep gives the same table.
+//! order, so a resumed, sharded or reordered sweep gives the same table. On a cluster,
+//! `panflow sweep plan` writes the points (`manifest.json`) and the base config
+//! (`sweep.toml`) once; each job-array task runs one point by its index
+//! (`panflow sweep run DIR --index $SLURM_ARRAY_TASK_ID`); `panflow sweep collect DIR`
+//! gathers the table. The same points, seeds and folders as `panflow sweep`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -20,7 +24,7 @@ use crate::config::Config;
 use crate::observe::blocks::BlockStats;
 
 /// One state point: driving frequency (Hz) and phase shift α_xz (degrees).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Point {
     pub frequency_hz: f64,
     pub alpha_deg: f64,
@@ -143,6 +147,86 @@ pub fn parse_shard(spec: &str) -> Result<(usize, usize)> {
     Ok((i, n))
 }
 
+/// Write the plan of a sweep into `out`: the base config (`sweep.toml`) and every point
+/// with its index, seed and folder (`manifest.json`). Returns the number of points.
+pub fn plan(base: &Config, points: &[Point], out: &Path) -> Result<usize> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    crate::io::write_atomic(&out.join("sweep.toml"), base.to_toml().as_bytes())?;
+    let entries: Vec<Value> = points
+        .iter()
+        .enumerate()
+        .map(|(k, &p)| {
+            serde_json::json!({
+                "index": k,
+                "frequency_hz": p.frequency_hz,
+                "alpha_deg": p.alpha_deg,
+                "seed": point_seed(base.run.seed, p),
+                "dir": point_dir(Path::new(""), p),
+            })
+        })
+        .collect();
+    let manifest = serde_json::json!({ "count": points.len(), "points": entries });
+    crate::io::write_atomic(
+        &out.join("manifest.json"),
+        (serde_json::to_string_pretty(&manifest)? + "\n").as_bytes(),
+    )?;
+    Ok(points.len())
+}
+
+/// The base config and the points of a planned sweep.
+pub fn read_plan(out: &Path) -> Result<(Config, Vec<Point>)> {
+    let base = Config::load(Some(&out.join("sweep.toml")), &[]).with_context(|| {
+        format!(
+            "{} has no usable sweep.toml (run `panflow sweep plan`)",
+            out.display()
+        )
+    })?;
+    let text = std::fs::read_to_string(out.join("manifest.json"))
+        .with_context(|| format!("reading {}/manifest.json", out.display()))?;
+    let v: Value = serde_json::from_str(&text).context("manifest.json is not JSON")?;
+    let points = v["points"]
+        .as_array()
+        .context("manifest.json has no points")?
+        .iter()
+        .map(|e| serde_json::from_value::<Point>(e.clone()).context("a manifest entry"))
+        .collect::<Result<Vec<_>>>()?;
+    Ok((base, points))
+}
+
+/// Run point `index` of the sweep planned in `out` (resuming it from a checkpoint, or
+/// doing nothing if it has finished). Returns the point and its summary.
+pub fn run_index(out: &Path, index: usize) -> Result<(Point, Value)> {
+    let (base, points) = read_plan(out)?;
+    let &p = points.get(index).with_context(|| {
+        format!(
+            "index {index} is outside the plan's {} points (0 … {})",
+            points.len(),
+            points.len().saturating_sub(1)
+        )
+    })?;
+    let dir = point_dir(out, p);
+    if let Some(done) = finished_summary(&dir) {
+        return Ok((p, done));
+    }
+    Ok((p, run_point(&base, p, out)?.summary))
+}
+
+/// One point of a sweep: from its checkpoint if it was killed after one, afresh
+/// otherwise. A failure is written to the point's `error.txt`.
+fn run_point(base: &Config, p: Point, out: &Path) -> Result<crate::run::RunOutput> {
+    let dir = point_dir(out, p);
+    let result = if crate::run::can_resume(&dir) {
+        crate::run::resume(&dir)
+    } else {
+        crate::run::run(&point_config(base, p), &dir)
+    };
+    if let Err(e) = &result {
+        let _ = std::fs::create_dir_all(&dir);
+        let _ = std::fs::write(dir.join("error.txt"), format!("{e:#}"));
+    }
+    result
+}
+
 /// A line above the bar, or on stderr when there is no bar (not a terminal, or hidden):
 /// a sweep's log must say what finished either way.
 fn say(bar: &ProgressBar, line: String) {
@@ -172,8 +256,7 @@ pub fn run_sweep(
     shard: (usize, usize),
     progress: bool,
 ) -> Result<SweepReport> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(out.join("sweep.toml"), base.to_toml())?;
+    plan(base, points, out)?;
     let mine: Vec<Point> = points
         .iter()
         .enumerate()
@@ -204,15 +287,7 @@ pub fn run_sweep(
     let events = AtomicU64::new(0);
     let failed = Mutex::new(Vec::new());
     todo.par_iter().for_each(|&p| {
-        let cfg = point_config(base, p);
-        let dir = point_dir(out, p);
-        // A point killed after a checkpoint goes on from it; any other starts afresh.
-        let result = if crate::run::can_resume(&dir) {
-            crate::run::resume(&dir)
-        } else {
-            crate::run::run(&cfg, &dir)
-        };
-        match result {
+        match run_point(base, p, out) {
             Ok(r) => {
                 let ev = r.summary["events"].as_u64().unwrap_or(0);
                 let total = events.fetch_add(ev, Ordering::Relaxed) + ev;
@@ -232,7 +307,6 @@ pub fn run_sweep(
             }
             Err(e) => {
                 let msg = format!("{e:#}");
-                let _ = std::fs::write(dir.join("error.txt"), &msg);
                 say(
                     &bar,
                     format!(

@@ -1,8 +1,9 @@
 //! Sweeps (issue 4): a grid run as two shards and collected gives the same table as one
-//! unsharded run, and a rerun resumes without running anything again.
+//! unsharded run, a rerun resumes without running anything again, and a planned sweep
+//! run point by point by index (a job array; issue 7) gives the same table too.
 
 use panflow::config::Config;
-use panflow::sweep::{collect, grid, parse_axis, run_sweep};
+use panflow::sweep::{collect, grid, parse_axis, plan, run_index, run_sweep};
 
 fn table_without_timing(dir: &std::path::Path) -> Vec<String> {
     // Wall time is the one column that depends on the machine's load.
@@ -49,5 +50,15 @@ fn two_shards_collect_to_the_unsharded_table() {
     // Resume: everything is finished, nothing runs again.
     let r = run_sweep(&cfg, &points, &sharded, (0, 1), false).unwrap();
     assert_eq!((r.ran, r.skipped), (0, 6));
+    // A job array: the plan, each point by its index in any order, then collect.
+    let planned = root.join("planned");
+    assert_eq!(plan(&cfg, &points, &planned).unwrap(), 6);
+    for k in [5, 0, 3, 1, 4, 2] {
+        let (p, _) = run_index(&planned, k).unwrap();
+        assert_eq!(p, points[k]);
+    }
+    assert!(run_index(&planned, 6).is_err());
+    collect(&planned).unwrap();
+    assert_eq!(table_without_timing(&planned), a);
     let _ = std::fs::remove_dir_all(&root);
 }
