@@ -78,6 +78,13 @@ impl Trajectory {
 
     /// Append the frame of `states` at time `t`.
     pub fn write(&mut self, states: &[State], t: f64) -> Result<()> {
+        if let Some(&last) = self.mark.times.last() {
+            // A frame clock that stands still would fill the disk with one frame.
+            anyhow::ensure!(
+                t > last,
+                "trajectory frame at t = {t} does not follow the last one at {last}"
+            );
+        }
         let k = self.mark.times.len();
         let text = match self.format {
             Format::Xyz => xyz::to_string(&xyz::Frame {

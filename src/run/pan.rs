@@ -152,9 +152,15 @@ fn checkpoint_now(
     written
 }
 
-/// The first multiple of `every` after `now`, counted from `start` (no drift).
+/// The first multiple of `every` after `now`, counted from `start` (no drift), strictly
+/// after `now` even where the division rounds down a step: a clock that returned `now`
+/// itself would write the same frame forever.
 fn next_multiple(start: f64, every: f64, now: f64) -> f64 {
-    start + every * (((now - start) / every).floor() + 1.0)
+    let mut k = ((now - start) / every).floor() + 1.0;
+    while start + every * k <= now {
+        k += 1.0;
+    }
+    start + every * k
 }
 
 /// Write a trajectory frame at `t` if one is due.
@@ -417,4 +423,27 @@ fn drive(cfg: &Config, pan: &Pan, mut e: PanEngine, mut p: Progress, out: &Path)
     );
     summary.extend(maps);
     fail_on_overlap(Value::Object(summary), out, overlap_max, OVERLAP_TOLERANCE)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_multiple;
+
+    #[test]
+    fn the_next_tick_is_always_later() {
+        for every in [0.01, 0.02, 0.1, 1e-3, 0.3, 1.0 / 3.0] {
+            for start in [0.0, 0.5, 2.0, 1e-9] {
+                let mut t = start;
+                for k in 1..20_000u32 {
+                    let next = next_multiple(start, every, t);
+                    assert!(
+                        next > t,
+                        "every {every}, start {start}, step {k}: {next} after {t}"
+                    );
+                    assert!(next - t <= every * (1.0 + 1e-9), "a tick skipped after {t}");
+                    t = next;
+                }
+            }
+        }
+    }
 }
