@@ -96,6 +96,22 @@ for d in (xyz_dir, vtk_dir):
             ok = bool((values != 0).any()) and all(math.isfinite(x) for x in values.flat)
         check(ok, f"VTK reads {d.name}/{name}: {im.GetDimensions()} points, array {array}")
 
+# Back the other way: OVITO writes the first frame (t = 0, the pan's pose at the start;
+# its file has no Time) as its own extended XYZ, at full precision, which run.sh then
+# starts a panflow run from (init.file).
+from ovito.io import export_file
+
+pipeline = import_file(str(xyz_dir / "trajectory.xyz"))
+export_file(
+    pipeline,
+    str(xyz_dir / "ovito_export.xyz"),
+    "xyz",
+    columns=["Position.X", "Position.Y", "Position.Z", "Velocity.X", "Velocity.Y", "Velocity.Z", "Radius"],
+    frame=0,
+    precision=17,
+)
+check((xyz_dir / "ovito_export.xyz").exists(), "OVITO exports a frame as extended XYZ")
+
 if failures:
     sys.exit(f"{len(failures)} check(s) failed")
 print("every trajectory and map opened with all properties recognised")

@@ -22,3 +22,7 @@ for f in xyz vtk lammps; do
     --set run.field_snapshots=50 --set run.bottom_map=true --out "$work/$f" >/dev/null
 done
 "$venv/bin/python" tests/viewers/check_viewers.py "$work/xyz" "$work/vtk" "$work/lammps"
+# A state written by OVITO starts a panflow run.
+"$bin" run --set particles.n=300 --set run.equilibrate=0.01 --set run.duration=0.01 \
+  --set init.kind=file --set init.file=\"$work/xyz/ovito_export.xyz\" --out "$work/from-ovito" >/dev/null
+echo "ok   panflow runs from OVITO's export: $(grep -o '"events": [0-9]*' "$work/from-ovito/summary.json")"
