@@ -114,3 +114,51 @@ pub fn image_data(im: &Image) -> String {
 pub fn write(path: &Path, text: &str) -> Result<()> {
     crate::io::write_atomic(path, text.as_bytes())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The numbers inside the `DataArray` named `name`.
+    fn values(xml: &str, name: &str) -> Vec<f64> {
+        let at = xml
+            .find(&format!("Name=\"{name}\""))
+            .expect("array present");
+        let start = at + xml[at..].find('>').unwrap() + 1;
+        let end = start + xml[start..].find('<').unwrap();
+        xml[start..end]
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn frames_and_images_keep_every_bit_and_count() {
+        let s = |x: f64| State {
+            pos: DVec3::new(x, 0.1 + x, 1.0 / 3.0),
+            vel: DVec3::new(-x, 1e-300, 0.7),
+            spin: DVec3::new(0.0, x, -2.5),
+        };
+        let states = [s(0.1), s(0.2)];
+        let xml = polydata(&states, 0.5, 1.25);
+        assert!(xml.contains("NumberOfPoints=\"2\" NumberOfVerts=\"2\""));
+        let vel: Vec<f64> = states.iter().flat_map(|s| s.vel.to_array()).collect();
+        assert_eq!(values(&xml, "velocity"), vel);
+        assert_eq!(values(&xml, "omega").len(), 6);
+        assert_eq!(values(&xml, "radius"), vec![0.5, 0.5]);
+        assert_eq!(values(&xml, "offsets"), vec![1.0, 2.0]);
+        assert_eq!(values(&xml, "TimeValue"), vec![1.25]);
+
+        let im = Image {
+            origin: DVec3::ZERO,
+            spacing: 0.5,
+            dims: [3, 2, 1],
+            arrays: vec![("v".into(), 3, (0..18).map(f64::from).collect())],
+        };
+        let xml = image_data(&im);
+        assert!(xml.contains("WholeExtent=\"0 3 0 2 0 1\""));
+        assert_eq!(values(&xml, "v").len(), 18);
+        let pvd = collection(&[(0.0, "a.vtp".into()), (0.5, "b.vtp".into())]);
+        assert_eq!(pvd.matches("<DataSet").count(), 2);
+    }
+}

@@ -49,25 +49,19 @@ impl Grid {
         }
     }
 
-    /// The grid as VTK cell data: `value` turns a cell's mean (zero below `min_count`
-    /// samples) into a 3-vector; `vertical` lays the grid's second axis along z (a
-    /// vertical plane through the axis) instead of y.
+    /// The grid as a VTK image whose cells carry the first `components` of
+    /// `value(sum, count)` as `name` and the count as `count_name`; `vertical` lays the
+    /// grid's second axis along z (a vertical plane through the axis) instead of y.
     fn image(
         &self,
-        name: &str,
-        min_count: u64,
         vertical: bool,
-        value: impl Fn(DVec2) -> DVec3,
+        (name, components): (&str, usize),
+        count_name: &str,
+        value: impl Fn(DVec2, u64) -> DVec3,
     ) -> Image {
-        let cells = self.nx * self.ny;
-        let mut v = Vec::with_capacity(3 * cells);
-        for i in 0..cells {
-            let mean = if self.count[i] >= min_count && self.count[i] > 0 {
-                value(self.sum[i] / self.count[i] as f64)
-            } else {
-                DVec3::ZERO
-            };
-            v.extend(mean.to_array());
+        let mut v = Vec::with_capacity(components * self.sum.len());
+        for (&s, &c) in self.sum.iter().zip(&self.count) {
+            v.extend_from_slice(&value(s, c).to_array()[..components]);
         }
         let (origin, dims) = if vertical {
             (
@@ -82,9 +76,9 @@ impl Grid {
             spacing: self.cell,
             dims,
             arrays: vec![
-                (name.to_string(), 3, v),
+                (name.to_string(), components, v),
                 (
-                    "samples".into(),
+                    count_name.to_string(),
                     1,
                     self.count.iter().map(|&c| c as f64).collect(),
                 ),
@@ -152,16 +146,22 @@ impl VelocityField {
     /// The bottom layer (x, y) and the vertical plane (x, z) as VTK images of the mean
     /// velocity (m/s), with the samples per cell; cells under 10 samples read 0.
     pub fn to_vtk(&self) -> [(&'static str, Image); 2] {
+        // A cell mean from fewer than 10 samples is noise, not flow.
+        let mean = |s: DVec2, c: u64| if c >= 10 { s / c as f64 } else { DVec2::ZERO };
         [
             (
                 "velocity_bottom_layer.vti",
                 self.bottom
-                    .image("velocity", 10, false, |m| DVec3::new(m.x, m.y, 0.0)),
+                    .image(false, ("velocity", 3), "samples", |s, c| {
+                        mean(s, c).extend(0.0)
+                    }),
             ),
             (
                 "velocity_vertical_plane.vti",
-                self.plane
-                    .image("velocity", 10, true, |m| DVec3::new(m.x, 0.0, m.y)),
+                self.plane.image(true, ("velocity", 3), "samples", |s, c| {
+                    let m = mean(s, c);
+                    DVec3::new(m.x, 0.0, m.y)
+                }),
             ),
         ]
     }
@@ -270,21 +270,13 @@ impl BottomMap {
         }
     }
 
-    /// The map as a VTK image in the rotating frame: momentum per cell per second (the
-    /// first component; kg m/s²) and the hits per cell.
+    /// The map as a VTK image in the rotating frame: momentum given per cell per second
+    /// (kg m/s²) and the hits per cell.
     pub fn to_vtk(&self, seconds: f64) -> Image {
-        let g = &self.grid;
-        let mut im = g.image("momentum_per_second", 1, false, |m| {
-            DVec3::new(m.x, 0.0, 0.0)
-        });
-        // The grid keeps sums; the image wants the total per cell per second.
-        im.arrays[0] = (
-            "momentum_per_second".into(),
-            1,
-            g.sum.iter().map(|s| s.x / seconds).collect(),
-        );
-        im.arrays[1].0 = "hits".into();
-        im
+        self.grid
+            .image(false, ("momentum_per_second", 1), "hits", |s, _| {
+                DVec3::new(s.x / seconds, 0.0, 0.0)
+            })
     }
 
     /// Momentum per square per second over `seconds` of sampling.
