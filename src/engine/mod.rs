@@ -605,8 +605,9 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         )
     }
 
-    /// One event. Returns what it did.
-    #[inline]
+    /// One event. Returns what it did. Always inlined into the run loop: with its cold
+    /// second caller (`runaway_report`) LLVM kept it out of line (+1.3% instructions).
+    #[inline(always)]
     pub fn step<const REFERENCE: bool>(&mut self) -> Option<Processed> {
         let (i, t) = self.calendar.pop()?;
         if t < self.time {
@@ -910,9 +911,10 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         };
         self.touch(i, t);
         self.touch(j, t);
-        self.particles[iu].vel += imp.dv_i;
-        self.particles[ju].vel -= imp.dv_i;
-        if dr.dot(self.particles[ju].vel - self.particles[iu].vel) < 0.0 {
+        let (vi, vj) = (vi + imp.dv_i, vj - imp.dv_i);
+        self.particles[iu].vel = vi;
+        self.particles[ju].vel = vj;
+        if dr.dot(vj - vi) < 0.0 {
             self.separate(iu, ju, dr, n);
         }
         if P::SPIN {
