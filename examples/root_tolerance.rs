@@ -10,28 +10,21 @@ use std::f64::consts::PI;
 use panflow::collide::restitution::{Constant, RestitutionLaw};
 use panflow::engine::Walls;
 use panflow::scene::ball::{self, Ball};
-use panflow::scene::motion::PlateMotion;
 
 const G: f64 = 9.81;
 const SIGMA: f64 = 0.0115;
 const F: f64 = 25.5;
 
 fn ball(gamma: f64, height: f64, phase: f64, tol: f64) -> Ball {
-    let omega = 2.0 * PI * F;
-    Ball {
-        sigma: SIGMA,
-        g: G,
-        plate: PlateMotion {
-            amplitude: gamma * G / (omega * omega),
-            omega,
-            phase,
-        },
-        law: RestitutionLaw::Constant(Constant(0.8)),
+    let plate = ball::plate_for_gamma(gamma, G, F, phase);
+    Ball::released(
+        SIGMA,
+        G,
+        plate,
+        RestitutionLaw::Constant(Constant(0.8)),
         height,
-        velocity: 0.0,
-        root_tolerance: tol,
-        tc_speed: 0.0,
-    }
+        tol,
+    )
 }
 
 /// The engine's first impact and its mean root-search iterations.

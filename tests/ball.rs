@@ -5,28 +5,21 @@ use std::f64::consts::PI;
 
 use panflow::collide::restitution::{Constant, RestitutionLaw};
 use panflow::scene::ball::{self, Ball};
-use panflow::scene::motion::PlateMotion;
 
 const G: f64 = 9.81;
 const SIGMA: f64 = 0.01;
 const F: f64 = 20.0;
 
 fn setup(gamma: f64, e: f64, height: f64) -> Ball {
-    let omega = 2.0 * PI * F;
-    Ball {
-        sigma: SIGMA,
-        g: G,
-        plate: PlateMotion {
-            amplitude: gamma * G / (omega * omega),
-            omega,
-            phase: 0.0,
-        },
-        law: RestitutionLaw::Constant(Constant(e)),
+    let plate = ball::plate_for_gamma(gamma, G, F, 0.0);
+    Ball::released(
+        SIGMA,
+        G,
+        plate,
+        RestitutionLaw::Constant(Constant(e)),
         height,
-        velocity: 0.0,
-        root_tolerance: 1e-12,
-        tc_speed: 0.0,
-    }
+        1e-12,
+    )
 }
 
 /// Times of the first `count` plate impacts.

@@ -74,10 +74,16 @@ fn extreme_but_legal_parameters() {
     scene("fast-1kHz", &["forcing.frequency_hz=1000"]);
 }
 
+/// The paper's pan, with its config.
+fn paper_pan() -> (Config, Pan) {
+    let cfg = config(&[]);
+    let pan = Pan::from_config(&cfg);
+    (cfg, pan)
+}
+
 /// A pan engine over `states` at t = 0; `at_rest` stops the pan in its t = 0 pose.
 fn pan_engine(states: Vec<State>, at_rest: bool) -> (Pan, PanEngine) {
-    let cfg = config(&[]);
-    let mut pan = Pan::from_config(&cfg);
+    let (cfg, mut pan) = paper_pan();
     if at_rest {
         pan.motion = pan.at_rest();
     }
@@ -106,8 +112,7 @@ fn run_checked(name: &str, pan: &Pan, e: &mut PanEngine, t_end: f64) -> u64 {
 fn densest_lattice_with_every_neighbour_touching_at_start() {
     // A simple cubic lattice at spacing exactly σ (η = π/6 in the bulk), as many spheres
     // as fit in the pan in 8 layers, every neighbour pair at contact (to rounding), at rest.
-    let cfg = config(&[]);
-    let pan = Pan::from_config(&cfg);
+    let (_, pan) = paper_pan();
     let s = pan.sigma;
     let (c, _) = pan.motion.point(0.0);
     let inner = pan.radius - 0.5 * s - pan.motion.orbit - 1e-6 * s;
@@ -137,8 +142,7 @@ fn densest_lattice_with_every_neighbour_touching_at_start() {
 
 #[test]
 fn grazing_the_side_wall_and_the_bottom() {
-    let cfg = config(&[]);
-    let pan = Pan::from_config(&cfg);
+    let (_, pan) = paper_pan();
     let s = pan.sigma;
     let (c, _) = pan.motion.point(0.0);
     let v = (pan.g * s).sqrt();
@@ -166,7 +170,7 @@ fn grazing_the_side_wall_and_the_bottom() {
     let (nrm, _) = pan.at_rest().normal(0.0);
     let along = nrm.cross(DVec3::Z).normalize_or(DVec3::X);
     for (k, lift) in [0.0, 1e-15, 1e-12].iter().enumerate() {
-        let p = c + DVec3::new(0.2 * s * k as f64, -3.0 * s * k as f64, 0.0) * 1.0;
+        let p = c + DVec3::new(0.2 * s * k as f64, -3.0 * s * k as f64, 0.0);
         // Move p onto the plane through c with normal nrm, then out by σ/2 + lift.
         let on = p - nrm * nrm.dot(p - c);
         states.push(State {

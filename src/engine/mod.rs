@@ -138,6 +138,7 @@ pub struct Snapshot {
     pub counters: Counters,
     watch: Watch,
     virial: f64,
+    deepest: (u32, u32, f64),
 }
 
 pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
@@ -460,6 +461,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             counters: self.counters,
             watch: self.watch,
             virial: self.virial,
+            deepest: self.deepest,
         }
     }
 
@@ -487,6 +489,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.counters = s.counters;
         self.watch = s.watch;
         self.virial = s.virial;
+        self.deepest = s.deepest;
         // The TC memory enters resolutions only, never predictions: the calendar stands.
         Ok(())
     }

@@ -51,7 +51,7 @@ impl Trajectory {
                 None
             }
             Format::Xyz | Format::Lammps => {
-                let path = dir.join(single_name(format));
+                let path = dir.join(file_name(format));
                 let f = std::fs::OpenOptions::new()
                     .create(true)
                     .truncate(false)
@@ -125,7 +125,7 @@ impl Trajectory {
             .enumerate()
             .map(|(k, &t)| (t, frame_name(k)))
             .collect();
-        vtk::write(&self.dir.join("trajectory.pvd"), &vtk::collection(&frames))
+        vtk::write(&self.dir.join(file_name(Format::Vtk)), &vtk::collection(&frames))
     }
 
     /// Everything written so far on disk; the mark a checkpoint keeps.
@@ -142,7 +142,8 @@ impl Trajectory {
     }
 }
 
-fn single_name(format: Format) -> &'static str {
+/// The trajectory's one file: all frames (xyz, lammps), or the index of the frames (vtk).
+fn file_name(format: Format) -> &'static str {
     match format {
         Format::Xyz => "trajectory.xyz",
         Format::Lammps => "trajectory.lammpstrj",

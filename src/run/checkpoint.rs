@@ -21,6 +21,18 @@ pub fn path(dir: &Path) -> PathBuf {
     dir.join("checkpoint.bin")
 }
 
+/// Remove the checkpoint of `dir`, if any (a finished run's, or an older run's that a
+/// fresh run in the same folder must not leave to be resumed).
+pub fn remove(dir: &Path) -> Result<()> {
+    let p = path(dir);
+    match std::fs::remove_file(&p) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            Err(e).with_context(|| format!("removing {}", p.display()))
+        }
+        _ => Ok(()),
+    }
+}
+
 pub fn write<T: Serialize>(dir: &Path, value: &T) -> Result<()> {
     let body = postcard::to_stdvec(value).context("encoding the checkpoint")?;
     let mut bytes = Vec::with_capacity(body.len() + 16);

@@ -98,10 +98,7 @@ pub fn run(cfg: &Config, out: &Path) -> Result<RunOutput> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join("config.toml"), cfg.to_toml())?;
     // A fresh run must not leave an older run's checkpoint to be resumed by mistake.
-    let old = checkpoint::path(out);
-    if old.exists() {
-        std::fs::remove_file(&old).with_context(|| format!("removing {}", old.display()))?;
-    }
+    checkpoint::remove(out)?;
     let summary = match cfg.scene {
         SceneKind::Box => run_box(cfg, out)?,
         SceneKind::Pan => pan::run_pan(cfg, out)?,
@@ -142,10 +139,7 @@ fn finish(summary: Value, out: &Path) -> Result<RunOutput> {
         (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
     )?;
     // The run is whole: its checkpoint is spent.
-    let spent = checkpoint::path(out);
-    if spent.exists() {
-        std::fs::remove_file(&spent).with_context(|| format!("removing {}", spent.display()))?;
-    }
+    checkpoint::remove(out)?;
     Ok(RunOutput {
         summary,
         out_dir: out.to_path_buf(),

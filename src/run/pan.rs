@@ -40,7 +40,7 @@ fn check_escapes(pan: &Pan, e: &PanEngine) -> Result<usize> {
 
 /// What a pan run has done besides its engine's state: the clocks of its two phases and
 /// the observers' sums. Together with an engine [`Snapshot`] it is the checkpoint.
-#[derive(Serialize, Deserialize)]
+#[derive(Clone, Serialize, Deserialize)]
 struct Progress {
     start: f64,
     /// End of the last equilibration stretch.
@@ -131,25 +131,20 @@ fn checkpoint_now(
     }
     let snap = e.snapshot();
     let search = e.walls.search.tallies();
-    let wall_log = p.map.is_some();
-    *e = rebuilt(cfg, pan, &snap, search, false)?;
-    if wall_log {
-        e.enable_wall_log();
-    }
-    let (wall_before, cpu_before) = (p.wall_before, p.cpu_before);
-    p.wall_before += spent.0;
-    p.cpu_before += spent.1;
-    let ck = PanCheckpoint {
-        config: cfg.clone(),
-        progress: std::mem::replace(p, Progress::new(0.0, &Config::default())),
-        engine: snap,
-        search,
-    };
-    let written = checkpoint::write(out, &ck);
-    *p = ck.progress;
-    p.wall_before = wall_before;
-    p.cpu_before = cpu_before;
-    written
+    *e = rebuilt(cfg, pan, &snap, search, p.map.is_some())?;
+    // The file counts the time spent so far; this process keeps counting its own.
+    let mut progress = p.clone();
+    progress.wall_before += spent.0;
+    progress.cpu_before += spent.1;
+    checkpoint::write(
+        out,
+        &PanCheckpoint {
+            config: cfg.clone(),
+            progress,
+            engine: snap,
+            search,
+        },
+    )
 }
 
 /// The first multiple of `every` after `now`, counted from `start` (no drift), strictly

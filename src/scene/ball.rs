@@ -46,6 +46,38 @@ impl Ball {
             tc_speed: 0.5 * cfg.forcing.gravity * cfg.collisions.wall_tc_time,
         }
     }
+
+    /// A ball released at rest from `height` above `plate`, without the TC model (the
+    /// setting of the bouncing-ball theory and the impact-time checks).
+    pub fn released(
+        sigma: f64,
+        g: f64,
+        plate: PlateMotion,
+        law: RestitutionLaw,
+        height: f64,
+        root_tolerance: f64,
+    ) -> Ball {
+        Ball {
+            sigma,
+            g,
+            plate,
+            law,
+            height,
+            velocity: 0.0,
+            root_tolerance,
+            tc_speed: 0.0,
+        }
+    }
+}
+
+/// The plate of dimensionless acceleration `Γ` at `frequency_hz` (the inverse of [`gamma`]).
+pub fn plate_for_gamma(gamma: f64, g: f64, frequency_hz: f64, phase: f64) -> PlateMotion {
+    let omega = std::f64::consts::TAU * frequency_hz;
+    PlateMotion {
+        amplitude: gamma * g / (omega * omega),
+        omega,
+        phase,
+    }
 }
 
 /// Dimensionless acceleration `Γ = A ω² / g` of a plate.
