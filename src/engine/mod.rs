@@ -28,7 +28,7 @@ pub use cells::CellGrid;
 pub use counters::Counters;
 pub use event::{Candidate, Cause, Event, LogEntry, NO_PARTNER, Processed};
 pub use flight::{FreeFlight, Gravity, Straight};
-pub use neighbours::NeighbourLists;
+pub use neighbours::{NeighbourLists, PartnerMarks};
 pub use pair_law::{Elastic, Growing, PairLaw, Rough, Smooth};
 pub use particles::{Particle, ParticleId, State};
 pub use walls::{NoWalls, RECHECK, WallHit, Walls};
@@ -162,11 +162,14 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     /// Image shifts by code, padded to 32 so that any 5-bit code indexes without a
     /// bounds check in the list scan.
     shifts: [DVec3; 32],
+    /// Whether any axis is periodic (else every image shift is zero).
+    periodic: bool,
     /// Whether `predict` prefetches its partners' records (large systems only).
     prefetch_partners: bool,
     /// Reused buffer of a rebuild's new list entries.
     scratch: Vec<u32>,
     scratch_old: Vec<u32>,
+    marks: PartnerMarks,
     queue: QueueParams,
     /// External id of each internal index: particles are stored in cell order so that
     /// neighbours sit close in memory; every input and output uses external ids.
@@ -271,9 +274,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             centres,
             half_width,
             shifts,
+            periodic: shifts.iter().any(|s| *s != DVec3::ZERO),
             prefetch_partners,
             scratch: Vec::new(),
             scratch_old: Vec::new(),
+            marks: PartnerMarks::new(n),
             queue: params.queue,
             ids,
             time: t0,
@@ -371,6 +376,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             + self.events.capacity() * std::mem::size_of::<Event>()
             + self.cells.bytes()
             + self.lists.bytes()
+            + self.marks.bytes()
             + self.centres.capacity() * 24
             + self.calendar.bytes()
             + self.ids.capacity() * 4
@@ -829,8 +835,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
     /// its entries in its partners' lists) from the grid.
     fn rebuild_shell(&mut self, i: ParticleId) {
         let iu = i as usize;
-        // Keep the old entries aside: partners found again with the same image need no
-        // edit of their own lists (the costly part: each is a cache miss).
+        // Keep the old entries aside (the new list is written over them).
         let mut old = std::mem::take(&mut self.scratch_old);
         old.clear();
         old.extend_from_slice(self.lists.of(i));
@@ -846,46 +851,74 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         } else {
             self.cells.recentre(c, i, pos);
         }
-        let d = self.law.max_contact();
-        let two_h = 2.0 * self.half_width;
         // The cells hold their members' centres: the test reads contiguous rows.
         if self.prefetch_partners {
             self.cells.prefetch_neighbourhood(c);
         }
-        // Branch-free compaction: every candidate is written, and the count advances only
-        // for touching shells (about one in four, at random: a branch there mispredicted
-        // often). The buffer keeps its length as capacity; entries past `k` are junk.
         let mut found = std::mem::take(&mut self.scratch);
-        let mut k = 0;
-        self.cells.for_each_neighbour(c, |m, shift, code| {
-            if k == found.len() {
-                found.push(0);
-            }
-            found[k] = neighbours::pack(m.id, code);
-            let touch = neighbours::shells_touch(m.centre + shift - pos, two_h, d);
-            k += ((m.id != i) & touch) as usize;
-        });
+        let k = if self.periodic {
+            self.touching_shells::<true>(i, c, pos, &mut found)
+        } else {
+            self.touching_shells::<false>(i, c, pos, &mut found)
+        };
+        // Each new entry finds its old one by mark: unchanged partners need no edit of
+        // their own lists (the costly part: each is a cache miss).
+        self.marks.mark(&old);
         for &e in &found[..k] {
             let (j, image) = neighbours::unpack(e);
             let mirrored = neighbours::pack(i, neighbours::mirror(image as u8));
-            if let Some(k) = old.iter().position(|&o| o == e) {
-                old.swap_remove(k);
-            } else if let Some(k) = old.iter().position(|&o| neighbours::unpack(o).0 == j) {
-                old.swap_remove(k);
-                self.lists.replace(j, i, mirrored);
-            } else {
-                self.lists.push(j, mirrored);
+            match self.marks.take(j) {
+                Some(o) if o == e => {}
+                Some(_) => self.lists.replace(j, i, mirrored),
+                None => self.lists.push(j, mirrored),
             }
         }
         // Our own list in one write (its old entries are in `old`).
         self.lists.set(i, &found[..k]);
         // Partners whose shells no longer touch ours.
         for &o in &old {
-            self.lists.remove(neighbours::unpack(o).0, i);
+            let j = neighbours::unpack(o).0;
+            if self.marks.is_marked(j) {
+                self.lists.remove(j, i);
+            }
         }
         self.scratch = found;
         self.scratch_old = old;
         self.counters.shell += 1;
+    }
+
+    /// The list entries of every particle other than `i` whose shell touches a shell
+    /// centred at `pos` in cell `c`, written to `found[..k]`; returns `k`.
+    ///
+    /// Branch-free compaction: every candidate is written, and the count advances only
+    /// for touching shells (about one in four, at random: a branch there mispredicted
+    /// often). The buffer keeps its length as capacity; entries past `k` are junk.
+    /// `PERIODIC = false` skips the image shifts (all zero).
+    #[inline(always)]
+    fn touching_shells<const PERIODIC: bool>(
+        &self,
+        i: ParticleId,
+        c: u32,
+        pos: DVec3,
+        found: &mut Vec<u32>,
+    ) -> usize {
+        let d = self.law.max_contact();
+        let two_h = 2.0 * self.half_width;
+        let mut k = 0;
+        self.cells.for_each_neighbour(c, |m, shift, code| {
+            if k == found.len() {
+                found.push(0);
+            }
+            let (dx, code) = if PERIODIC {
+                (m.centre + shift - pos, code)
+            } else {
+                (m.centre - pos, neighbours::SAME_IMAGE)
+            };
+            found[k] = neighbours::pack(m.id, code);
+            let touch = neighbours::shells_touch(dx, two_h, d);
+            k += ((m.id != i) & touch) as usize;
+        });
+        k
     }
 
     fn collide_pair(&mut self, i: ParticleId, j: ParticleId, t: f64) {
@@ -993,36 +1026,29 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         {
             (solo_t, solo_cause, solo_aux) = (dt, Cause::Wall, w);
         }
-        let (particles, flight, law, shifts) =
-            (&self.particles, self.flight, self.law, &self.shifts);
-        // The two best partners live in locals so they stay in registers; nothing later
-        // than the solo event matters.
-        let (mut t1, mut j1, mut t2, mut j2) = (solo_t, NO_PARTNER, solo_t, NO_PARTNER);
+        let scan = Scan {
+            particles: &self.particles,
+            shifts: &self.shifts,
+            flight: self.flight,
+            law: self.law,
+            now,
+            pos,
+            vel,
+        };
         let list = self.lists.of(i);
         // Ask for every partner's cache line first: the scan's branches would otherwise
         // serialise the misses.
         if self.prefetch_partners {
             for &e in list {
-                prefetch(&particles[neighbours::unpack(e).0 as usize]);
+                prefetch(&self.particles[neighbours::unpack(e).0 as usize]);
             }
         }
-        for &e in list {
-            let (j, image) = neighbours::unpack(e);
-            let pj = &particles[j as usize];
-            let dtj = now - pj.time;
-            let dr = flight.position(pj.pos, pj.vel, dtj) + shifts[image] - pos;
-            let dv = flight.velocity(pj.vel, dtj) - vel;
-            if law.may_hit_within(dr, dv, now, t2)
-                && let Some(dt) = law.predict(dr, dv, now)
-                && dt < t2
-            {
-                if dt < t1 {
-                    (t2, j2, t1, j1) = (t1, j1, dt, j);
-                } else {
-                    (t2, j2) = (dt, j);
-                }
-            }
-        }
+        let ((t1, j1), (t2, j2)) = if self.periodic {
+            scan.two_earliest::<true>(list, solo_t)
+        } else {
+            scan.two_earliest::<false>(list, solo_t)
+        };
+        let particles = &self.particles;
         if solo_t == f64::INFINITY && j1 == NO_PARTNER {
             return Event::NEVER;
         }
@@ -1105,6 +1131,58 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             0.0
         };
         (tr, rot)
+    }
+}
+
+/// One particle's neighbour-list scan: what it reads, at the time `now`.
+struct Scan<'a, F, P> {
+    particles: &'a [Particle],
+    shifts: &'a [DVec3; 32],
+    flight: F,
+    law: P,
+    now: f64,
+    /// The scanning particle's position and velocity at `now`.
+    pos: DVec3,
+    vel: DVec3,
+}
+
+impl<F: FreeFlight, P: PairLaw> Scan<'_, F, P> {
+    /// The two earliest partners of the list before `horizon` (strict `<`, so of equal
+    /// times the earlier entry wins), as `((t1, j1), (t2, j2))` offsets from `now`;
+    /// `NO_PARTNER` where none. `PERIODIC = false` (no periodic axis, as in the pan)
+    /// skips the image shifts, which are all zero there.
+    #[inline(always)]
+    fn two_earliest<const PERIODIC: bool>(
+        &self,
+        list: &[u32],
+        horizon: f64,
+    ) -> ((f64, u32), (f64, u32)) {
+        let (now, pos, vel) = (self.now, self.pos, self.vel);
+        // The two best partners live in locals so they stay in registers.
+        let (mut t1, mut j1, mut t2, mut j2) = (horizon, NO_PARTNER, horizon, NO_PARTNER);
+        for &e in list {
+            let (j, image) = neighbours::unpack(e);
+            let pj = &self.particles[j as usize];
+            let dtj = now - pj.time;
+            let at = self.flight.position(pj.pos, pj.vel, dtj);
+            let dr = if PERIODIC {
+                at + self.shifts[image] - pos
+            } else {
+                at - pos
+            };
+            let dv = self.flight.velocity(pj.vel, dtj) - vel;
+            if self.law.may_hit_within(dr, dv, now, t2)
+                && let Some(dt) = self.law.predict(dr, dv, now)
+                && dt < t2
+            {
+                if dt < t1 {
+                    (t2, j2, t1, j1) = (t1, j1, dt, j);
+                } else {
+                    (t2, j2) = (dt, j);
+                }
+            }
+        }
+        ((t1, j1), (t2, j2))
     }
 }
 

@@ -93,6 +93,60 @@ impl NeighbourLists {
     }
 }
 
+/// A rebuild's old partners, marked by particle so that each new entry finds its old one
+/// in O(1): searching the old list per new entry cost O(k²) comparisons and, at its
+/// random exit, about one branch mispredict per partner (cachegrind: ~45 per rebuild).
+#[derive(Clone, Debug)]
+pub struct PartnerMarks {
+    stamp: u32,
+    /// Per particle: the stamp of the rebuild that marked it, and its old entry.
+    marks: Vec<[u32; 2]>,
+}
+
+impl PartnerMarks {
+    pub fn new(n: usize) -> Self {
+        PartnerMarks {
+            stamp: 0,
+            marks: vec![[0; 2]; n],
+        }
+    }
+
+    pub fn bytes(&self) -> usize {
+        self.marks.len() * 8
+    }
+
+    /// Start a rebuild whose old list is `old`: every listed partner is marked.
+    #[inline]
+    pub fn mark(&mut self, old: &[u32]) {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            // After 2³² rebuilds: clear, so no stale mark can match again.
+            self.marks.iter_mut().for_each(|m| m[0] = 0);
+            self.stamp = 1;
+        }
+        for &o in old {
+            self.marks[(o & INDEX_MASK) as usize] = [self.stamp, o];
+        }
+    }
+
+    /// The old entry of partner `j` if it was marked by this rebuild; the mark is
+    /// consumed, so what stays marked afterwards is the partners lost.
+    #[inline]
+    pub fn take(&mut self, j: u32) -> Option<u32> {
+        let m = &mut self.marks[j as usize];
+        (m[0] == self.stamp).then(|| {
+            m[0] = 0;
+            m[1]
+        })
+    }
+
+    /// Whether partner `j` is still marked (listed before this rebuild, not since).
+    #[inline]
+    pub fn is_marked(&self, j: u32) -> bool {
+        self.marks[j as usize][0] == self.stamp
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -113,6 +167,19 @@ mod tests {
         assert!(shells_touch(DVec3::new(1.2, 0.0, 0.0), 0.2, 1.0));
         // Diagonal: gaps (0.6, 0.6, 0.6) → 1.039 > 1.
         assert!(!shells_touch(DVec3::splat(0.8), 0.2, 1.0));
+    }
+
+    #[test]
+    fn marks_tell_kept_from_lost_partners() {
+        let mut m = PartnerMarks::new(10);
+        m.mark(&[pack(3, 13), pack(7, 4)]);
+        assert_eq!(m.take(7), Some(pack(7, 4)));
+        assert_eq!(m.take(7), None, "a mark is taken once");
+        assert_eq!(m.take(5), None);
+        assert!(m.is_marked(3) && !m.is_marked(7));
+        // The next rebuild forgets the last one's marks.
+        m.mark(&[pack(5, 13)]);
+        assert!(!m.is_marked(3) && m.is_marked(5));
     }
 
     #[test]

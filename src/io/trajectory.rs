@@ -125,7 +125,10 @@ impl Trajectory {
             .enumerate()
             .map(|(k, &t)| (t, frame_name(k)))
             .collect();
-        vtk::write(&self.dir.join(file_name(Format::Vtk)), &vtk::collection(&frames))
+        vtk::write(
+            &self.dir.join(file_name(Format::Vtk)),
+            &vtk::collection(&frames),
+        )
     }
 
     /// Everything written so far on disk; the mark a checkpoint keeps.

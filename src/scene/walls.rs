@@ -21,6 +21,15 @@ pub const BOTTOM: u8 = 0;
 pub const SIDE: u8 = 1;
 pub const LID: u8 = 2;
 
+/// Add to a statistics counter. Only the engine's own thread writes a wall set's
+/// counters (the atomics make `&self` counting `Sync`), so a plain load and store is
+/// enough: a `fetch_add` is a locked instruction on x86, about 20 cycles and a full
+/// fence in the middle of every wall prediction.
+#[inline(always)]
+fn bump(counter: &AtomicU64, n: u64) {
+    counter.store(counter.load(Ordering::Relaxed) + n, Ordering::Relaxed);
+}
+
 /// Root-search settings and statistics shared by the wall sets.
 #[derive(Debug, Default)]
 pub struct Search {
@@ -45,19 +54,19 @@ impl Search {
     }
 
     fn record(&self, r: RootSearch, wall: u8) -> Option<(f64, u8)> {
-        self.searches.fetch_add(1, Ordering::Relaxed);
+        bump(&self.searches, 1);
         let (out, it) = match r {
             RootSearch::Root { t, iterations } => (Some((t, wall)), iterations),
             RootSearch::Resume { t, iterations } => (Some((t, RECHECK)), iterations),
             RootSearch::None { iterations } => (None, iterations),
         };
-        self.iterations.fetch_add(it as u64, Ordering::Relaxed);
+        bump(&self.iterations, it as u64);
         out
     }
 
     fn hit(&self, wall: u8) {
         if let Some(h) = self.hits.get(wall as usize) {
-            h.fetch_add(1, Ordering::Relaxed);
+            bump(h, 1);
         }
     }
 
