@@ -7,6 +7,10 @@ use clap::{Args, Parser, Subcommand};
 
 use panflow::config::Config;
 
+/// Large tables on transparent huge pages (see `panflow::io::hugepages`).
+#[global_allocator]
+static ALLOCATOR: panflow::io::hugepages::HugePages = panflow::io::hugepages::HugePages;
+
 #[derive(Parser)]
 #[command(
     name = "panflow",

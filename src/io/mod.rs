@@ -1,7 +1,8 @@
 //! Files in and out: extended XYZ states and trajectories, VTK and LAMMPS frames, state
-//! hashes, process resource readings.
+//! hashes, process resource readings, huge pages for the large tables.
 
 pub mod hash;
+pub mod hugepages;
 pub mod lammps;
 pub mod resources;
 pub mod trajectory;
