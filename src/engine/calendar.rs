@@ -177,6 +177,13 @@ impl Calendar {
         Some((id, t))
     }
 
+    /// The earliest entry if the current bucket holds it (a hint for prefetching; `peek`
+    /// is the exact answer).
+    #[inline]
+    pub fn peek_first(&self) -> Option<u32> {
+        self.heap.first().map(|&(_, id)| id)
+    }
+
     /// The entry after the earliest one, if the current bucket holds it (a hint for
     /// prefetching; it may change once the earliest is processed).
     #[inline]

@@ -553,6 +553,17 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 prefetch(self.lists.of(k as u32).as_ptr());
             }
             self.step::<REFERENCE>();
+            // Large systems: the next event's record arrived during this one; ask for its
+            // partner's record and list, which a pair event reads first.
+            if self.prefetch_partners
+                && let Some(k) = self.calendar.peek_first()
+            {
+                let j = self.events[k as usize].partner;
+                if j != NO_PARTNER {
+                    prefetch(&self.particles[j as usize]);
+                    prefetch(self.lists.of(j).as_ptr());
+                }
+            }
             done += 1;
             if self.counters.events & (RUNAWAY_WINDOW - 1) == 0 && self.runaway() {
                 return Stop::Runaway;
@@ -647,7 +658,15 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                     }
                     Processed::Stale(i)
                 } else {
+                    if self.prefetch_partners {
+                        prefetch(self.lists.of(j).as_ptr());
+                    }
                     self.collide_pair(i, j, t);
+                    // Large systems: ask for both scans' partners before the first one,
+                    // so that `j`'s wait on memory overlaps `i`'s scan.
+                    if self.prefetch_partners {
+                        self.prefetch_partners_of(j);
+                    }
                     self.schedule(i);
                     self.schedule(j);
                     Processed::Pair(i, j)
@@ -996,6 +1015,14 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.calendar.schedule(i, ev.time);
     }
 
+    /// Hint that the records of `i`'s listed partners will be read soon.
+    #[inline(always)]
+    fn prefetch_partners_of(&self, i: ParticleId) {
+        for &e in self.lists.of(i) {
+            prefetch(&self.particles[neighbours::unpack(e).0 as usize]);
+        }
+    }
+
     /// Earliest event of particle `i` from the current time: leaving its shell, a wall,
     /// or a partner from its neighbour list.
     #[inline]
@@ -1039,9 +1066,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         // Ask for every partner's cache line first: the scan's branches would otherwise
         // serialise the misses.
         if self.prefetch_partners {
-            for &e in list {
-                prefetch(&self.particles[neighbours::unpack(e).0 as usize]);
-            }
+            self.prefetch_partners_of(i);
         }
         let ((t1, j1), (t2, j2)) = if self.periodic {
             scan.two_earliest::<true>(list, solo_t)
