@@ -199,7 +199,19 @@ impl Calendar {
     /// Remove and return the earliest entry.
     pub fn pop(&mut self) -> Option<(u32, f64)> {
         let (id, t) = self.peek()?;
-        self.remove(id);
+        // The heap's root: `remove` without its location test and its upward sift.
+        if let Some(last) = self.heap.pop()
+            && !self.heap.is_empty()
+        {
+            self.heap[0] = last;
+            self.nodes[last.1 as usize].heap_pos = 0;
+            self.sift_down(0);
+        }
+        self.nodes[id as usize].loc = ABSENT;
+        self.len -= 1;
+        if t.is_finite() {
+            self.finite -= 1;
+        }
         self.pops_this_year += 1;
         Some((id, t))
     }
