@@ -554,14 +554,19 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             }
             self.step::<REFERENCE>();
             // Large systems: the next event's record arrived during this one; ask for its
-            // partner's record and list, which a pair event reads first.
+            // partner's record and list, which a pair event reads first, and for its
+            // second-best partner's record, which a stale pop reads for its fallback.
             if self.prefetch_partners
                 && let Some(k) = self.calendar.peek_first()
             {
-                let j = self.events[k as usize].partner;
+                let ev = &self.events[k as usize];
+                let (j, alt) = (ev.partner, ev.alt.partner);
                 if j != NO_PARTNER {
                     prefetch(&self.particles[j as usize]);
                     prefetch(self.lists.of(j).as_ptr());
+                }
+                if alt != NO_PARTNER {
+                    prefetch(&self.particles[alt as usize]);
                 }
             }
             done += 1;
