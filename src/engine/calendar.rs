@@ -213,6 +213,15 @@ impl Calendar {
             self.finite -= 1;
         }
         self.pops_this_year += 1;
+        // The current bucket is nearly used up: start loading the next bucket's first
+        // node, which `advance_bucket` reads first (a chase through random nodes, the
+        // calendar's one wait on memory in large systems).
+        if self.heap.len() <= 1
+            && let Some(&h) = self.heads.get(self.current + 1)
+            && h != NIL
+        {
+            super::prefetch(&self.nodes[h as usize]);
+        }
         Some((id, t))
     }
 
