@@ -158,6 +158,13 @@ impl Calendar {
             IN_HEAP => self.heap_remove(id),
             _ => self.list_unlink(id),
         }
+        self.forget(id);
+    }
+
+    /// Bookkeeping of an entry just taken out of its heap or list.
+    #[inline]
+    fn forget(&mut self, id: u32) {
+        let i = id as usize;
         self.nodes[i].loc = ABSENT;
         self.len -= 1;
         if self.nodes[i].key.is_finite() {
@@ -199,19 +206,9 @@ impl Calendar {
     /// Remove and return the earliest entry.
     pub fn pop(&mut self) -> Option<(u32, f64)> {
         let (id, t) = self.peek()?;
-        // The heap's root: `remove` without its location test and its upward sift.
-        if let Some(last) = self.heap.pop()
-            && !self.heap.is_empty()
-        {
-            self.heap[0] = last;
-            self.nodes[last.1 as usize].heap_pos = 0;
-            self.sift_down(0);
-        }
-        self.nodes[id as usize].loc = ABSENT;
-        self.len -= 1;
-        if t.is_finite() {
-            self.finite -= 1;
-        }
+        // The heap's root: `remove` without asking where the entry lives.
+        self.heap_remove(id);
+        self.forget(id);
         self.pops_this_year += 1;
         // The current bucket is nearly used up: start loading the next bucket's first
         // node, which `advance_bucket` reads first (a chase through random nodes, the

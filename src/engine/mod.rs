@@ -28,7 +28,7 @@ pub use cells::CellGrid;
 pub use counters::Counters;
 pub use event::{Candidate, Cause, Event, LogEntry, NO_PARTNER, Processed};
 pub use flight::{FreeFlight, Gravity, Straight};
-pub use neighbours::{NeighbourLists, PartnerMarks};
+pub use neighbours::NeighbourLists;
 pub use pair_law::{Elastic, Growing, PairLaw, Rough, Smooth};
 pub use particles::{Particle, ParticleId, State};
 pub use walls::{NoWalls, RECHECK, WallHit, Walls};
@@ -169,7 +169,7 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     /// Reused buffer of a rebuild's new list entries.
     scratch: Vec<u32>,
     scratch_old: Vec<u32>,
-    marks: PartnerMarks,
+    marks: neighbours::PartnerMarks,
     queue: QueueParams,
     /// External id of each internal index: particles are stored in cell order so that
     /// neighbours sit close in memory; every input and output uses external ids.
@@ -278,7 +278,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             prefetch_partners,
             scratch: Vec::new(),
             scratch_old: Vec::new(),
-            marks: PartnerMarks::new(n),
+            marks: neighbours::PartnerMarks::new(n),
             queue: params.queue,
             ids,
             time: t0,
@@ -663,9 +663,6 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                     }
                     Processed::Stale(i)
                 } else {
-                    if self.prefetch_partners {
-                        prefetch(self.lists.of(j).as_ptr());
-                    }
                     self.collide_pair(i, j, t);
                     // Large systems: ask for both scans' partners before the first one,
                     // so that `j`'s wait on memory overlaps `i`'s scan.
