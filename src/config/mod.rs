@@ -361,7 +361,7 @@ impl Default for EngineConfig {
             shell: crate::engine::DEFAULT_SHELL,
             n_buckets: 0,
             bucket_width: 0.0,
-            events_per_bucket: 2.0,
+            events_per_bucket: crate::engine::DEFAULT_EVENTS_PER_BUCKET,
             root_tolerance: 1e-12,
         }
     }

@@ -203,6 +203,12 @@ impl Calendar {
         }
     }
 
+    /// Hint that `id`'s entry will be touched soon.
+    #[inline(always)]
+    pub fn prefetch_entry(&self, id: u32) {
+        super::prefetch(&self.nodes[id as usize]);
+    }
+
     /// Remove and return the earliest entry.
     pub fn pop(&mut self) -> Option<(u32, f64)> {
         let (id, t) = self.peek()?;

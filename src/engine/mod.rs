@@ -54,10 +54,16 @@ impl Default for QueueParams {
         QueueParams {
             n_buckets: 0,
             bucket_width: 0.0,
-            events_per_bucket: 2.0,
+            events_per_bucket: DEFAULT_EVENTS_PER_BUCKET,
         }
     }
 }
+
+/// Events per calendar bucket, from the measurements in `perf/accuracy.md`: with about
+/// eight events in the current bucket's heap, the loop's guess of the next event (the
+/// heap's second entry, prefetched an event ahead) is right 78% of the time, against 50%
+/// with two.
+pub const DEFAULT_EVENTS_PER_BUCKET: f64 = 8.0;
 
 /// The region the particles live in: a grid over `[origin, origin + extent)`, periodic
 /// or bounded per axis.
@@ -545,25 +551,36 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 Some(_) => {}
             }
             // Software pipelining: start loading the following event's particle, event
-            // and list while this one is processed.
+            // and list while this one is processed (and, in large systems, its shell
+            // centre and calendar entry, which its re-prediction reads).
             if let Some(k) = self.calendar.peek_second() {
                 let k = k as usize;
                 prefetch(&self.particles[k]);
                 prefetch(&self.events[k]);
                 prefetch(self.lists.of(k as u32).as_ptr());
+                if self.prefetch_partners {
+                    prefetch(&self.centres[k]);
+                    self.calendar.prefetch_entry(k as u32);
+                }
             }
             self.step::<REFERENCE>();
-            // Large systems: the next event's record arrived during this one; ask for its
-            // partner's record and list, which a pair event reads first, and for its
-            // second-best partner's record, which a stale pop reads for its fallback.
+            // Large systems: the next event's record and list arrived during this one;
+            // ask for its listed partners, which its scan reads, for its partner's
+            // record, list, centre, event and calendar entry, which a pair event reads
+            // first, and for its second-best partner's record, which a stale pop reads
+            // for its fallback.
             if self.prefetch_partners
                 && let Some(k) = self.calendar.peek_first()
             {
+                self.prefetch_partners_of(k);
                 let ev = &self.events[k as usize];
                 let (j, alt) = (ev.partner, ev.alt.partner);
                 if j != NO_PARTNER {
                     prefetch(&self.particles[j as usize]);
                     prefetch(self.lists.of(j).as_ptr());
+                    prefetch(&self.centres[j as usize]);
+                    prefetch(&self.events[j as usize]);
+                    self.calendar.prefetch_entry(j);
                 }
                 if alt != NO_PARTNER {
                     prefetch(&self.particles[alt as usize]);
