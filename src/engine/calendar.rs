@@ -177,7 +177,12 @@ impl Calendar {
         if self.finite == 0 {
             return None;
         }
-        while self.heap.is_empty() {
+        // Two entries in the heap while later ones exist, so that `peek_next_except` names
+        // the next event (the event loop prefetches it an event ahead). Taking the next bucket
+        // in early is safe: all its times are ≥ those left in the heap, and inserts before
+        // the new bucket's end go to the heap. The heap holds only finite times, so
+        // `finite > heap.len()` means a later entry exists and the loop ends.
+        while self.heap.len() < 2 && self.finite > self.heap.len() {
             self.advance_bucket();
         }
         let (t, id) = self.heap[0];
@@ -191,16 +196,31 @@ impl Calendar {
         self.heap.first().map(|&(_, id)| id)
     }
 
-    /// The entry after the earliest one, if the current bucket holds it (a hint for
-    /// prefetching; it may change once the earliest is processed).
+    /// The earliest entry after the first one other than `skip`, if the heap holds it:
+    /// a hint for prefetching (it may change once the earliest is processed). `skip` is
+    /// the first one's partner, whose pair event usually comes second at the same time
+    /// and is rescheduled by the collision.
     #[inline]
-    pub fn peek_second(&self) -> Option<u32> {
-        match self.heap.len() {
-            0 | 1 => None,
-            2 => Some(self.heap[1].1),
-            // Which child is earlier is a coin toss: index arithmetic, not a branch.
-            _ => Some(self.heap[1 + Self::less(self.heap[2], self.heap[1]) as usize].1),
+    pub fn peek_next_except(&self, skip: u32) -> Option<u32> {
+        let h = &self.heap;
+        let n = h.len();
+        if n < 2 {
+            return None;
         }
+        // The second entry is a child of the root (which one is a coin toss: index
+        // arithmetic, not a branch).
+        let second = 1 + (n > 2 && Self::less(h[2], h[1])) as usize;
+        if h[second].1 != skip {
+            return Some(h[second].1);
+        }
+        // The third is the root's other child or a child of the second.
+        let mut best: Option<(f64, u32)> = None;
+        for k in [3 - second, 2 * second + 1, 2 * second + 2] {
+            if k < n && best.is_none_or(|b| Self::less(h[k], b)) {
+                best = Some(h[k]);
+            }
+        }
+        best.map(|(_, id)| id)
     }
 
     /// Hint that `id`'s entry will be touched soon.
@@ -219,7 +239,7 @@ impl Calendar {
         // The current bucket is nearly used up: start loading the next bucket's first
         // node, which `advance_bucket` reads first (a chase through random nodes, the
         // calendar's one wait on memory in large systems).
-        if self.heap.len() <= 1
+        if self.heap.len() <= 3
             && let Some(&h) = self.heads.get(self.current + 1)
             && h != NIL
         {
@@ -432,6 +452,42 @@ mod tests {
         }
         assert_eq!(cal.len(), n);
         assert!(cal.stats().years > 1 && cal.stats().to_overflow > 0);
+    }
+
+    #[test]
+    fn the_next_event_hint_is_the_second_or_the_third_entry() {
+        let n = 300;
+        let mut cal = Calendar::new(n, 32, 0.01, 0.0, 2.0);
+        let ts = times(40_000, 11);
+        let mut shadow = vec![0.0; n];
+        for id in 0..n as u32 {
+            shadow[id as usize] = 2.0 * ts[id as usize];
+            cal.schedule(id, shadow[id as usize]);
+        }
+        let (mut k, mut thirds) = (n, 0);
+        for _ in 0..10_000 {
+            let (first, _) = cal.peek().unwrap();
+            let mut order: Vec<(f64, u32)> =
+                (0..n as u32).map(|i| (shadow[i as usize], i)).collect();
+            order.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            assert_eq!(order[0].1, first);
+            // Not skipping the second: the hint is the second, always (two in the heap).
+            assert_eq!(cal.peek_next_except(u32::MAX), Some(order[1].1));
+            // Skipping it: the third, when the heap holds it.
+            if let Some(h) = cal.peek_next_except(order[1].1) {
+                assert_eq!(h, order[2].1);
+                thirds += 1;
+            }
+            let (id, t) = cal.pop().unwrap();
+            let dt = 0.5 * ts[k % ts.len()];
+            shadow[id as usize] = t + dt;
+            cal.schedule(id, t + dt);
+            k += 1;
+        }
+        assert!(
+            thirds > 5_000,
+            "the third entry was named only {thirds} times"
+        );
     }
 
     #[test]

@@ -287,11 +287,26 @@ impl CellGrid {
         p
     }
 
-    /// Minimum-image separation on periodic axes (used outside the hot loop).
+    /// Minimum-image separation on periodic axes (each pair collision asks for one).
+    ///
+    /// Stored positions are wrapped, so a separation is at most about one period off: it
+    /// is shifted by one period, which is exact for `|d| ≤ 2L` (Sterbenz) and equals
+    /// `d − L·round(d/L)`; only a separation beyond 1.5 periods takes that slower general
+    /// form (without SSE4.1 `round` is a library call). At exactly half a period both
+    /// images are equally near.
+    #[inline]
     pub fn min_image(&self, mut d: DVec3) -> DVec3 {
         for a in 0..3 {
             if self.periodic[a] {
-                d[a] -= self.period[a] * (d[a] / self.period[a]).round();
+                let l = self.period[a];
+                if d[a] >= 0.5 * l {
+                    d[a] -= l;
+                } else if d[a] <= -0.5 * l {
+                    d[a] += l;
+                }
+                if d[a].abs() > 0.5 * l {
+                    d[a] -= l * (d[a] / l).round();
+                }
             }
         }
         d
@@ -301,6 +316,35 @@ impl CellGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn min_image_equals_the_rounding_form_bit_for_bit() {
+        let l = 32.239_839_080_329_39;
+        let g =
+            CellGrid::new(DVec3::ZERO, DVec3::new(l, l, 7.0), 1.4, [true, true, false]).unwrap();
+        let mut s = 0x9E37_79B9_7F4A_7C15_u64;
+        for _ in 0..100_000 {
+            let mut x = [0.0; 3];
+            for v in &mut x {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                // Mostly within one period, some up to three periods off.
+                *v = ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 6.0 * l;
+            }
+            let d = DVec3::from_array(x);
+            let got = g.min_image(d);
+            for a in 0..2 {
+                let want = d[a] - l * (d[a] / l).round();
+                // At exactly half a period either image is right.
+                if want.abs() != 0.5 * l {
+                    assert_eq!(got[a].to_bits(), want.to_bits(), "{d}");
+                }
+                assert!(got[a].abs() <= 0.5 * l);
+            }
+            assert_eq!(got.z, d.z, "the bounded axis is left alone");
+        }
+    }
 
     #[test]
     fn periodic_neighbours_are_27_distinct_with_shifts() {

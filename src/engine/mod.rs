@@ -59,11 +59,10 @@ impl Default for QueueParams {
     }
 }
 
-/// Events per calendar bucket, from the measurements in `perf/accuracy.md`: with about
-/// eight events in the current bucket's heap, the loop's guess of the next event (the
-/// heap's second entry, prefetched an event ahead) is right 78% of the time, against 50%
-/// with two.
-pub const DEFAULT_EVENTS_PER_BUCKET: f64 = 8.0;
+/// Events per calendar bucket, from the measurements in `perf/accuracy.md`: fewer mean
+/// smaller heaps (fewer instructions), and the calendar keeps two entries in its heap
+/// whatever the width, so the loop's guess of the next event holds at any setting.
+pub const DEFAULT_EVENTS_PER_BUCKET: f64 = 2.0;
 
 /// The region the particles live in: a grid over `[origin, origin + extent)`, periodic
 /// or bounded per axis.
@@ -537,7 +536,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             if done >= max_events {
                 return Stop::Events;
             }
-            match self.calendar.peek() {
+            let first = match self.calendar.peek() {
                 None => {
                     if t_end.is_finite() {
                         self.time = self.time.max(t_end);
@@ -548,12 +547,19 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                     self.time = t_end;
                     return Stop::Time;
                 }
-                Some(_) => {}
-            }
+                Some((i, _)) => i,
+            };
             // Software pipelining: start loading the following event's particle, event
             // and list while this one is processed (and, in large systems, its shell
             // centre and calendar entry, which its re-prediction reads).
-            if let Some(k) = self.calendar.peek_second() {
+            // The first event's partner is usually second, at the same time; large
+            // systems skip it (reading it costs a load small systems need not wait for).
+            let partner = if self.prefetch_partners {
+                self.events[first as usize].partner
+            } else {
+                NO_PARTNER
+            };
+            if let Some(k) = self.calendar.peek_next_except(partner) {
                 let k = k as usize;
                 prefetch(&self.particles[k]);
                 prefetch(&self.events[k]);
@@ -1037,8 +1043,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
     /// Hint that the records of `i`'s listed partners will be read soon.
     #[inline(always)]
     fn prefetch_partners_of(&self, i: ParticleId) {
+        // Pointer arithmetic, not indexing: a prefetch needs no bounds check (it never
+        // faults), and the list entries are valid indices anyway.
+        let base = self.particles.as_ptr();
         for &e in self.lists.of(i) {
-            prefetch(&self.particles[neighbours::unpack(e).0 as usize]);
+            prefetch(base.wrapping_add(neighbours::unpack(e).0 as usize));
         }
     }
 
