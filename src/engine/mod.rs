@@ -549,32 +549,23 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 }
                 Some((i, _)) => i,
             };
-            // Software pipelining: start loading the following event's particle, event
-            // and list while this one is processed (and, in large systems, its shell
-            // centre and calendar entry, which its re-prediction reads).
-            // The first event's partner is usually second, at the same time; large
-            // systems skip it (reading it costs a load small systems need not wait for).
+            // Software pipelining: start loading the following event's records while
+            // this one is processed. The first event's partner usually comes second, at
+            // the same time, and the collision reschedules it: large systems skip it
+            // (small ones need not wait for the load that names it).
             let partner = if self.prefetch_partners {
                 self.events[first as usize].partner
             } else {
                 NO_PARTNER
             };
             if let Some(k) = self.calendar.peek_next_except(partner) {
-                let k = k as usize;
-                prefetch(&self.particles[k]);
-                prefetch(&self.events[k]);
-                prefetch(self.lists.of(k as u32).as_ptr());
-                if self.prefetch_partners {
-                    prefetch(&self.centres[k]);
-                    self.calendar.prefetch_entry(k as u32);
-                }
+                self.prefetch_records_of(k);
             }
             self.step::<REFERENCE>();
-            // Large systems: the next event's record and list arrived during this one;
-            // ask for its listed partners, which its scan reads, for its partner's
-            // record, list, centre, event and calendar entry, which a pair event reads
-            // first, and for its second-best partner's record, which a stale pop reads
-            // for its fallback.
+            // Large systems: the next event's records arrived during this one; ask for
+            // its listed partners, which its scan reads, for its partner's records,
+            // which a pair event reads first, and for its second-best partner's record,
+            // which a stale pop reads for its fallback.
             if self.prefetch_partners
                 && let Some(k) = self.calendar.peek_first()
             {
@@ -582,11 +573,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 let ev = &self.events[k as usize];
                 let (j, alt) = (ev.partner, ev.alt.partner);
                 if j != NO_PARTNER {
-                    prefetch(&self.particles[j as usize]);
-                    prefetch(self.lists.of(j).as_ptr());
-                    prefetch(&self.centres[j as usize]);
-                    prefetch(&self.events[j as usize]);
-                    self.calendar.prefetch_entry(j);
+                    self.prefetch_records_of(j);
                 }
                 if alt != NO_PARTNER {
                     prefetch(&self.particles[alt as usize]);
@@ -1038,6 +1025,21 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         let ev = self.predict(i);
         self.events[i as usize] = ev;
         self.calendar.schedule(i, ev.time);
+    }
+
+    /// Hint that `i`'s own records will be read soon: its particle, event and list, and
+    /// in large systems its shell centre and calendar entry, which its re-prediction and
+    /// rescheduling read.
+    #[inline(always)]
+    fn prefetch_records_of(&self, i: ParticleId) {
+        let iu = i as usize;
+        prefetch(&self.particles[iu]);
+        prefetch(&self.events[iu]);
+        prefetch(self.lists.of(i).as_ptr());
+        if self.prefetch_partners {
+            prefetch(&self.centres[iu]);
+            self.calendar.prefetch_entry(i);
+        }
     }
 
     /// Hint that the records of `i`'s listed partners will be read soon.
