@@ -39,5 +39,5 @@ pub fn sphere_cylinder_time(
     let m2 = 2.0 * ((vh + b.p1).powi(2) + rho * b.p2);
     // Horizontal motion is straight: gravity does not enter.
     let at = |tau: f64| cylinder_gap(m, r + v * tau, v, t0 + tau, a);
-    earliest_root_windowed(at, m2, horizon, window, 2.0 * a * tol)
+    earliest_root_windowed(at, m2, horizon, window, 2.0 * a * tol, t0)
 }

@@ -53,5 +53,5 @@ pub fn sphere_plane_time(
         let vt = DVec3::new(v.x, v.y, v.z - g * tau);
         plane_gap(m, rt, vt, t0 + tau, side, h)
     };
-    earliest_root_windowed(at, m2, horizon, window, tol)
+    earliest_root_windowed(at, m2, horizon, window, tol, t0)
 }
