@@ -20,11 +20,12 @@ fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
         ],
     )
     .unwrap();
-    periodic_box::initial_state(&cfg).unwrap()
+    periodic_box::initial_state(&cfg, &panflow::io::progress::Progress::hidden()).unwrap()
 }
 
 fn events<P: PairLaw>(law: P, states: &[State], l: f64, count: u64) -> u64 {
-    let mut e = periodic_box::engine(law, states.to_vec(), l, EngineParams::default()).unwrap();
+    let mut e =
+        periodic_box::engine(law, states.to_vec(), l, EngineParams::default(), 0.0).unwrap();
     e.run_until(f64::INFINITY, count);
     e.counters().pair
 }

@@ -33,8 +33,8 @@ fn engine_impact(b: &Ball) -> (f64, f64) {
     e.enable_wall_log();
     loop {
         e.run_until(f64::INFINITY, 1);
-        if let Some(&(t, _, _)) = e.drain_wall_log().first() {
-            return (t, e.walls.mean_iterations());
+        if let Some(w) = e.drain_wall_log().first() {
+            return (w.time, e.walls.mean_iterations());
         }
     }
 }
@@ -44,7 +44,7 @@ mod plate_impact;
 
 fn reference_impact(b: &Ball) -> f64 {
     let p = b.plate;
-    plate_impact::first_plate_impact(b.height, 0.5 * SIGMA, G, p.amplitude, p.omega, p.phase)
+    plate_impact::first_plate_impact(b.pos.z, 0.5 * SIGMA, G, p.amplitude, p.omega, p.phase)
 }
 
 fn main() {

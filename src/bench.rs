@@ -10,6 +10,7 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::config::Config;
+use crate::io::progress::Progress;
 
 const BOX_CONFIG: &str = include_str!("../configs/box.toml");
 const LARGE_CONFIG: &str = include_str!("../configs/large.toml");
@@ -117,18 +118,24 @@ pub fn run(
     only: &str,
     work: &Path,
     results: &Path,
+    progress: &Progress,
 ) -> Result<Vec<WorkloadResult>> {
     std::fs::create_dir_all(results).with_context(|| format!("creating {}", results.display()))?;
     let mut out = Vec::new();
-    for w in workloads(quick)
+    let chosen: Vec<Workload> = workloads(quick)
         .into_iter()
         .filter(|w| w.name.contains(only))
-    {
-        let r = run_workload(&w, quick, rounds.max(1), work)?;
+        .collect();
+    progress.span(0.0, chosen.len() as f64, "workloads");
+    for (k, w) in chosen.iter().enumerate() {
+        progress.phase(w.name);
+        progress.at(k as f64, 0);
+        let r = run_workload(w, quick, rounds.max(1), work)?;
         let path = results.join(format!("{}.json", w.name));
         crate::io::write_atomic(&path, (serde_json::to_string_pretty(&r)? + "\n").as_bytes())?;
         out.push(r);
     }
+    progress.finish();
     if out.is_empty() {
         bail!("no workload matches {only:?}");
     }

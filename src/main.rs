@@ -20,6 +20,9 @@ static ALLOCATOR: panflow::io::hugepages::HugePages = panflow::io::hugepages::Hu
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// No progress line on stderr (it is drawn only on a terminal anyway).
+    #[arg(long, short, global = true)]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
@@ -61,8 +64,9 @@ enum Command {
         /// Where the workloads' starts and runs are kept (starts are reused).
         #[arg(long, default_value = "target/panflow-bench")]
         work: PathBuf,
-        /// Where the JSON results go.
-        #[arg(long, default_value = "perf/results")]
+        /// Where the JSON results go (the figures of record in perf/results are refreshed
+        /// only when named here).
+        #[arg(long, default_value = "target/panflow-bench/results")]
         results: PathBuf,
     },
     /// Print the full config (defaults merged with CONFIG and --set) as TOML.
@@ -153,7 +157,7 @@ enum SweepAction {
     Collect { dir: PathBuf },
 }
 
-fn sweep(a: SweepArgs) -> Result<()> {
+fn sweep(a: SweepArgs, quiet: bool) -> Result<()> {
     match a.action {
         Some(SweepAction::Collect { dir }) => {
             let (path, n) = panflow::sweep::collect(&dir)?;
@@ -190,7 +194,7 @@ fn sweep(a: SweepArgs) -> Result<()> {
         Some(s) => panflow::sweep::parse_shard(s)?,
         None => (0, 1),
     };
-    let r = panflow::sweep::run_sweep(&cfg, &points, &a.out, shard, true)?;
+    let r = panflow::sweep::run_sweep(&cfg, &points, &a.out, shard, !quiet)?;
     println!(
         "ran {} points ({} already finished) in {:.1} s wall, {} events",
         r.ran, r.skipped, r.wall_seconds, r.events
@@ -208,6 +212,7 @@ fn sweep(a: SweepArgs) -> Result<()> {
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    let progress = panflow::io::progress::Progress::new(!cli.quiet);
     match cli.command.unwrap_or(Command::Run {
         config: None,
         set: vec![],
@@ -221,13 +226,16 @@ fn main() -> Result<()> {
             resume,
         } => {
             let r = match resume {
-                Some(dir) => panflow::run::resume(&dir)?,
-                None => panflow::run::run(&Config::load(config.as_deref(), &set)?, &out)?,
+                Some(dir) => panflow::run::resume(&dir, &progress)?,
+                None => {
+                    let cfg = Config::load(config.as_deref(), &set)?;
+                    panflow::run::run_with(&cfg, &out, &progress)?
+                }
             };
             println!("{}", panflow::run::human_summary(&r.summary));
             println!("wrote {}", r.out_dir.join("summary.json").display());
         }
-        Command::Sweep(a) => sweep(a)?,
+        Command::Sweep(a) => sweep(a, cli.quiet)?,
         Command::Figures { dir } => {
             for p in panflow::figures::draw(&dir)? {
                 println!("wrote {}", p.display());
@@ -241,7 +249,7 @@ fn main() -> Result<()> {
             work,
             results,
         } => {
-            let r = panflow::bench::run(quick, rounds, &only, &work, &results)?;
+            let r = panflow::bench::run(quick, rounds, &only, &work, &results, &progress)?;
             print!("{}", panflow::bench::table(&r));
             println!("wrote {}/*.json", results.display());
             if guard {

@@ -216,7 +216,7 @@ pub fn run_index(out: &Path, index: usize) -> Result<(Point, Value)> {
 fn run_point(base: &Config, p: Point, out: &Path) -> Result<crate::run::RunOutput> {
     let dir = point_dir(out, p);
     let result = if crate::run::can_resume(&dir) {
-        crate::run::resume(&dir)
+        crate::run::resume(&dir, &crate::io::progress::Progress::hidden())
     } else {
         crate::run::run(&point_config(base, p), &dir)
     };

@@ -83,6 +83,7 @@ pub struct Config {
     pub box_: BoxConfig,
     pub pan: PanConfig,
     pub plate: PlateConfig,
+    pub ball: BallConfig,
     pub forcing: ForcingConfig,
     pub collisions: CollisionConfig,
     pub engine: EngineConfig,
@@ -93,7 +94,7 @@ pub struct Config {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputConfig {
-    /// Pan: a trajectory frame every this many simulated seconds (0: none).
+    /// A trajectory frame every this many simulated time units (0: none).
     pub trajectory_every: f64,
     pub trajectory_format: crate::io::trajectory::Format,
 }
@@ -112,6 +113,8 @@ impl Default for OutputConfig {
 pub struct RunConfig {
     /// Base seed of the run's random numbers.
     pub seed: u64,
+    /// The clock at the start (box, plate, ball).
+    pub start_time: f64,
     /// Stop after this many events in total (0: no limit).
     pub max_events: u64,
     /// Time run before averaging starts (τ in the box).
@@ -128,7 +131,7 @@ pub struct RunConfig {
     /// Pan: record the momentum given to the bottom in the frame rotating with ωt over
     /// the whole averaging time (Fig. 6).
     pub bottom_map: bool,
-    /// Pan: write `checkpoint.bin` every this many simulated seconds (0: never); `panflow
+    /// Write `checkpoint.bin` every this many simulated time units (0: never); `panflow
     /// run --resume DIR` continues from it. The engine is rebuilt from the checkpointed
     /// state at each one, so a resumed run repeats the uninterrupted run bit for bit.
     pub checkpoint_every: f64,
@@ -168,8 +171,8 @@ pub struct PlateConfig {
     pub amplitude: f64,
     /// Side of the periodic square over the plate, in σ (`plate` scene).
     pub length_over_sigma: f64,
-    /// Initial height of the ball's centre above z = 0, metres (`ball` scene).
-    pub ball_height: f64,
+    /// Phase φ of the plate, degrees: its height is A sin(ωt + φ).
+    pub phase_deg: f64,
     /// Restitution law of the floor.
     pub law: FloorLaw,
 }
@@ -179,8 +182,28 @@ impl Default for PlateConfig {
         PlateConfig {
             amplitude: 0.0005,
             length_over_sigma: 20.0,
-            ball_height: 0.05,
+            phase_deg: 0.0,
             law: FloorLaw::Eq7,
+        }
+    }
+}
+
+/// The `ball` scene's one sphere at the start.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BallConfig {
+    /// Gap between the ball's lowest point and the plate's surface at `run.start_time`,
+    /// metres (0: on the plate).
+    pub height: f64,
+    /// Velocity at `run.start_time`, m/s (lab frame).
+    pub velocity: [f64; 3],
+}
+
+impl Default for BallConfig {
+    fn default() -> Self {
+        BallConfig {
+            height: 0.04425,
+            velocity: [0.0; 3],
         }
     }
 }
@@ -294,6 +317,7 @@ impl Default for Config {
             box_: BoxConfig::default(),
             pan: PanConfig::default(),
             plate: PlateConfig::default(),
+            ball: BallConfig::default(),
             forcing: ForcingConfig::default(),
             collisions: CollisionConfig::default(),
             engine: EngineConfig::default(),
@@ -307,6 +331,7 @@ impl Default for RunConfig {
     fn default() -> Self {
         RunConfig {
             seed: 1,
+            start_time: 0.0,
             max_events: 0,
             equilibrate: 2.0,
             duration: 1.0,

@@ -20,6 +20,11 @@ pub enum Allowed {
         lo: u64,
         hi: u64,
     },
+    /// Three finite numbers, each in `lo..=hi`.
+    Vector {
+        lo: f64,
+        hi: f64,
+    },
     /// One of these words.
     Choice(&'static [&'static str]),
     Bool,
@@ -86,6 +91,14 @@ pub const FIELDS: &[Field] = &[
               in summary.json.",
     },
     Field {
+        name: "run.start_time",
+        unit: SECONDS,
+        allowed: closed(0.0, 1e12),
+        doc: "The clock at the start of the run (box, plate and ball scenes; the pan \
+              starts at 0 after a pour, or at its start file's Time). The plate's phase at \
+              the start is ω·start_time + φ.",
+    },
+    Field {
         name: "run.equilibrate",
         unit: SECONDS,
         allowed: closed(0.0, 1e12),
@@ -125,18 +138,19 @@ pub const FIELDS: &[Field] = &[
     },
     Field {
         name: "run.checkpoint_every",
-        unit: "s",
+        unit: SECONDS,
         allowed: closed(0.0, 1e12),
-        doc: "Pan: write checkpoint.bin every this many simulated seconds (0: never); \
-              `panflow run --resume DIR` continues from it with exactly the events and \
-              final_state_hash of an uninterrupted run.",
+        doc: "Write checkpoint.bin every this many simulated time units (0: never), in \
+              every scene; `panflow run --resume DIR` continues from it with exactly the \
+              events and final_state_hash of an uninterrupted run.",
     },
     Field {
         name: "run.invariants",
         unit: "",
         allowed: Allowed::Choice(&["cheap", "full"]),
         doc: "cheap: overlap depth at every collision, a clock that never runs backwards, \
-              escapes every 100 samples, always on. full: also at every sample a NaN scan, \
+              escapes every 100 samples, always on. full: also at every sample (every \
+              tick of the run's clock) a NaN scan, \
               a full overlap scan, every particle inside, the calendar against the \
               particles. A violation stops the run naming it and writes \
               violation_state.xyz.",
@@ -216,11 +230,26 @@ pub const FIELDS: &[Field] = &[
         doc: "Side of the periodic square over the plate (plate scene).",
     },
     Field {
-        name: "plate.ball_height",
+        name: "plate.phase_deg",
+        unit: "°",
+        allowed: closed(-360.0, 360.0),
+        doc: "Phase φ of the plate: its height is A sin(ωt + φ) (plate and ball scenes).",
+    },
+    Field {
+        name: "ball.height",
         unit: "m",
-        allowed: closed(-1e3, 1e3),
-        doc: "Initial height of the ball's centre above z = 0 (ball scene); above the \
-              plate's top, A + σ/2.",
+        allowed: closed(0.0, 1e3),
+        doc: "Ball scene: gap between the ball's lowest point and the plate's surface at \
+              run.start_time (0: on the plate, e.g. leaving it). A start inside the plate \
+              is refused.",
+    },
+    Field {
+        name: "ball.velocity",
+        unit: "m/s",
+        allowed: Allowed::Vector { lo: -1e3, hi: 1e3 },
+        doc: "Ball scene: the ball's velocity [vx, vy, vz] at run.start_time (lab frame; \
+              horizontal components for a sliding test). \"Leave the plate at phase φ with \
+              speed u\": ball.height = 0, ball.velocity = [0, 0, u], plate.phase_deg = φ.",
     },
     Field {
         name: "plate.law",
@@ -381,11 +410,11 @@ pub const FIELDS: &[Field] = &[
     },
     Field {
         name: "output.trajectory_every",
-        unit: "s",
+        unit: SECONDS,
         allowed: closed(0.0, 1e12),
-        doc: "Pan: write every sphere's position, velocity, spin, radius and id every \
-              this many simulated seconds from the start of the forcing (0: no \
-              trajectory).",
+        doc: "Write every sphere's position, velocity, spin, radius and id every this \
+              many simulated time units from the start of the run, in every scene (0: no \
+              trajectory). The box's and the plate's frames carry their periodic cell.",
     },
     Field {
         name: "output.trajectory_format",
@@ -425,6 +454,7 @@ impl Allowed {
                 if hi_open { ")" } else { "]" }
             ),
             Allowed::Int { lo, hi } => format!("{lo} … {}", show(hi)),
+            Allowed::Vector { lo, hi } => format!("3 numbers, each in [{lo}, {hi}]"),
             Allowed::Choice(words) => words
                 .iter()
                 .map(|w| format!("`{w}`"))

@@ -43,6 +43,27 @@ fn check_ranges(c: &Config) -> Result<()> {
                 );
             }
             (Allowed::Int { .. }, toml::Value::Integer(_)) => {}
+            (Allowed::Vector { lo, hi }, toml::Value::Array(xs)) => {
+                if xs.len() != 3 {
+                    bail!(
+                        "config field `{}` needs 3 numbers, not {}",
+                        f.name,
+                        xs.len()
+                    );
+                }
+                for x in xs {
+                    let v = x
+                        .as_float()
+                        .or_else(|| x.as_integer().map(|i| i as f64))
+                        .with_context(|| {
+                            format!("config field `{}` holds {x}, not a number", f.name)
+                        })?;
+                    finite_in(f.name, v, lo, hi, false, false)?;
+                }
+            }
+            (Allowed::Vector { .. }, other) => {
+                bail!("config field `{}` holds {other}, not 3 numbers", f.name)
+            }
             (Allowed::Real { .. } | Allowed::Int { .. }, other) => {
                 bail!("config field `{}` holds {other}, not a number", f.name)
             }
@@ -54,13 +75,11 @@ fn check_ranges(c: &Config) -> Result<()> {
 
 pub fn validate(c: &Config) -> Result<()> {
     check_ranges(c)?;
-    for (name, v) in [
-        ("run.checkpoint_every", c.run.checkpoint_every),
-        ("output.trajectory_every", c.output.trajectory_every),
-    ] {
-        if v > 0.0 && c.scene != SceneKind::Pan {
-            bail!("config field `{name}` is supported by the pan scene only (set it to 0)");
-        }
+    if c.run.start_time != 0.0 && c.scene == SceneKind::Pan {
+        bail!(
+            "config field `run.start_time` is not for the pan: it starts at 0 after a pour, or \
+             at its start file's Time (set it to 0)"
+        );
     }
     // Random close packing bounds a disordered start; FCC reaches π/√18 (the table's
     // upper end).
@@ -78,12 +97,6 @@ pub fn validate(c: &Config) -> Result<()> {
     match c.scene {
         SceneKind::Plate | SceneKind::Ball if c.init.kind != InitKind::Pour => {
             bail!("config field `init.kind` must be \"pour\" for the plate and ball scenes")
-        }
-        SceneKind::Ball if c.plate.ball_height < c.plate.amplitude + 0.5 * c.particles.diameter => {
-            bail!(
-                "config field `plate.ball_height` = {} m puts the ball into the plate (it must exceed amplitude + σ/2)",
-                c.plate.ball_height
-            )
         }
         SceneKind::Box if c.init.kind == InitKind::Pour => {
             bail!(

@@ -31,7 +31,7 @@ pub use flight::{FreeFlight, Gravity, Straight};
 pub use neighbours::NeighbourLists;
 pub use pair_law::{Elastic, Growing, PairLaw, Rough, Smooth};
 pub use particles::{Particle, ParticleId, State};
-pub use walls::{NoWalls, RECHECK, WallHit, Walls};
+pub use walls::{NoWalls, RECHECK, WallEvent, WallHit, Walls};
 
 /// Lazy (Lubachevsky) or reference (advance everybody at every event).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -144,6 +144,10 @@ pub struct Snapshot {
     watch: Watch,
     virial: f64,
     deepest: (u32, u32, f64),
+    /// The wall set's tallies ([`Walls::tallies`]).
+    walls: Vec<u64>,
+    /// The wall log, if on: the hits not yet taken by an observer.
+    wall_log: Option<Vec<WallEvent>>,
 }
 
 pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
@@ -190,8 +194,8 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls> {
     fault: Option<String>,
     /// The deepest overlapped collision: external ids and time.
     deepest: (u32, u32, f64),
-    /// Resolved wall hits `(time, position, hit)`, when an observer asked for them.
-    wall_log: Option<Vec<(f64, DVec3, walls::WallHit)>>,
+    /// Resolved wall hits, when an observer asked for them.
+    wall_log: Option<Vec<WallEvent>>,
 }
 
 impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
@@ -392,7 +396,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.wall_log = Some(Vec::new());
     }
     /// Take the wall hits recorded so far, leaving recording on.
-    pub fn drain_wall_log(&mut self) -> Vec<(f64, DVec3, walls::WallHit)> {
+    pub fn drain_wall_log(&mut self) -> Vec<WallEvent> {
         self.wall_log
             .as_mut()
             .map(std::mem::take)
@@ -473,6 +477,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
             watch: self.watch,
             virial: self.virial,
             deepest: self.deepest,
+            walls: self.walls.tallies(),
+            wall_log: self.wall_log.clone(),
         }
     }
 
@@ -501,6 +507,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
         self.watch = s.watch;
         self.virial = s.virial;
         self.deepest = s.deepest;
+        self.walls.restore_tallies(&s.walls);
+        self.wall_log = s.wall_log.clone();
         // The TC memory enters resolutions only, never predictions: the calendar stands.
         Ok(())
     }
@@ -710,8 +718,15 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> Engine<F, P, W> {
                 } else {
                     self.counters.wall_rechecks += 1;
                 }
-                if let (Some(h), Some(sink)) = (hit, self.wall_log.as_mut()) {
-                    sink.push((t, self.particles[i as usize].pos, h));
+                if let (Some(hit), Some(sink)) = (hit, self.wall_log.as_mut()) {
+                    let p = &self.particles[i as usize];
+                    sink.push(WallEvent {
+                        time: t,
+                        id: self.ids[i as usize],
+                        pos: p.pos,
+                        vel: p.vel,
+                        hit,
+                    });
                 }
                 self.schedule(i);
                 Processed::Wall(i, ev.aux)

@@ -9,10 +9,21 @@ use super::particles::Particle;
 pub const RECHECK: u8 = u8::MAX;
 
 /// A resolved wall collision: the particle's velocity change (per unit mass).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WallHit {
     pub wall: u8,
     pub dv: DVec3,
+}
+
+/// A resolved wall collision as the wall log records it: when, the particle (external
+/// id), its position and its velocity just after, and the hit.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct WallEvent {
+    pub time: f64,
+    pub id: u32,
+    pub pos: DVec3,
+    pub vel: DVec3,
+    pub hit: WallHit,
 }
 
 /// The walls of a scene.
@@ -49,6 +60,18 @@ pub trait Walls: Send + Sync {
     /// Mean root-search iterations per prediction so far (0 for walls without search).
     fn mean_iterations(&self) -> f64 {
         0.0
+    }
+    /// The running tallies of the wall set (root searches, hits per wall), which an
+    /// engine [`Snapshot`](super::Snapshot) keeps so that a rebuilt engine counts on.
+    fn tallies(&self) -> Vec<u64> {
+        Vec::new()
+    }
+    /// Continue counting from `tallies` (what [`Walls::tallies`] returned).
+    fn restore_tallies(&self, _tallies: &[u64]) {}
+    /// Resolved collisions per wall, by the wall's name (the summary's
+    /// `wall_collisions_by_kind`).
+    fn hits_by_wall(&self) -> Vec<(&'static str, u64)> {
+        Vec::new()
     }
 }
 

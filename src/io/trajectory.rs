@@ -3,14 +3,47 @@
 //! LAMMPS `dump custom` text. A run resumed from a checkpoint cuts the trajectory back to
 //! the frames the checkpoint had seen, so no frame is lost or doubled.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
+use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
+use super::append::Appender;
 use super::{lammps, vtk, xyz};
 use crate::engine::State;
+
+/// What every frame of a run shares: the spheres' radius and the periodic cell (the box's
+/// cube, the plate's periodic sides; none for the pan).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameCell {
+    pub radius: f64,
+    /// Orthorhombic cell edges from the origin, if the scene has a cell.
+    pub lattice: Option<DVec3>,
+    pub pbc: [bool; 3],
+}
+
+impl FrameCell {
+    /// A container without a cell (the pan, the ball).
+    pub fn open(radius: f64) -> FrameCell {
+        FrameCell {
+            radius,
+            lattice: None,
+            pbc: [false; 3],
+        }
+    }
+
+    /// The extended XYZ frame of `states` at `time` in this cell.
+    pub fn frame(&self, states: Vec<State>, time: f64) -> xyz::Frame {
+        xyz::Frame {
+            states,
+            radius: self.radius,
+            time,
+            lattice: self.lattice,
+            pbc: self.pbc,
+        }
+    }
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -35,45 +68,32 @@ pub struct Mark {
 pub struct Trajectory {
     format: Format,
     dir: PathBuf,
-    radius: f64,
+    cell: FrameCell,
     mark: Mark,
     /// The open single file (xyz, lammps).
-    file: Option<std::fs::File>,
+    file: Option<Appender>,
 }
 
 impl Trajectory {
     /// A trajectory in `dir` that continues from `mark` (a fresh one from the default),
     /// cutting off anything written after it.
-    pub fn open(dir: &Path, format: Format, radius: f64, mark: Mark) -> Result<Trajectory> {
+    pub fn open(dir: &Path, format: Format, cell: FrameCell, mark: Mark) -> Result<Trajectory> {
         let file = match format {
             Format::Vtk => {
                 std::fs::create_dir_all(dir.join("trajectory"))?;
                 None
             }
             Format::Xyz | Format::Lammps => {
-                let path = dir.join(file_name(format));
-                let f = std::fs::OpenOptions::new()
-                    .create(true)
-                    .truncate(false)
-                    .write(true)
-                    .open(&path)
-                    .with_context(|| format!("opening {}", path.display()))?;
-                f.set_len(mark.bytes)?;
-                Some(f)
+                Some(Appender::open(&dir.join(file_name(format)), mark.bytes)?)
             }
         };
-        let mut t = Trajectory {
+        Ok(Trajectory {
             format,
             dir: dir.to_path_buf(),
-            radius,
+            cell,
             mark,
             file,
-        };
-        if let Some(f) = t.file.as_mut() {
-            use std::io::Seek;
-            f.seek(std::io::SeekFrom::Start(t.mark.bytes))?;
-        }
-        Ok(t)
+        })
     }
 
     /// Append the frame of `states` at time `t`.
@@ -87,19 +107,13 @@ impl Trajectory {
         }
         let k = self.mark.times.len();
         let text = match self.format {
-            Format::Xyz => xyz::to_string(&xyz::Frame {
-                states: states.to_vec(),
-                radius: self.radius,
-                time: t,
-                lattice: None,
-                pbc: [false; 3],
-            }),
-            Format::Lammps => lammps::frame(states, self.radius, t, k as u64),
+            Format::Xyz => xyz::to_string(&self.cell.frame(states.to_vec(), t)),
+            Format::Lammps => lammps::frame(states, &self.cell, t, k as u64),
             Format::Vtk => {
                 let name = frame_name(k);
                 vtk::write(
                     &self.dir.join(&name),
-                    &vtk::polydata(states, self.radius, t),
+                    &vtk::polydata(states, self.cell.radius, t),
                 )?;
                 self.mark.times.push(t);
                 // The index grows with every frame; past 1000 frames it is rewritten
@@ -110,9 +124,10 @@ impl Trajectory {
                 return Ok(());
             }
         };
-        let f = self.file.as_mut().expect("a single-file format");
-        f.write_all(text.as_bytes())?;
-        self.mark.bytes += text.len() as u64;
+        self.file
+            .as_mut()
+            .expect("a single-file format")
+            .write(&text)?;
         self.mark.times.push(t);
         Ok(())
     }
@@ -134,7 +149,7 @@ impl Trajectory {
     /// Everything written so far on disk; the mark a checkpoint keeps.
     pub fn flush(&mut self) -> Result<Mark> {
         match self.file.as_mut() {
-            Some(f) => f.sync_data()?,
+            Some(f) => self.mark.bytes = f.flush()?,
             None => self.write_index()?,
         }
         Ok(self.mark.clone())

@@ -1,4 +1,4 @@
-//! Circulation measures of the pan (Eqs. 9, 10), bed height, kinetic energy, escapes.
+//! Circulation measures of the pan (Eqs. 9, 10), bed height, kinetic energy.
 
 use glam::DVec3;
 
@@ -60,26 +60,6 @@ pub fn sample(pan: &Pan, states: &[State], t: f64) -> FlowSample {
         height_p95: p95.unwrap_or(0.0),
         kinetic: ke,
     }
-}
-
-/// Particles outside the container at time `t` (beyond `tol` metres), with their depth.
-pub fn escapes(pan: &Pan, states: &[State], t: f64, tol: f64) -> Vec<(usize, f64)> {
-    let (n, _) = pan.motion.normal(t);
-    let (c, _) = pan.motion.point(t);
-    let half = 0.5 * pan.sigma;
-    let mut out = Vec::new();
-    for (i, s) in states.iter().enumerate() {
-        let below = half - n.dot(s.pos - c);
-        let outside = (s.pos - c).truncate().length() - (pan.radius - half);
-        let above = pan
-            .lid
-            .map_or(f64::NEG_INFINITY, |h| n.dot(s.pos - c) - (h - half));
-        let depth = below.max(outside).max(above);
-        if depth > tol || !depth.is_finite() {
-            out.push((i, depth));
-        }
-    }
-    out
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@ pub fn temperatures<F: FreeFlight, P: PairLaw, W: Walls>(e: &Engine<F, P, W>) ->
 }
 
 /// Running totals at one instant, so that a block's averages are differences.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Mark {
     pub time: f64,
     pub virial: f64,

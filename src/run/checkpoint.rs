@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 use crate::io::hash::{FNV_START, fnv1a};
 
 /// Format tag; bump the digits when the body's layout changes.
-const MAGIC: &[u8; 8] = b"PFCKPT01";
+const MAGIC: &[u8; 8] = b"PFCKPT02";
 
 /// The checkpoint of a run folder.
 pub fn path(dir: &Path) -> PathBuf {
@@ -46,6 +46,17 @@ pub fn read<T: DeserializeOwned>(dir: &Path) -> Result<T> {
     let p = path(dir);
     let bytes = std::fs::read(&p).with_context(|| format!("reading {}", p.display()))?;
     decode(&bytes).with_context(|| format!("{} is not a usable checkpoint", p.display()))
+}
+
+/// The first value of the checkpoint body in `dir` (a body that begins with a `T`): what
+/// a reader needs to know before it can choose the type of the rest.
+pub fn read_prefix<T: DeserializeOwned>(dir: &Path) -> Result<T> {
+    let p = path(dir);
+    let bytes = std::fs::read(&p).with_context(|| format!("reading {}", p.display()))?;
+    envelope(&bytes)
+        .and_then(|body| postcard::take_from_bytes(body).context("decoding the checkpoint body"))
+        .map(|(value, _rest)| value)
+        .with_context(|| format!("{} is not a usable checkpoint", p.display()))
 }
 
 /// Whether the checkpoint in `dir` is whole (its tag and hash are right), without

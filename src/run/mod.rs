@@ -1,26 +1,22 @@
-//! One state point from a config: build the scene, run, observe, write the outputs.
+//! One state point from a config: build the scene, run it through the shared driver
+//! (`driver.rs`: ticks, frames, checks, checkpoints, progress), write the outputs.
 
 pub mod checkpoint;
+mod driver;
 mod floor;
 mod pan;
+mod periodic_box;
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
-use crate::analysis::eos;
-use crate::collide::Tangential;
-use crate::collide::restitution::Constant;
-use crate::config::{CollisionModel, Config, SceneKind};
-use crate::engine::{
-    Elastic, Engine, EngineParams, NoWalls, PairLaw, QueueParams, Rough, Smooth, State, Straight,
-};
+use crate::config::{Config, SceneKind};
+use crate::engine::{Engine, EngineParams, PairLaw, QueueParams};
+use crate::io::progress::Progress;
+use crate::io::trajectory::FrameCell;
 use crate::io::{hash::state_hash, resources, xyz};
-use crate::observe::BlockStats;
-use crate::observe::thermo::{Mark, collision_rate, compressibility, temperatures};
-use crate::scene::periodic_box::{self, SIGMA};
 
 /// What a finished run reports (also written as `summary.json`).
 pub struct RunOutput {
@@ -62,13 +58,7 @@ pub(crate) fn check_invariants<
         return Ok(());
     };
     let path = out.join("violation_state.xyz");
-    let frame = xyz::Frame {
-        states: e.states_at(e.time()),
-        radius,
-        time: e.time(),
-        lattice: None,
-        pbc: [false; 3],
-    };
+    let frame = FrameCell::open(radius).frame(e.states_at(e.time()), e.time());
     let written = match xyz::write(&path, &frame) {
         Ok(()) => format!("the state is in {} for a bug report", path.display()),
         Err(err) => format!("writing the state failed too: {err:#}"),
@@ -95,22 +85,28 @@ pub fn engine_params(cfg: &Config) -> EngineParams {
 
 /// Run the configured scene and write `summary.json` and the final state into `out`.
 pub fn run(cfg: &Config, out: &Path) -> Result<RunOutput> {
+    run_with(cfg, out, &Progress::hidden())
+}
+
+/// [`run`] with a progress line (hidden unless stderr is a terminal).
+pub fn run_with(cfg: &Config, out: &Path, progress: &Progress) -> Result<RunOutput> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join("config.toml"), cfg.to_toml())?;
     // A fresh run must not leave an older run's checkpoint to be resumed by mistake.
     checkpoint::remove(out)?;
     let summary = match cfg.scene {
-        SceneKind::Box => run_box(cfg, out)?,
-        SceneKind::Pan => pan::run_pan(cfg, out)?,
-        SceneKind::Plate => floor::run_plate(cfg, out)?,
-        SceneKind::Ball => floor::run_ball(cfg, out)?,
+        SceneKind::Box => periodic_box::run_box(cfg, out, progress)?,
+        SceneKind::Pan => pan::run_pan(cfg, out, progress)?,
+        SceneKind::Plate => floor::run_plate(cfg, out, progress)?,
+        SceneKind::Ball => floor::run_ball(cfg, out, progress)?,
     };
+    progress.finish();
     finish(summary, out)
 }
 
 /// Continue the run in `dir` from its checkpoint (`run.checkpoint_every`), with the
-/// config the checkpoint was written under.
-pub fn resume(dir: &Path) -> Result<RunOutput> {
+/// config the checkpoint was written under, whatever its scene.
+pub fn resume(dir: &Path, progress: &Progress) -> Result<RunOutput> {
     if !can_resume(dir) {
         if dir.join("summary.json").exists() {
             bail!(
@@ -124,7 +120,14 @@ pub fn resume(dir: &Path) -> Result<RunOutput> {
             dir.display()
         );
     }
-    let summary = pan::resume_pan(dir)?;
+    let cfg = driver::checkpoint_config(dir)?;
+    let summary = match cfg.scene {
+        SceneKind::Box => periodic_box::resume_box(&cfg, dir, progress)?,
+        SceneKind::Pan => pan::resume_pan(&cfg, dir, progress)?,
+        SceneKind::Plate => floor::resume_plate(&cfg, dir, progress)?,
+        SceneKind::Ball => floor::resume_ball(&cfg, dir, progress)?,
+    };
+    progress.finish();
     finish(summary, dir)
 }
 
@@ -144,182 +147,6 @@ fn finish(summary: Value, out: &Path) -> Result<RunOutput> {
         summary,
         out_dir: out.to_path_buf(),
     })
-}
-
-fn run_box(cfg: &Config, out: &Path) -> Result<Value> {
-    let (states, length) = periodic_box::initial_state(cfg)?;
-    let c = &cfg.collisions;
-    // One monomorphised loop per law: the smooth elastic box carries no spin and no
-    // restitution law.
-    match c.model {
-        CollisionModel::Smooth if c.restitution == 1.0 => box_with(
-            cfg,
-            out,
-            Smooth {
-                sigma: SIGMA,
-                restitution: Elastic,
-            },
-            states,
-            length,
-        ),
-        CollisionModel::Smooth => box_with(
-            cfg,
-            out,
-            Smooth {
-                sigma: SIGMA,
-                restitution: Constant(c.restitution),
-            },
-            states,
-            length,
-        ),
-        CollisionModel::Rough => box_with(
-            cfg,
-            out,
-            Rough {
-                sigma: SIGMA,
-                restitution: Constant(c.restitution),
-                tangential: Tangential::Constant(c.beta0),
-            },
-            states,
-            length,
-        ),
-        CollisionModel::Walton => box_with(
-            cfg,
-            out,
-            Rough {
-                sigma: SIGMA,
-                restitution: Constant(c.restitution),
-                tangential: Tangential::Coulomb {
-                    mu: c.mu,
-                    beta0: c.beta0,
-                },
-            },
-            states,
-            length,
-        ),
-    }
-}
-
-/// Overlap depth (in σ) beyond which a run is failed, not reported.
-pub const OVERLAP_TOLERANCE: f64 = 1e-10;
-
-fn box_with<P: PairLaw>(
-    cfg: &Config,
-    out: &Path,
-    law: P,
-    states: Vec<State>,
-    length: f64,
-) -> Result<Value> {
-    let n = states.len();
-    let mut e = periodic_box::engine(law, states, length, engine_params(cfg))?;
-    let initial_overlap = e.overlap_scan();
-    if initial_overlap > OVERLAP_TOLERANCE {
-        bail!(
-            "the initial state overlaps by {initial_overlap:.3e} σ (tolerance {OVERLAP_TOLERANCE:e})"
-        );
-    }
-    let energy0 = total_energy(&e);
-    let max_events = if cfg.run.max_events == 0 {
-        u64::MAX
-    } else {
-        cfg.run.max_events
-    };
-    let wall0 = Instant::now();
-    let cpu0 = resources::thread_cpu_seconds();
-
-    advance(&mut e, cfg.run.equilibrate, max_events)?;
-
-    // Averaging: blocks for Z and the collision rate, a clock for temperatures.
-    let t0 = e.time();
-    let t1 = t0 + cfg.run.duration;
-    let nb = cfg.run.blocks as usize;
-    let mut z_blocks = Vec::with_capacity(nb);
-    let mut rate_blocks = Vec::with_capacity(nb);
-    let (mut kt_sum, mut ktr_sum, mut samples) = (0.0, 0.0, 0usize);
-    let mut next_sample = t0;
-    let mut mark = Mark::take(&e);
-    let mut block_kt = (0.0, 0usize);
-    for b in 1..=nb {
-        let t_block = t0 + cfg.run.duration * b as f64 / nb as f64;
-        loop {
-            let t_stop = next_sample.min(t_block);
-            let budget = max_events.saturating_sub(e.counters().events);
-            if budget == 0 || advance(&mut e, t_stop, budget)? == crate::engine::Stop::Events {
-                break;
-            }
-            if e.time() >= next_sample {
-                let (kt, ktr) = temperatures(&e);
-                kt_sum += kt;
-                ktr_sum += ktr;
-                samples += 1;
-                block_kt.0 += kt;
-                block_kt.1 += 1;
-                next_sample += cfg.run.sample_every;
-            }
-            if e.time() >= t_block {
-                break;
-            }
-        }
-        let now = Mark::take(&e);
-        if now.time <= mark.time {
-            break; // event budget exhausted
-        }
-        let kt = if block_kt.1 > 0 {
-            block_kt.0 / block_kt.1 as f64
-        } else {
-            temperatures(&e).0
-        };
-        z_blocks.push(compressibility(mark, now, n, kt));
-        rate_blocks.push(collision_rate(mark, now, n));
-        mark = now;
-        block_kt = (0.0, 0);
-        if e.time() < t_block {
-            break;
-        }
-    }
-    let _ = t1;
-    let wall = wall0.elapsed().as_secs_f64();
-    let cpu = resources::thread_cpu_seconds() - cpu0;
-
-    let engine_bytes = e.bytes();
-    let (hash, final_path, overlap_max) = write_final_state(
-        &mut e,
-        out,
-        0.5 * SIGMA,
-        Some(glam::DVec3::splat(length)),
-        [true; 3],
-    )?;
-    let (kt_end, ktr_end) = temperatures(&e);
-    let eta = n as f64 * std::f64::consts::PI / (6.0 * length.powi(3));
-    let z = BlockStats::from_blocks(&z_blocks);
-    let rate = BlockStats::from_blocks(&rate_blocks);
-    let mut summary = common_summary("box", &e, wall, cpu, &hash, &final_path, overlap_max);
-    summary.extend(
-        json!({
-            "packing_fraction": eta,
-            "box_length": length,
-            "pressure_z": z,
-            "collision_rate": rate,
-            "temperature": if samples > 0 { kt_sum / samples as f64 } else { kt_end },
-            "temperature_rot": if samples > 0 { ktr_sum / samples as f64 } else { ktr_end },
-            "temperature_end": kt_end,
-            "energy_drift": (total_energy(&e) - energy0) / energy0,
-            "reference": {
-                "z_hansen_goos": eos::z_hansen_goos(eta),
-                "collision_rate_enskog": eos::enskog_rate(eta, SIGMA, kt_end),
-            },
-            "calendar": {
-                "buckets": e.calendar().n_buckets(),
-                "bucket_width": e.calendar().width(),
-                "stats": format!("{:?}", e.calendar_stats()),
-            },
-            "engine_bytes_per_particle": engine_bytes as f64 / n as f64,
-        })
-        .as_object()
-        .expect("an object")
-        .clone(),
-    );
-    fail_on_overlap(Value::Object(summary), out, overlap_max, OVERLAP_TOLERANCE)
 }
 
 /// A run whose deepest overlap exceeds `tolerance` (in contact diameters) has failed:
@@ -349,25 +176,14 @@ pub fn fail_on_overlap(
 pub fn write_final_state<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine::Walls>(
     e: &mut Engine<F, P, W>,
     out: &Path,
-    radius: f64,
-    lattice: Option<glam::DVec3>,
-    pbc: [bool; 3],
+    cell: FrameCell,
 ) -> Result<(String, PathBuf, f64)> {
     e.sync_all();
     let states = e.states_at(e.time());
     let overlap_max = e.counters().overlap_max.max(e.overlap_scan());
     let hash = state_hash(&states);
     let path = out.join("final_state.xyz");
-    xyz::write(
-        &path,
-        &xyz::Frame {
-            states,
-            radius,
-            time: e.time(),
-            lattice,
-            pbc,
-        },
-    )?;
+    xyz::write(&path, &cell.frame(states, e.time()))?;
     Ok((hash, path, overlap_max))
 }
 
@@ -397,6 +213,9 @@ pub fn common_summary<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine
         "shell_rebuilds": c.shell,
         "stale_pops": c.stale,
         "stale_fallbacks": c.stale_fallbacks,
+        "wall_collisions_by_kind": e.walls.hits_by_wall().into_iter()
+            .map(|(k, v)| (k.to_string(), Value::from(v)))
+            .collect::<serde_json::Map<_, _>>(),
         "wall_root_iterations_mean": e.walls.mean_iterations(),
         "wall_seconds": wall,
         "cpu_seconds": cpu,
@@ -413,12 +232,6 @@ pub fn common_summary<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine
         "engine_bytes": e.bytes(),
     });
     v.as_object().expect("an object").clone()
-}
-
-/// Kinetic energy, translational plus rotational, per unit mass.
-fn total_energy<P: PairLaw>(e: &Engine<Straight, P, NoWalls>) -> f64 {
-    let (tr, rot) = e.kinetic_energy();
-    tr + rot
 }
 
 /// A few lines for a person: what ran, what came out, how fast.

@@ -101,6 +101,7 @@ pub fn compress_random(
     rate: f64,
     params: EngineParams,
     r: &mut Rand,
+    progress: &crate::io::progress::Progress,
 ) -> Result<Vec<State>> {
     let pos: Vec<DVec3> = (0..n)
         .map(|_| DVec3::new(uniform(r), uniform(r), uniform(r)) * length)
@@ -134,12 +135,15 @@ pub fn compress_random(
     let mut e = Engine::new(Straight, law, NoWalls, geometry, states, 0.0, params)
         .map_err(anyhow::Error::msg)?;
     let t_end = sigma / rate;
+    progress.phase("compress");
+    progress.span(0.0, t_end, "τ");
     let mut t = 0.0;
     while t < t_end {
         t = (t + 1.0).min(t_end);
         if e.run_until(t, u64::MAX) == crate::engine::Stop::Runaway {
             anyhow::bail!("compressing the start: {}", e.runaway_report());
         }
+        progress.at(t, e.counters().events);
         let mut v: Vec<DVec3> = e.states_at(t).iter().map(|s| s.vel).collect();
         rescale_to(&mut v, 1.0);
         e.set_velocities(&v, None);

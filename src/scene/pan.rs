@@ -12,6 +12,7 @@ use crate::collide::Tangential;
 use crate::collide::restitution::{RestitutionLaw, VelocityDependent};
 use crate::config::{Config, InitKind};
 use crate::engine::{Engine, EngineParams, Geometry, Gravity, Rough, State};
+use crate::io::progress::Progress;
 use crate::io::xyz;
 use crate::predict::motion::WallMotion;
 
@@ -133,6 +134,27 @@ impl Pan {
         .map_err(anyhow::Error::msg)
     }
 
+    /// Particles outside the container at time `t` (beyond `tol` metres), with their
+    /// depth: below the bottom, beyond the side wall or above the lid.
+    pub fn escapes(&self, states: &[State], t: f64, tol: f64) -> Vec<(usize, f64)> {
+        let (n, _) = self.motion.normal(t);
+        let (c, _) = self.motion.point(t);
+        let half = 0.5 * self.sigma;
+        let mut out = Vec::new();
+        for (i, s) in states.iter().enumerate() {
+            let below = half - n.dot(s.pos - c);
+            let outside = (s.pos - c).truncate().length() - (self.radius - half);
+            let above = self
+                .lid
+                .map_or(f64::NEG_INFINITY, |h| n.dot(s.pos - c) - (h - half));
+            let depth = below.max(outside).max(above);
+            if depth > tol || !depth.is_finite() {
+                out.push((i, depth));
+            }
+        }
+        out
+    }
+
     /// The pan standing still in its t = 0 pose (for settling and for conservation tests).
     pub fn at_rest(&self) -> PanMotion {
         PanMotion::new(self.motion.orbit, self.motion.tilt, 0.0, self.motion.alpha)
@@ -185,9 +207,14 @@ impl Pan {
     /// `init.settle_time`) at t = 0, or read from `init.file`, continuing at the file's
     /// `Time` so that the pan is in the pose the state was written in. A start with a
     /// particle outside the container is refused.
-    pub fn initial_state(&self, cfg: &Config, params: EngineParams) -> Result<(Vec<State>, f64)> {
-        let (states, t0) = self.initial_state_unchecked(cfg, params)?;
-        let esc = crate::observe::flow::escapes(self, &states, t0, 1e-9 * self.sigma);
+    pub fn initial_state(
+        &self,
+        cfg: &Config,
+        params: EngineParams,
+        progress: &Progress,
+    ) -> Result<(Vec<State>, f64)> {
+        let (states, t0) = self.initial_state_unchecked(cfg, params, progress)?;
+        let esc = self.escapes(&states, t0, 1e-9 * self.sigma);
         if let Some(&(i, depth)) = esc.first() {
             bail!(
                 "the initial state has {} particle(s) outside the pan at t = {t0} s (particle {i} by {:.3e} σ)",
@@ -202,6 +229,7 @@ impl Pan {
         &self,
         cfg: &Config,
         params: EngineParams,
+        progress: &Progress,
     ) -> Result<(Vec<State>, f64)> {
         match cfg.init.kind {
             InitKind::File => {
@@ -217,13 +245,22 @@ impl Pan {
                 Ok((f.states, f.time))
             }
             InitKind::Pour => {
+                progress.phase("pour");
                 let mut r = init::rng(cfg.run.seed);
                 let poured = self.pour(&mut r)?;
                 let mut e = self
                     .engine(cfg, self.at_rest(), poured, params, 0.0)
                     .context("settling the poured bed")?;
-                if e.run_until(cfg.init.settle_time, u64::MAX) == crate::engine::Stop::Runaway {
-                    bail!("settling the poured bed: {}", e.runaway_report());
+                // In stretches, for the progress line (stops change no event).
+                let settle = cfg.init.settle_time;
+                progress.phase("settle");
+                progress.span(0.0, settle, "s");
+                for k in 1..=100 {
+                    let t = settle * k as f64 / 100.0;
+                    if e.run_until(t, u64::MAX) == crate::engine::Stop::Runaway {
+                        bail!("settling the poured bed: {}", e.runaway_report());
+                    }
+                    progress.at(t, e.counters().events);
                 }
                 // The forcing starts at t = 0 from the settled bed.
                 Ok((e.states_at(e.time()), 0.0))

@@ -15,8 +15,25 @@ pub fn box_length(n: usize, eta: f64) -> f64 {
     (n as f64 * std::f64::consts::PI * SIGMA.powi(3) / (6.0 * eta)).cbrt()
 }
 
+/// The cube's side of a start read from `init.file` (its `Lattice`).
+pub fn file_length(cfg: &Config) -> Result<f64> {
+    let f = xyz::read(std::path::Path::new(&cfg.init.file))?;
+    cube_side(cfg, f.lattice)
+}
+
+fn cube_side(cfg: &Config, lattice: Option<DVec3>) -> Result<f64> {
+    let l = lattice.context("a box start file needs a cubic Lattice")?;
+    if (l.x - l.y).abs() > 1e-12 * l.x || (l.x - l.z).abs() > 1e-12 * l.x {
+        bail!("the box scene is a cube; {} has Lattice {l}", cfg.init.file);
+    }
+    Ok(l.x)
+}
+
 /// Initial positions, velocities and spins, and the box side.
-pub fn initial_state(cfg: &Config) -> Result<(Vec<State>, f64)> {
+pub fn initial_state(
+    cfg: &Config,
+    progress: &crate::io::progress::Progress,
+) -> Result<(Vec<State>, f64)> {
     let mut r = init::rng(cfg.run.seed);
     let n = cfg.particles.n;
     match cfg.init.kind {
@@ -45,27 +62,23 @@ pub fn initial_state(cfg: &Config) -> Result<(Vec<State>, f64)> {
                 cfg.init.compress_rate,
                 crate::run::engine_params(cfg),
                 &mut r,
+                progress,
             )?;
             Ok((s, l))
         }
         InitKind::Pour => bail!("the box starts from fcc, random or file"),
         InitKind::File => {
             let f = xyz::read(std::path::Path::new(&cfg.init.file))?;
-            let l = f
-                .lattice
-                .context("a box start file needs a cubic Lattice")?;
-            if (l.x - l.y).abs() > 1e-12 * l.x || (l.x - l.z).abs() > 1e-12 * l.x {
-                bail!("the box scene is a cube; {} has Lattice {l}", cfg.init.file);
-            }
+            let l = cube_side(cfg, f.lattice)?;
             let states = f
                 .states
                 .into_iter()
                 .map(|s| State {
-                    pos: init::wrap(s.pos, l.x),
+                    pos: init::wrap(s.pos, l),
                     ..s
                 })
                 .collect();
-            Ok((states, l.x))
+            Ok((states, l))
         }
     }
 }
@@ -79,21 +92,14 @@ pub fn geometry(length: f64) -> Geometry {
     }
 }
 
-/// An engine for the box: straight flight, no walls, the given pair law, from time 0.
+/// An engine for the box: straight flight, no walls, the given pair law, from time `t0`.
 pub fn engine<P: PairLaw>(
     law: P,
     states: Vec<State>,
     length: f64,
     params: EngineParams,
+    t0: f64,
 ) -> Result<Engine<Straight, P, NoWalls>> {
-    Engine::new(
-        Straight,
-        law,
-        NoWalls,
-        geometry(length),
-        states,
-        0.0,
-        params,
-    )
-    .map_err(anyhow::Error::msg)
+    Engine::new(Straight, law, NoWalls, geometry(length), states, t0, params)
+        .map_err(anyhow::Error::msg)
 }

@@ -47,7 +47,7 @@ impl Plate {
             motion: PlateMotion {
                 amplitude: cfg.plate.amplitude,
                 omega: std::f64::consts::TAU * cfg.forcing.frequency_hz,
-                phase: 0.0,
+                phase: cfg.plate.phase_deg.to_radians(),
             },
         }
     }
@@ -57,6 +57,7 @@ impl Plate {
         cfg: &Config,
         states: Vec<State>,
         params: EngineParams,
+        t0: f64,
     ) -> Result<PlateEngine> {
         let tc_speed = 0.5 * self.g * cfg.collisions.wall_tc_time;
         let law = Rough {
@@ -87,7 +88,7 @@ impl Plate {
             walls,
             geometry,
             states,
-            0.0,
+            t0,
             params,
         )
         .map_err(anyhow::Error::msg)

@@ -83,11 +83,12 @@ impl Search {
     }
 
     /// Carry a checkpoint's tallies into a fresh search.
-    pub fn restore_tallies(&self, t: [u64; 5]) {
-        self.searches.store(t[0], Ordering::Relaxed);
-        self.iterations.store(t[1], Ordering::Relaxed);
-        for (h, v) in self.hits.iter().zip(&t[2..]) {
-            h.store(*v, Ordering::Relaxed);
+    pub fn restore_tallies(&self, t: &[u64]) {
+        let at = |k: usize| t.get(k).copied().unwrap_or(0);
+        self.searches.store(at(0), Ordering::Relaxed);
+        self.iterations.store(at(1), Ordering::Relaxed);
+        for (k, h) in self.hits.iter().enumerate() {
+            h.store(at(2 + k), Ordering::Relaxed);
         }
     }
 
@@ -210,6 +211,18 @@ impl Walls for PlateWalls {
 
     fn mean_iterations(&self) -> f64 {
         self.search.mean()
+    }
+
+    fn tallies(&self) -> Vec<u64> {
+        self.search.tallies().to_vec()
+    }
+
+    fn restore_tallies(&self, tallies: &[u64]) {
+        self.search.restore_tallies(tallies);
+    }
+
+    fn hits_by_wall(&self) -> Vec<(&'static str, u64)> {
+        vec![("plate", self.search.hits()[0])]
     }
 }
 
@@ -389,5 +402,18 @@ impl Walls for PanWalls {
 
     fn mean_iterations(&self) -> f64 {
         self.search.mean()
+    }
+
+    fn tallies(&self) -> Vec<u64> {
+        self.search.tallies().to_vec()
+    }
+
+    fn restore_tallies(&self, tallies: &[u64]) {
+        self.search.restore_tallies(tallies);
+    }
+
+    fn hits_by_wall(&self) -> Vec<(&'static str, u64)> {
+        let h = self.search.hits();
+        vec![("bottom", h[0]), ("side", h[1]), ("lid", h[2])]
     }
 }

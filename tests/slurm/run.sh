@@ -6,7 +6,7 @@
 # local `panflow sweep` of the same points. Skips, saying so, where it cannot set up.
 #   usage: tests/slurm/run.sh [BINARY]   (from the repository root)
 set -euo pipefail
-bin=$(realpath "${1:-target/release/panflow}")
+bin=$(realpath "${1:-target/ci/panflow}")
 repo=$(pwd)
 work=$(realpath -m target/slurm-test)
 skip() { echo "slurm: SKIPPED: $*"; exit 0; }

@@ -1,7 +1,7 @@
 //! The elastic smooth box against the hard-sphere fluid's equation of state (Hansen-Goos
 //! 2016), Enskog's collision rate, and energy conservation (issue 2).
 
-mod common;
+use crate::common;
 use common::{f, run_box};
 use panflow::analysis::eos;
 

@@ -1,6 +1,7 @@
-//! Checkpoint and restart (issue 6): a run killed with SIGKILL at any moment leaves a
-//! whole checkpoint or none, and its resumption ends with the same events,
-//! `final_state_hash`, maps and trajectory as the run that was never interrupted.
+//! Checkpoint and restart (issues 6 and 15): a run of any scene killed with SIGKILL at
+//! any moment leaves a whole checkpoint or none, and its resumption ends with the same
+//! events, `final_state_hash`, maps, trajectory and logs as the run that was never
+//! interrupted.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -33,13 +34,6 @@ fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("panflow-ckpt-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
-}
-
-fn run_args(out: &Path) -> Vec<String> {
-    let mut a = vec!["run".to_string()];
-    a.extend(ARGS.iter().map(|s| s.to_string()));
-    a.extend(["--out".into(), out.display().to_string()]);
-    a
 }
 
 fn finish(args: &[String]) {
@@ -91,24 +85,36 @@ fn start_and_kill(args: &[String], delay: Duration) -> bool {
     running
 }
 
-#[test]
-fn killed_runs_resume_to_the_uninterrupted_result() {
-    let whole = scratch("whole");
+/// Run `args` whole; then start, SIGKILL at spread moments (before the first checkpoint,
+/// during writes), kill each resumption once more, finish it, and compare what
+/// `outcome` reads of each folder with the whole run's. At least `min_resumed` kills must
+/// land after a checkpoint.
+fn kill_and_resume<T: PartialEq + std::fmt::Debug>(
+    name: &str,
+    args: &[&str],
+    outcome: impl Fn(&Path) -> T,
+    kills: usize,
+    min_resumed: usize,
+) {
+    let with_out = |out: &Path| {
+        let mut a = vec!["run".to_string()];
+        a.extend(args.iter().map(|s| s.to_string()));
+        a.extend(["--out".into(), out.display().to_string()]);
+        a
+    };
+    let whole = scratch(&format!("{name}-whole"));
     let t0 = Instant::now();
-    finish(&run_args(&whole));
+    finish(&with_out(&whole));
     let span = t0.elapsed();
     let expected = outcome(&whole);
     assert!(
         !checkpoint::path(&whole).exists(),
         "a finished run leaves no checkpoint"
     );
-
-    // Kill at spread moments of the run (including before the first checkpoint and
-    // during writes), check what is left, resume, compare.
     let mut resumed = 0;
-    for k in 1..=8 {
-        let dir = scratch(&format!("kill{k}"));
-        let killed = start_and_kill(&run_args(&dir), span.mul_f64(k as f64 / 9.0));
+    for k in 1..=kills {
+        let dir = scratch(&format!("{name}-kill{k}"));
+        let killed = start_and_kill(&with_out(&dir), span.mul_f64(k as f64 / (kills + 1) as f64));
         if !killed {
             continue; // this machine ran it faster than the reference run
         }
@@ -127,15 +133,100 @@ fn killed_runs_resume_to_the_uninterrupted_result() {
             checkpoint::verify(&dir).unwrap();
             finish(&again);
         }
-        assert_eq!(outcome(&dir), expected, "kill {k}");
+        assert_eq!(outcome(&dir), expected, "{name}: kill {k}");
         resumed += 1;
         std::fs::remove_dir_all(&dir).unwrap();
     }
     assert!(
-        resumed >= 3,
-        "only {resumed} kills landed after a checkpoint"
+        resumed >= min_resumed,
+        "{name}: only {resumed} kills landed after a checkpoint"
     );
     std::fs::remove_dir_all(&whole).unwrap();
+}
+
+/// A file's text, hashed (a resumed file must hold every line once).
+fn text_hash(dir: &Path, file: &str) -> u64 {
+    let text = std::fs::read_to_string(dir.join(file)).unwrap();
+    fnv1a(FNV_START, text.as_bytes())
+}
+
+#[test]
+fn killed_runs_resume_to_the_uninterrupted_result() {
+    kill_and_resume("pan", ARGS, outcome, 8, 3);
+}
+
+/// The box with a trajectory and checkpoints (the command of issue 15, at N = 1000 and
+/// shorter): the resumed run has the uninterrupted run's events, hash, pressure and
+/// frames (every frame once, with the periodic cell).
+#[test]
+fn killed_box_runs_resume_to_the_uninterrupted_result() {
+    let args = [
+        "configs/box.toml",
+        "--set",
+        "particles.n=1000",
+        // An instant start: the kills land in the run, not in a compression.
+        "--set",
+        "init.kind=fcc",
+        "--set",
+        "run.equilibrate=10",
+        "--set",
+        "run.duration=20",
+        "--set",
+        "output.trajectory_every=1",
+        "--set",
+        "run.checkpoint_every=3",
+    ];
+    let outcome = |dir: &Path| {
+        let s = summary(dir);
+        let frames = std::fs::read_to_string(dir.join("trajectory.xyz")).unwrap();
+        assert_eq!(
+            frames.matches("Properties=").count(),
+            31,
+            "frames 0, 1, …, 30 τ"
+        );
+        assert!(frames.contains("Lattice=") && frames.contains("pbc=\"T T T\""));
+        (
+            s["final_state_hash"].as_str().unwrap().to_string(),
+            s["events"].as_u64().unwrap(),
+            format!("{} {}", s["pressure_z"], s["collision_rate"]),
+            text_hash(dir, "trajectory.xyz"),
+        )
+    };
+    kill_and_resume("box", &args, outcome, 5, 2);
+}
+
+/// The ball on its plate, chattering under the TC model for long enough to be killed:
+/// the resumed run has the same events, hash, trajectory and impact log.
+#[test]
+fn killed_ball_runs_resume_to_the_uninterrupted_result() {
+    let args = [
+        "--set",
+        "scene=ball",
+        "--set",
+        "plate.amplitude=0.0004",
+        "--set",
+        "forcing.frequency_hz=25",
+        "--set",
+        "run.equilibrate=20",
+        "--set",
+        "run.duration=100",
+        "--set",
+        "output.trajectory_every=0.5",
+        "--set",
+        "run.checkpoint_every=7",
+    ];
+    let outcome = |dir: &Path| {
+        let s = summary(dir);
+        assert_eq!(s["trajectory_frames"], 241, "frames 0, 0.5, …, 120 s");
+        (
+            s["final_state_hash"].as_str().unwrap().to_string(),
+            s["events"].as_u64().unwrap(),
+            s["impacts"].as_u64().unwrap(),
+            text_hash(dir, "trajectory.xyz"),
+            text_hash(dir, "impacts.csv"),
+        )
+    };
+    kill_and_resume("ball", &args, outcome, 4, 2);
 }
 
 #[test]
@@ -151,7 +242,7 @@ fn a_damaged_or_missing_checkpoint_is_refused_by_name() {
         String::from_utf8_lossy(&o.stderr).to_string()
     };
     assert!(resume(&dir).contains("holds no checkpoint"));
-    std::fs::write(checkpoint::path(&dir), b"PFCKPT01 truncated").unwrap();
+    std::fs::write(checkpoint::path(&dir), b"PFCKPT02 truncated").unwrap();
     let e = resume(&dir);
     assert!(e.contains("checkpoint.bin") && e.contains("hash"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -42,6 +42,14 @@ fn every_field_refuses_non_finite_and_mistyped_values_by_name() {
             toml::Value::Integer(_) => &["-1", "0.5", "nan", "\"many\"", "1e400"],
             toml::Value::Boolean(_) => &["3", "\"yes please\""],
             toml::Value::String(_) => &["3", "[1, 2]"],
+            toml::Value::Array(_) => &[
+                "[nan, 0, 0]",
+                "[0, inf, 0]",
+                "[1, 2]",
+                "[1, 2, 3, 4]",
+                "3",
+                "[\"up\", 0, 0]",
+            ],
             other => panic!("field {name} has an unexpected kind {other:?}"),
         };
         for b in bad {

@@ -22,7 +22,7 @@ fn start(eta: f64) -> (Vec<panflow::engine::State>, f64) {
         ],
     )
     .unwrap();
-    periodic_box::initial_state(&cfg).unwrap()
+    periodic_box::initial_state(&cfg, &panflow::io::progress::Progress::hidden()).unwrap()
 }
 
 fn compare(eta: f64) {
@@ -36,7 +36,7 @@ fn compare(eta: f64) {
             kind,
             ..EngineParams::default()
         };
-        let mut e = periodic_box::engine(law, states.clone(), l, params).unwrap();
+        let mut e = periodic_box::engine(law, states.clone(), l, params, 0.0).unwrap();
         e.enable_log();
         e.run_until(f64::INFINITY, 1000);
         e

@@ -38,12 +38,98 @@ fn min_on(f: impl Fn(f64) -> f64, t_end: f64) -> f64 {
     best
 }
 
+/// The gap from `x` to the next float in magnitude.
+fn ulp(x: f64) -> f64 {
+    x.abs().next_up() - x.abs()
+}
+
+/// A system of units for the tolerance-range tests: SI (the pan's σ = 11.5 mm, g =
+/// 9.81 m/s²) or reduced (σ = g = 1). Lengths scale with σ, times with √(σ/g).
+#[derive(Clone, Copy, Debug)]
+struct Units {
+    sigma: f64,
+    g: f64,
+}
+
+impl Units {
+    const SI: Units = Units { sigma: SIGMA, g: G };
+    const REDUCED: Units = Units { sigma: 1.0, g: 1.0 };
+    /// Factors from the SI pan's length, time and speed to these units.
+    fn length(&self) -> f64 {
+        self.sigma / SIGMA
+    }
+    fn time(&self) -> f64 {
+        (self.sigma / self.g).sqrt() / (SIGMA / G).sqrt()
+    }
+    fn speed(&self) -> f64 {
+        self.length() / self.time()
+    }
+}
+
+/// The two ends of `engine.root_tolerance`'s allowed range, in σ.
+const TOLERANCE_ENDS: [f64; 2] = [1e-15, 1e-3];
+
 fn vec3(range: f64) -> impl Strategy<Value = DVec3> {
     (-range..range, -range..range, -range..range).prop_map(|(x, y, z)| DVec3::new(x, y, z))
 }
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(400))]
+
+    /// The not-late bound over the whole allowed range of `engine.root_tolerance` (issue
+    /// 15), in SI and in reduced units, early in a run (where an ulp of the clock is far
+    /// below the old absolute step floor of 1e-15 s): a bottom contact is reported with the
+    /// gap at most `tol` and approaching, and *not late*: a time `L` before the report the
+    /// gap was still open, with `L` the round-off of the gap itself (in time: its ulps
+    /// over the approach speed) plus a few ulps of the clock and the search's step floor.
+    #[test]
+    fn bottom_contact_is_never_late_at_either_end_of_the_tolerance_range(
+        xy in (-0.1f64..0.1, -0.1f64..0.1),
+        height in 0.0f64..0.02,
+        vel in vec3(1.5),
+        f in 5.0f64..55.0,
+        alpha in 0.0f64..std::f64::consts::TAU,
+        t0 in prop_oneof![0.0f64..1e-3, 0.0f64..0.2, 0.0f64..10.0],
+        end in 0usize..2,
+        reduced in any::<bool>(),
+    ) {
+        let u = if reduced { Units::REDUCED } else { Units::SI };
+        let (sigma, g) = (u.sigma, u.g);
+        let t0 = t0 * u.time();
+        let omega = std::f64::consts::TAU * f / u.time();
+        let m = PanMotion::new(0.5 * sigma, 1.5f64.to_radians(), omega, alpha);
+        let half = 0.5 * sigma;
+        let tol = TOLERANCE_ENDS[end] * sigma;
+        let vel = vel * u.speed();
+        let ((n, _), (c, _)) = m.pose(t0);
+        let (x, y) = (xy.0 * u.length(), xy.1 * u.length());
+        let z_plane = c.z - (n.x * (x - c.x) + n.y * (y - c.y)) / n.z;
+        let r = DVec3::new(x, y, z_plane + half / n.z + height * u.length());
+        let gap = |tau: f64| {
+            let rt = DVec3::new(r.x + vel.x * tau, r.y + vel.y * tau, r.z + (vel.z - 0.5 * g * tau) * tau);
+            let vt = DVec3::new(vel.x, vel.y, vel.z - g * tau);
+            plane_gap(&m, rt, vt, t0 + tau, 1.0, half)
+        };
+        prop_assume!(gap(0.0).0 > tol);
+        let horizon = 0.05 * u.time();
+        let window = 0.25 / (f / u.time());
+        if let RootSearch::Root { t, .. } =
+            sphere_plane_time(&m, r, vel, g, t0, 1.0, half, horizon, window, tol)
+        {
+            let (v, d) = gap(t);
+            let roundoff = 8.0 * f64::EPSILON * (r.length() + sigma + d.abs() * (t0 + t));
+            prop_assert!(v <= tol && d < 0.0, "gap {v:e} > tol {tol:e} or rate {d:e} ≥ 0");
+            // `predict::root`'s floor is an ulp of the clock or of the search span.
+            let floor = f64::EPSILON * (t0 + t).max(horizon.min(window));
+            let late = roundoff / d.abs() + 4.0 * ulp(t0 + t) + floor;
+            let before = gap((t - late).max(0.0)).0;
+            prop_assert!(
+                before > -roundoff,
+                "late: the gap was {before:e} already {late:e} before the report at {t:e} \
+                 (gap there {v:e}, rate {d:e})"
+            );
+        }
+    }
 
     /// Pair contact: |dr + dv t| = d at the predicted t (to round-off), never closer
     /// before it; `None` only when the pair never comes within d.

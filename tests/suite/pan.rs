@@ -38,7 +38,13 @@ fn physical(e: &mut PanEngine) -> Vec<(f64, Processed)> {
 fn lazy_and_reference_engines_agree_in_the_pan() {
     let cfg = config(&[]);
     let pan = Pan::from_config(&cfg);
-    let (start, _) = pan.initial_state(&cfg, EngineParams::default()).unwrap();
+    let (start, _) = pan
+        .initial_state(
+            &cfg,
+            EngineParams::default(),
+            &panflow::io::progress::Progress::hidden(),
+        )
+        .unwrap();
     // Start from a moving bed: let it fall and hit the moving bottom first.
     let mut warm = pan
         .engine(&cfg, pan.motion, start, EngineParams::default(), 0.0)
@@ -114,7 +120,13 @@ fn energy_is_conserved_without_dissipation_in_a_pan_at_rest() {
         "particles.n=600",
     ]);
     let pan = Pan::from_config(&cfg);
-    let (start, _) = pan.initial_state(&cfg, EngineParams::default()).unwrap();
+    let (start, _) = pan
+        .initial_state(
+            &cfg,
+            EngineParams::default(),
+            &panflow::io::progress::Progress::hidden(),
+        )
+        .unwrap();
     let mut e = pan
         .engine(&cfg, pan.motion, start, EngineParams::default(), 0.0)
         .unwrap();

@@ -60,10 +60,30 @@ fn zero_phase_at_27_hz_flows_outward() {
 /// side wall, the regime where hard spheres used to stop the clock (a sphere at rest on a
 /// wall). The full 2 s + 1 s run must finish with the bed at rest (mean centre height
 /// about H/2) and no roll: |ω_r| below the classifier's floor (`analysis::state`).
-/// About 100 s of CPU: the resting bed costs about 4·10⁷ events per simulated second.
+/// About 220 s of CPU: the resting bed costs about 4·10⁷ events per simulated second.
+/// The default suite runs the short version below; `.ci/run` runs this one.
 #[test]
+#[ignore = "long (about 4 min): cargo test --profile ci --test suite -- --ignored"]
 fn five_hertz_is_a_heap() {
-    let s = run("heap", &["forcing.frequency_hz=5"]);
+    five_hertz_heap(&["forcing.frequency_hz=5"]);
+}
+
+/// The same checks on 0.3 s + 0.2 s (about 20 s): the bed has settled onto the bottom
+/// and shows no roll. It cannot tell a heap that starts to flow after a second (the long
+/// run does), but it fails on everything else the long run fails on: a bed that does not
+/// settle, a runaway, an escape, an overlap, a wrong label. Measured on this sitting's
+/// binary: ω_r = 0.256 ± 0.040 rad/s (floor 0.35), mean height 0.477 H.
+#[test]
+fn five_hertz_settles_into_a_heap() {
+    five_hertz_heap(&[
+        "forcing.frequency_hz=5",
+        "run.equilibrate=0.3",
+        "run.duration=0.2",
+    ]);
+}
+
+fn five_hertz_heap(sets: &[&str]) {
+    let s = run(&format!("heap-{}", sets.len()), sets);
     let (wr, er) = mean_err(&s, "omega_r");
     let rise = s["bed_height_mean_over_sigma"].as_f64().unwrap()
         / s["layer_depth_over_sigma"].as_f64().unwrap();

@@ -1,6 +1,6 @@
 //! Rough spheres and inelastic cooling (issue 2).
 
-mod common;
+use crate::common;
 use common::{f, run_box};
 use panflow::analysis::eos::haff_temperature;
 use panflow::collide::restitution::Constant;
@@ -50,13 +50,15 @@ fn homogeneous_cooling_follows_haff_in_collision_count() {
         ],
     )
     .unwrap();
-    let (states, l) = periodic_box::initial_state(&cfg).unwrap();
+    let (states, l) =
+        periodic_box::initial_state(&cfg, &panflow::io::progress::Progress::hidden()).unwrap();
     let e = 0.9;
     let law = Smooth {
         sigma: 1.0,
         restitution: Constant(e),
     };
-    let mut eng = periodic_box::engine(law, states.clone(), l, EngineParams::default()).unwrap();
+    let mut eng =
+        periodic_box::engine(law, states.clone(), l, EngineParams::default(), 0.0).unwrap();
     let n = states.len() as f64;
     let (t0, _) = temperatures(&eng);
     let mut worst: f64 = 0.0;
@@ -101,7 +103,8 @@ fn tc_model_makes_repeat_contacts_conserve_energy() {
         ],
     )
     .unwrap();
-    let (states, l) = periodic_box::initial_state(&cfg).unwrap();
+    let (states, l) =
+        periodic_box::initial_state(&cfg, &panflow::io::progress::Progress::hidden()).unwrap();
     let law = Rough {
         sigma: 1.0,
         restitution: Constant(0.5),
@@ -115,7 +118,7 @@ fn tc_model_makes_repeat_contacts_conserve_energy() {
             contact_duration,
             ..EngineParams::default()
         };
-        let mut eng = periodic_box::engine(law, states.clone(), l, params).unwrap();
+        let mut eng = periodic_box::engine(law, states.clone(), l, params, 0.0).unwrap();
         // 20 contacts per particle on average: every sphere has touched one (the chance
         // that one has not is about N e^{−20}).
         let run_pairs = |eng: &mut panflow::engine::Engine<_, _, _>, pairs: u64| {

@@ -7,7 +7,6 @@ use glam::DVec3;
 use panflow::collide::restitution::Constant;
 use panflow::config::Config;
 use panflow::engine::{EngineParams, Smooth, State, Stop};
-use panflow::observe::flow::escapes;
 use panflow::predict::motion::WallMotion;
 use panflow::scene::pan::{Pan, PanEngine};
 use panflow::scene::periodic_box;
@@ -102,7 +101,7 @@ fn run_checked(name: &str, pan: &Pan, e: &mut PanEngine, t_end: f64) -> u64 {
         e.check_invariants(TOL)
             .unwrap_or_else(|m| panic!("{name}: {m}"));
         assert!(e.fault(TOL).is_none(), "{name}: {:?}", e.fault(TOL));
-        let out = escapes(pan, &e.states_at(t), t, TOL * pan.sigma);
+        let out = pan.escapes(&e.states_at(t), t, TOL * pan.sigma);
         assert!(out.is_empty(), "{name}: escaped at t = {t}: {out:?}");
     }
     e.counters().events
@@ -212,7 +211,7 @@ fn ring(tc_time: f64) -> (Stop, String) {
         contact_duration: tc_time,
         ..Default::default()
     };
-    let mut e = periodic_box::engine(law, states, length, params).unwrap();
+    let mut e = periodic_box::engine(law, states, length, params, 0.0).unwrap();
     let stop = e.run_until(1e3, 100_000_000);
     let report = if stop == Stop::Runaway {
         e.runaway_report()

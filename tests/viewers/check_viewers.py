@@ -1,10 +1,13 @@
 """Open panflow's trajectories and maps in OVITO's and VTK's Python modules (issue 7).
 
-usage: check_viewers.py DIR_XYZ DIR_VTK DIR_LAMMPS
+usage: check_viewers.py DIR_XYZ DIR_VTK DIR_LAMMPS [DIR_BOX_XYZ DIR_BOX_LAMMPS DIR_BALL]
 Each DIR is a run folder written with output.trajectory_format = xyz, vtk, lammps
-(the first and second with run.field_snapshots and run.bottom_map on). Fails unless
-every frame opens and every property is recognised under its viewer's own name.
+(the first and second with run.field_snapshots and run.bottom_map on); the optional
+three are the periodic box's trajectories (xyz, lammps) and the ball's (issue 15: every
+scene writes trajectories). Fails unless every frame opens and every property is
+recognised under its viewer's own name, and the box's frames carry its periodic cube.
 """
+import json
 import math
 import sys
 import xml.etree.ElementTree as ET
@@ -15,6 +18,7 @@ from vtk.util.numpy_support import vtk_to_numpy
 from ovito.io import import_file
 
 xyz_dir, vtk_dir, lammps_dir = map(Path, sys.argv[1:4])
+other_scenes = list(map(Path, sys.argv[4:7]))
 failures = []
 
 
@@ -47,6 +51,22 @@ for path, wanted in [
     check(t is not None, f"OVITO reads the time of {path.name}'s frames: {t}")
     n = data.particles.count
     check(n > 0 and all(r > 0 for r in data.particles["Radius"][:]), f"{n} particles with radii in {path.name}")
+
+# The other scenes: the box's cube is OVITO's periodic simulation cell.
+for d in other_scenes:
+    path = d / ("trajectory.lammpstrj" if (d / "trajectory.lammpstrj").exists() else "trajectory.xyz")
+    pipeline = import_file(str(path))
+    frames = pipeline.source.num_frames
+    data = pipeline.compute(frames - 1)
+    summary = json.loads((d / "summary.json").read_text())
+    check(frames == summary["trajectory_frames"] and frames > 1,
+          f"OVITO opens the {summary['scene']} scene's {path.name}: {frames} frames")
+    if summary["scene"] == "box":
+        L = summary["box_length"]
+        diag = [data.cell[k][k] for k in range(3)]
+        check(tuple(data.cell.pbc) == (True, True, True) and all(abs(x - L) < 1e-9 * L for x in diag),
+              f"{d.name}/{path.name}: periodic cell {diag}, pbc {tuple(data.cell.pbc)}, box {L}")
+    check(data.particles.count == summary["n"], f"{d.name}: {data.particles.count} particles")
 
 # VTK: the .pvd index, every .vtp frame, its point arrays; the maps as ImageData.
 pvd = vtk_dir / "trajectory.pvd"

@@ -5,7 +5,7 @@
 # modules cannot be installed (no network to PyPI); fails when a check fails.
 #   usage: tests/viewers/run.sh [BINARY]   (from the repository root)
 set -euo pipefail
-bin=${1:-target/release/panflow}
+bin=${1:-target/ci/panflow}
 work=target/viewers
 venv=target/viewer-venv
 mkdir -p "$work"
@@ -21,7 +21,19 @@ for f in xyz vtk lammps; do
     --set output.trajectory_every=0.02 --set output.trajectory_format=$f \
     --set run.field_snapshots=50 --set run.bottom_map=true --out "$work/$f" >/dev/null
 done
-"$venv/bin/python" tests/viewers/check_viewers.py "$work/xyz" "$work/vtk" "$work/lammps"
+# Every scene writes trajectories (issue 15): the periodic box in both single-file
+# formats, the ball.
+for f in xyz lammps; do
+  rm -rf "$work/box-$f"
+  "$bin" run configs/box.toml --set particles.n=500 --set run.equilibrate=2 --set run.duration=3 \
+    --set output.trajectory_every=1 --set run.checkpoint_every=2 \
+    --set output.trajectory_format=$f --out "$work/box-$f" >/dev/null
+done
+rm -rf "$work/ball"
+"$bin" run --set scene=ball --set run.equilibrate=0.5 --set run.duration=0.5 \
+  --set output.trajectory_every=0.01 --out "$work/ball" >/dev/null
+"$venv/bin/python" tests/viewers/check_viewers.py "$work/xyz" "$work/vtk" "$work/lammps" \
+  "$work/box-xyz" "$work/box-lammps" "$work/ball"
 # A state written by OVITO starts a panflow run.
 "$bin" run --set particles.n=300 --set run.equilibrate=0.01 --set run.duration=0.01 \
   --set init.kind=file --set init.file=\"$work/xyz/ovito_export.xyz\" --out "$work/from-ovito" >/dev/null

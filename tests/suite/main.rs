@@ -1,0 +1,16 @@
+//! The integration tests, one crate: each file is a module, so the suite links once
+//! (each of the former 11 test binaries linked the whole engine on its own). Long physics
+//! runs beyond the default suite run with `PANFLOW_LONG=1` (`.ci/run` sets it).
+
+mod ball;
+mod box_equation_of_state;
+mod checkpoint;
+mod common;
+mod config_input;
+mod engine_equivalence;
+mod kernels_proptest;
+mod pan;
+mod pan_states;
+mod rough_and_cooling;
+mod stress;
+mod sweep;
