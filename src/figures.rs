@@ -16,8 +16,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::analysis::fit::fit_sine;
+use crate::analysis::phase_row::PhaseRow;
 use crate::analysis::state::FlowState;
-use crate::sweep::PhaseRow;
 
 static FONT: Once = Once::new();
 

@@ -95,11 +95,7 @@ pub fn fit_sine(points: &[(f64, f64, f64)]) -> Result<SineFit> {
     })
 }
 
-/// Difference of two phases in degrees, folded into (−180, 180].
-pub fn phase_difference(a_deg: f64, b_deg: f64) -> f64 {
-    let d = (a_deg - b_deg).rem_euclid(360.0);
-    if d > 180.0 { d - 360.0 } else { d }
-}
+pub use crate::observe::angle::phase_difference;
 
 #[cfg(test)]
 mod tests {

@@ -3,4 +3,5 @@
 pub mod eos;
 pub mod fit;
 pub mod phase;
+pub mod phase_row;
 pub mod state;

@@ -6,8 +6,8 @@
 use serde_json::{Value, json};
 
 use super::fit::{SineFit, fit_sine, phase_difference};
+use super::phase_row::PhaseRow;
 use super::state::FlowState;
-use crate::sweep::PhaseRow;
 
 /// Fits at one frequency.
 #[derive(Clone, Copy, Debug)]

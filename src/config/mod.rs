@@ -431,6 +431,20 @@ impl Config {
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("config serialises")
     }
+
+    /// What the engine is told of this config besides the physics.
+    pub fn engine_params(&self) -> crate::engine::EngineParams {
+        crate::engine::EngineParams {
+            kind: self.engine.kind,
+            queue: crate::engine::QueueParams {
+                n_buckets: self.engine.n_buckets,
+                bucket_width: self.engine.bucket_width,
+                events_per_bucket: self.engine.events_per_bucket,
+            },
+            shell: self.engine.shell,
+            contact_duration: self.collisions.tc_time,
+        }
+    }
 }
 
 /// `a.b.c=value`: the value is read as TOML (numbers, booleans, quoted strings), and as

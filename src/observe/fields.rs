@@ -236,7 +236,7 @@ impl BottomMap {
             .blocks
             .iter()
             .map(|b| {
-                let d = crate::analysis::fit::phase_difference(b.y.atan2(b.x).to_degrees(), mean);
+                let d = super::angle::phase_difference(b.y.atan2(b.x).to_degrees(), mean);
                 d * d
             })
             .sum::<f64>()
@@ -257,7 +257,7 @@ impl BottomMap {
 
     /// Eq. 11 in the rotating frame: θ₀ − ωt = −α − 90°, folded into (−180, 180].
     pub fn theta0_eq11_deg(&self) -> f64 {
-        crate::analysis::fit::phase_difference(-self.alpha_deg - 90.0, 0.0)
+        super::angle::phase_difference(-self.alpha_deg - 90.0, 0.0)
     }
 
     /// Strength of the first harmonic relative to the total: 0 for a uniform ring, 1 for

@@ -1,5 +1,6 @@
 //! Observers: quantities sampled from the engine on a fixed clock, without perturbing it.
 
+pub mod angle;
 pub mod blocks;
 pub mod fields;
 pub mod flow;

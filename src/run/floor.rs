@@ -106,7 +106,7 @@ fn plate_scene(cfg: &Config) -> PlateScene {
     PlateScene {
         plate: Plate::from_config(cfg),
         cfg: cfg.clone(),
-        params: super::engine_params(cfg),
+        params: cfg.engine_params(),
     }
 }
 

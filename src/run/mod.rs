@@ -13,7 +13,7 @@ use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
 use crate::config::{Config, SceneKind};
-use crate::engine::{Engine, EngineParams, PairLaw, QueueParams};
+use crate::engine::{Engine, PairLaw};
 use crate::io::progress::Progress;
 use crate::io::trajectory::FrameCell;
 use crate::io::{hash::state_hash, resources, xyz};
@@ -68,19 +68,6 @@ pub(crate) fn check_invariants<
         e.counters().events,
         e.time()
     )
-}
-
-pub fn engine_params(cfg: &Config) -> EngineParams {
-    EngineParams {
-        kind: cfg.engine.kind,
-        queue: QueueParams {
-            n_buckets: cfg.engine.n_buckets,
-            bucket_width: cfg.engine.bucket_width,
-            events_per_bucket: cfg.engine.events_per_bucket,
-        },
-        shell: cfg.engine.shell,
-        contact_duration: cfg.collisions.tc_time,
-    }
 }
 
 /// Run the configured scene and write `summary.json` and the final state into `out`.

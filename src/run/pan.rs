@@ -61,7 +61,7 @@ impl PanRun {
         PanRun {
             pan: Pan::from_config(cfg),
             cfg: cfg.clone(),
-            params: super::engine_params(cfg),
+            params: cfg.engine_params(),
         }
     }
 

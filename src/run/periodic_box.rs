@@ -104,7 +104,7 @@ fn box_with<P: PairLaw>(
     let run = BoxRun {
         law,
         length,
-        params: super::engine_params(cfg),
+        params: cfg.engine_params(),
         start: cfg.run.start_time,
         equilibrate: cfg.run.equilibrate,
         duration: cfg.run.duration,

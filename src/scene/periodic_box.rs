@@ -60,7 +60,7 @@ pub fn initial_state(
                 l,
                 SIGMA,
                 cfg.init.compress_rate,
-                crate::run::engine_params(cfg),
+                cfg.engine_params(),
                 &mut r,
                 progress,
             )?;

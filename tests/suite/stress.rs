@@ -86,7 +86,7 @@ fn pan_engine(states: Vec<State>, at_rest: bool) -> (Pan, PanEngine) {
     if at_rest {
         pan.motion = pan.at_rest();
     }
-    let params = panflow::run::engine_params(&cfg);
+    let params = cfg.engine_params();
     let e = pan.engine(&cfg, pan.motion, states, params, 0.0).unwrap();
     (pan, e)
 }
