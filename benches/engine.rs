@@ -25,7 +25,8 @@ fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
 
 fn events<P: PairLaw>(law: P, states: &[State], l: f64, count: u64) -> u64 {
     let mut e =
-        periodic_box::engine(law, states.to_vec(), l, EngineParams::default(), 0.0).unwrap();
+        periodic_box::engine::<_, ()>(law, states.to_vec(), l, EngineParams::default(), 0.0)
+            .unwrap();
     e.run_until(f64::INFINITY, count);
     e.counters().pair
 }

@@ -8,7 +8,7 @@
 use std::f64::consts::PI;
 
 use panflow::collide::restitution::{Constant, RestitutionLaw};
-use panflow::engine::Walls;
+use panflow::engine::WallLog;
 use panflow::scene::ball::{self, Ball};
 
 const G: f64 = 9.81;
@@ -29,12 +29,12 @@ fn ball(gamma: f64, height: f64, phase: f64, tol: f64) -> Ball {
 
 /// The engine's first impact and its mean root-search iterations.
 fn engine_impact(b: &Ball) -> (f64, f64) {
-    let mut e = ball::engine(b).unwrap();
-    e.enable_wall_log();
+    let mut e: ball::BallEngine<WallLog> = ball::engine(b).unwrap();
+    e.observer_mut().enable();
     loop {
         e.run_until(f64::INFINITY, 1);
-        if let Some(w) = e.drain_wall_log().first() {
-            return (w.time, e.walls.mean_iterations());
+        if let Some(w) = e.observer_mut().drain().first() {
+            return (w.time, e.tallies().walls.mean_iterations());
         }
     }
 }

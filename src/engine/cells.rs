@@ -222,6 +222,12 @@ impl CellGrid {
     /// The 27 cells' member rows, with each cell's image shift and code.
     #[inline(always)]
     fn for_each_neighbour_row(&self, c: u32, mut f: impl FnMut(&[Member], DVec3, u8)) {
+        self.for_each_neighbour_row_of(c, |_, row, shift, code| f(row, shift, code));
+    }
+
+    /// The same with each cell's index: `f(cell, row, shift, code)`.
+    #[inline(always)]
+    pub fn for_each_neighbour_row_of(&self, c: u32, mut f: impl FnMut(u32, &[Member], DVec3, u8)) {
         let k = self.coords(c);
         let nx = self.dims[0];
         let nxy = nx * self.dims[1];
@@ -240,7 +246,8 @@ impl CellGrid {
                     }
                     let shift = DVec3::new(x.shift, y.shift, z.shift);
                     let code = ((x.image + 1) + 3 * (y.image + 1) + 9 * (z.image + 1)) as u8;
-                    f(self.members(row + x.index), shift, code);
+                    let cell = row + x.index;
+                    f(cell, self.members(cell), shift, code);
                 }
             }
         }

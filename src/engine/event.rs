@@ -97,7 +97,7 @@ impl Event {
 }
 
 /// What an event did, as recorded in an event log.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 pub enum Processed {
     Pair(ParticleId, ParticleId),
     Shell(ParticleId),
@@ -106,7 +106,7 @@ pub enum Processed {
     Stale(ParticleId),
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LogEntry {
     pub time: f64,
     pub what: Processed,

@@ -3,6 +3,7 @@
 use glam::DVec3;
 
 use super::particles::Particle;
+use super::tallies::WallTally;
 
 /// Wall number of a *re-check*: the root search ran out of iterations and proved only that
 /// no contact comes before this time; the particle is re-predicted from there.
@@ -30,13 +31,14 @@ pub struct WallEvent {
 pub trait Walls: Send + Sync {
     /// Offset to the earliest wall event of `p` (state at `now`) within `horizon`, with the
     /// wall's number (or [`RECHECK`]). `shell` is the box the centre stays in until
-    /// `horizon`, so walls it cannot reach are skipped.
+    /// `horizon`, so walls it cannot reach are skipped. Root searches count into `tally`.
     fn predict(
         &self,
         p: &Particle,
         shell: (DVec3, DVec3),
         now: f64,
         horizon: f64,
+        tally: &mut WallTally,
     ) -> Option<(f64, u8)>;
     /// Resolve a wall event; `None` when nothing happened (a re-check, or the particle
     /// turned out not to be approaching). `recent`: the particle's previous contact lies
@@ -57,21 +59,9 @@ pub trait Walls: Send + Sync {
     fn in_tc_model(&self, _wall: u8) -> bool {
         true
     }
-    /// Mean root-search iterations per prediction so far (0 for walls without search).
-    fn mean_iterations(&self) -> f64 {
-        0.0
-    }
-    /// The running tallies of the wall set (root searches, hits per wall), which an
-    /// engine [`Snapshot`](super::Snapshot) keeps so that a rebuilt engine counts on.
-    fn tallies(&self) -> Vec<u64> {
-        Vec::new()
-    }
-    /// Continue counting from `tallies` (what [`Walls::tallies`] returned).
-    fn restore_tallies(&self, _tallies: &[u64]) {}
-    /// Resolved collisions per wall, by the wall's name (the summary's
-    /// `wall_collisions_by_kind`).
-    fn hits_by_wall(&self) -> Vec<(&'static str, u64)> {
-        Vec::new()
+    /// The walls' names by number (`summary.json`'s `wall_collisions_by_kind`).
+    fn names(&self) -> &'static [&'static str] {
+        &[]
     }
 }
 
@@ -87,6 +77,7 @@ impl Walls for NoWalls {
         _shell: (DVec3, DVec3),
         _now: f64,
         _horizon: f64,
+        _tally: &mut WallTally,
     ) -> Option<(f64, u8)> {
         None
     }

@@ -1,11 +1,13 @@
 //! Temperatures, collision virial pressure and collision rate of a box of spheres.
 
 use crate::collide::walton::INERTIA_SHAPE;
-use crate::engine::{Engine, FreeFlight, PairLaw, Walls};
+use crate::engine::{Engine, EventQueue, FreeFlight, Observer, PairLaw, Virial, Walls};
 
 /// Translational `kT = m Σ v² / (3(N−1))` (total momentum is conserved and zero, so
 /// `3(N−1)` degrees of freedom) and rotational `kT_rot = I Σ ω² / (3N)`, for unit mass.
-pub fn temperatures<F: FreeFlight, P: PairLaw, W: Walls>(e: &Engine<F, P, W>) -> (f64, f64) {
+pub fn temperatures<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue>(
+    e: &Engine<F, P, W, O, Q>,
+) -> (f64, f64) {
     let n = e.len() as f64;
     let (tr, _) = e.kinetic_energy();
     let kt = 2.0 * tr / (3.0 * (n - 1.0).max(1.0));
@@ -31,10 +33,12 @@ pub struct Mark {
 }
 
 impl Mark {
-    pub fn take<F: FreeFlight, P: PairLaw, W: Walls>(e: &Engine<F, P, W>) -> Mark {
+    pub fn take<F: FreeFlight, P: PairLaw, W: Walls, Q: EventQueue>(
+        e: &Engine<F, P, W, Virial, Q>,
+    ) -> Mark {
         Mark {
             time: e.time(),
-            virial: e.virial(),
+            virial: e.observer().sum,
             pair: e.counters().pair,
         }
     }

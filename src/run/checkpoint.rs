@@ -14,7 +14,7 @@ use serde::de::DeserializeOwned;
 use crate::io::hash::{FNV_START, fnv1a};
 
 /// Format tag; bump the digits when the body's layout changes.
-const MAGIC: &[u8; 8] = b"PFCKPT02";
+const MAGIC: &[u8; 8] = b"PFCKPT03";
 
 /// The checkpoint of a run folder.
 pub fn path(dir: &Path) -> PathBuf {

@@ -24,14 +24,18 @@ use serde_json::Value;
 
 use super::{checkpoint, common_summary, write_final_state};
 use crate::config::{Config, Invariants};
-use crate::engine::{Engine, FreeFlight, PairLaw, Snapshot, State, Stop, Walls};
+use crate::engine::{Engine, FreeFlight, Observer, PairLaw, Snapshot, State, Stop, Walls};
 use crate::io::progress::Progress;
 use crate::io::resources;
 use crate::io::trajectory::{FrameCell, Mark, Trajectory};
 
 /// The engine a protocol drives.
-pub(crate) type EngineOf<R> =
-    Engine<<R as Protocol>::Flight, <R as Protocol>::Law, <R as Protocol>::Walls>;
+pub(crate) type EngineOf<R> = Engine<
+    <R as Protocol>::Flight,
+    <R as Protocol>::Law,
+    <R as Protocol>::Walls,
+    <R as Protocol>::Observer,
+>;
 
 /// A time at which the protocol looks at the system, and the phase it belongs to (shown
 /// on the progress line).
@@ -46,6 +50,8 @@ pub(crate) trait Protocol {
     type Flight: FreeFlight;
     type Law: PairLaw;
     type Walls: Walls;
+    /// What the engine reports to as it runs (a wall log, the virial).
+    type Observer: Observer;
     /// What the run has seen so far (serialised into checkpoints).
     type State: Clone + Serialize + DeserializeOwned;
     /// The scene's name (`summary.json`'s `scene`).
@@ -121,11 +127,12 @@ impl Clocks {
 /// can read it before it knows the scene), the driver's clocks, the protocol's state and
 /// the engine's snapshot.
 #[derive(Serialize, Deserialize)]
-struct Checkpoint<S> {
+#[serde(bound = "S: Serialize + DeserializeOwned, O: Observer")]
+struct Checkpoint<S, O: Observer> {
     config: Config,
     clocks: Clocks,
     state: S,
-    engine: Snapshot,
+    engine: Snapshot<O>,
 }
 
 /// The config of the checkpoint in `dir` (to choose the scene that resumes it).
@@ -142,16 +149,16 @@ pub(crate) fn resume<R: Protocol>(
     dir: &Path,
     progress: &Progress,
 ) -> Result<Value> {
-    let ck: Checkpoint<R::State> = checkpoint::read(dir)?;
+    let ck: Checkpoint<R::State, R::Observer> = checkpoint::read(dir)?;
     let e = rebuilt(r, &ck.engine)?;
     drive(cfg, r, e, ck.state, ck.clocks, dir, progress)
 }
 
 /// An engine built afresh from a snapshot, with its tallies: the same engine whether the
 /// snapshot was just taken or read back from a file.
-fn rebuilt<R: Protocol>(r: &R, snap: &Snapshot) -> Result<EngineOf<R>> {
+fn rebuilt<R: Protocol>(r: &R, snap: &Snapshot<R::Observer>) -> Result<EngineOf<R>> {
     let mut e = r.engine(snap.states.clone(), snap.time)?;
-    e.restore(snap).map_err(anyhow::Error::msg)?;
+    e.restore(snap)?;
     Ok(e)
 }
 

@@ -11,7 +11,7 @@ use serde_json::{Value, json};
 
 use super::driver::{self, Clocks, EngineOf, Protocol, Tick};
 use crate::config::Config;
-use crate::engine::{Elastic, Engine, EngineParams, Gravity, PairLaw, Smooth, State};
+use crate::engine::{Elastic, Engine, EngineParams, Gravity, PairLaw, Smooth, State, WallLog};
 use crate::io::append::Appender;
 use crate::io::progress::Progress;
 use crate::io::trajectory::FrameCell;
@@ -33,7 +33,11 @@ trait Floor {
     const SCENE: &'static str;
     /// Whether each impact goes to `impacts.csv` (one ball: a few lines per period).
     const IMPACT_LOG: bool;
-    fn engine(&self, states: Vec<State>, t: f64) -> Result<Engine<Gravity, Self::Law, PlateWalls>>;
+    fn engine(
+        &self,
+        states: Vec<State>,
+        t: f64,
+    ) -> Result<Engine<Gravity, Self::Law, PlateWalls, WallLog>>;
     fn plate(&self) -> PlateMotion;
     fn sigma(&self) -> f64;
     fn cell(&self) -> FrameCell;
@@ -43,7 +47,7 @@ impl Floor for Ball {
     type Law = Smooth<Elastic>;
     const SCENE: &'static str = "ball";
     const IMPACT_LOG: bool = true;
-    fn engine(&self, states: Vec<State>, t: f64) -> Result<ball::BallEngine> {
+    fn engine(&self, states: Vec<State>, t: f64) -> Result<ball::BallEngine<WallLog>> {
         ball::engine_from(self, states, t)
     }
     fn plate(&self) -> PlateMotion {
@@ -68,7 +72,11 @@ impl Floor for PlateScene {
     type Law = PanLaw;
     const SCENE: &'static str = "plate";
     const IMPACT_LOG: bool = false;
-    fn engine(&self, states: Vec<State>, t: f64) -> Result<Engine<Gravity, PanLaw, PlateWalls>> {
+    fn engine(
+        &self,
+        states: Vec<State>,
+        t: f64,
+    ) -> Result<Engine<Gravity, PanLaw, PlateWalls, WallLog>> {
         self.plate.engine(&self.cfg, states, self.params, t)
     }
     fn plate(&self) -> PlateMotion {
@@ -134,7 +142,7 @@ fn start<S: Floor>(
     out: &Path,
     progress: &Progress,
 ) -> Result<Value> {
-    e.enable_wall_log();
+    e.observer_mut().enable();
     if S::IMPACT_LOG {
         std::fs::write(out.join(IMPACTS_FILE), IMPACTS_HEADER)?;
     }
@@ -226,6 +234,7 @@ impl<S: Floor> Protocol for FloorRun<S> {
     type Flight = Gravity;
     type Law = S::Law;
     type Walls = PlateWalls;
+    type Observer = WallLog;
     type State = FloorState;
     const SCENE: &'static str = S::SCENE;
     const OVERLAP_TOLERANCE: f64 = super::pan::OVERLAP_TOLERANCE;
@@ -267,7 +276,7 @@ impl<S: Floor> Protocol for FloorRun<S> {
             s.heights.0 += states.iter().map(|s| s.pos.z - z).sum::<f64>() / states.len() as f64;
             s.heights.1 += 1;
         }
-        let hits = e.drain_wall_log();
+        let hits = e.observer_mut().drain();
         s.impacts += hits.len() as u64;
         if averaging {
             s.impacts_averaged += hits.len() as u64;

@@ -13,7 +13,7 @@ use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
 use crate::config::{Config, SceneKind};
-use crate::engine::{Engine, PairLaw};
+use crate::engine::{Engine, EventQueue, FreeFlight, Observer, PairLaw, Walls};
 use crate::io::progress::Progress;
 use crate::io::trajectory::FrameCell;
 use crate::io::{hash::state_hash, resources, xyz};
@@ -25,8 +25,8 @@ pub struct RunOutput {
 }
 
 /// `run_until` for the run protocols: a runaway fails the run with its diagnosis.
-pub(crate) fn advance<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine::Walls>(
-    e: &mut Engine<F, P, W>,
+pub(crate) fn advance<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue>(
+    e: &mut Engine<F, P, W, O, Q>,
     t: f64,
     budget: u64,
 ) -> Result<crate::engine::Stop> {
@@ -39,20 +39,16 @@ pub(crate) fn advance<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine
 /// Between stretches of a run: the loop's cheap invariants and, with `run.invariants =
 /// "full"`, the engine's full check. A violation writes the state beside the outputs
 /// (`violation_state.xyz`, for a bug report) and stops the run, naming what broke.
-pub(crate) fn check_invariants<
-    F: crate::engine::FreeFlight,
-    P: PairLaw,
-    W: crate::engine::Walls,
->(
-    e: &Engine<F, P, W>,
+pub(crate) fn check_invariants<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue>(
+    e: &Engine<F, P, W, O, Q>,
     cfg: &Config,
     overlap_tol: f64,
     radius: f64,
     out: &Path,
 ) -> Result<()> {
-    let mut problem = e.fault(overlap_tol);
+    let mut problem = e.fault(overlap_tol).map(|f| f.to_string());
     if problem.is_none() && cfg.run.invariants == crate::config::Invariants::Full {
-        problem = e.check_invariants(overlap_tol).err();
+        problem = e.check_invariants(overlap_tol).err().map(|f| f.to_string());
     }
     let Some(msg) = problem else {
         return Ok(());
@@ -160,8 +156,8 @@ pub fn fail_on_overlap(
 
 /// Bring every particle to the end time, write `final_state.xyz` (full precision) and
 /// return the state hash, the file and the deepest overlap seen (in contact diameters).
-pub fn write_final_state<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine::Walls>(
-    e: &mut Engine<F, P, W>,
+pub fn write_final_state<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue>(
+    e: &mut Engine<F, P, W, O, Q>,
     out: &Path,
     cell: FrameCell,
 ) -> Result<(String, PathBuf, f64)> {
@@ -177,9 +173,9 @@ pub fn write_final_state<F: crate::engine::FreeFlight, P: PairLaw, W: crate::eng
 /// The fields every scene's summary carries: what ran, how many events of which kind,
 /// how fast, how deep the worst overlap, and the final state.
 #[allow(clippy::too_many_arguments)]
-pub fn common_summary<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine::Walls>(
+pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue>(
     scene: &str,
-    e: &Engine<F, P, W>,
+    e: &Engine<F, P, W, O, Q>,
     wall: f64,
     cpu: f64,
     hash: &str,
@@ -200,10 +196,10 @@ pub fn common_summary<F: crate::engine::FreeFlight, P: PairLaw, W: crate::engine
         "shell_rebuilds": c.shell,
         "stale_pops": c.stale,
         "stale_fallbacks": c.stale_fallbacks,
-        "wall_collisions_by_kind": e.walls.hits_by_wall().into_iter()
+        "wall_collisions_by_kind": e.walls.names().iter().zip(e.tallies().walls.hits)
             .map(|(k, v)| (k.to_string(), Value::from(v)))
             .collect::<serde_json::Map<_, _>>(),
-        "wall_root_iterations_mean": e.walls.mean_iterations(),
+        "wall_root_iterations_mean": e.tallies().walls.mean_iterations(),
         "wall_seconds": wall,
         "cpu_seconds": cpu,
         "collisions_per_cpu_second": c.collisions() as f64 / cpu,

@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use super::driver::{self, Clocks, EngineOf, Protocol, Tick};
 use crate::analysis::state::{classify, tangential};
 use crate::config::Config;
-use crate::engine::{EngineParams, Gravity, State};
+use crate::engine::{EngineParams, Gravity, State, WallLog};
 use crate::io::progress::Progress;
 use crate::io::trajectory::FrameCell;
 use crate::observe::BlockStats;
@@ -95,6 +95,7 @@ impl Protocol for PanRun {
     type Flight = Gravity;
     type Law = PanLaw;
     type Walls = PanWalls;
+    type Observer = WallLog;
     type State = PanState;
     const SCENE: &'static str = "pan";
     const OVERLAP_TOLERANCE: f64 = OVERLAP_TOLERANCE;
@@ -147,7 +148,7 @@ impl Protocol for PanRun {
                 s.field = (cfg.run.field_snapshots > 0)
                     .then(|| VelocityField::new(pan.sigma, reach, 3.0 * pan.depth));
                 s.map = cfg.run.bottom_map.then(|| {
-                    e.enable_wall_log();
+                    e.observer_mut().enable();
                     BottomMap::new(pan.sigma, reach, pan.motion.omega, cfg.forcing.alpha_deg)
                 });
             }
@@ -162,7 +163,7 @@ impl Protocol for PanRun {
             f.add(&states, pan.motion.point(t).0, pan.motion.normal(t).0);
         }
         if let Some(m) = s.map.as_mut() {
-            for w in e.drain_wall_log() {
+            for w in e.observer_mut().drain() {
                 if w.hit.wall == BOTTOM {
                     m.add(
                         w.time,

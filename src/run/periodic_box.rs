@@ -13,7 +13,9 @@ use crate::analysis::eos;
 use crate::collide::Tangential;
 use crate::collide::restitution::Constant;
 use crate::config::{CollisionModel, Config};
-use crate::engine::{Elastic, EngineParams, NoWalls, PairLaw, Rough, Smooth, State, Straight};
+use crate::engine::{
+    Elastic, EngineParams, NoWalls, PairLaw, Rough, Smooth, State, Straight, Virial,
+};
 use crate::io::progress::Progress;
 use crate::io::trajectory::FrameCell;
 use crate::observe::BlockStats;
@@ -207,6 +209,7 @@ impl<P: PairLaw> Protocol for BoxRun<P> {
     type Flight = Straight;
     type Law = P;
     type Walls = NoWalls;
+    type Observer = Virial;
     type State = BoxState;
     const SCENE: &'static str = "box";
     const OVERLAP_TOLERANCE: f64 = OVERLAP_TOLERANCE;
@@ -311,9 +314,9 @@ impl<P: PairLaw> Protocol for BoxRun<P> {
                 "collision_rate_enskog": eos::enskog_rate(eta, SIGMA, kt_end),
             },
             "calendar": {
-                "buckets": e.calendar().n_buckets(),
-                "bucket_width": e.calendar().width(),
-                "stats": format!("{:?}", e.calendar_stats()),
+                "buckets": e.queue().n_buckets(),
+                "bucket_width": e.queue().width(),
+                "stats": format!("{:?}", e.queue().stats()),
             },
             "engine_bytes_per_particle": e.bytes() as f64 / n as f64,
         });

@@ -11,7 +11,7 @@ use super::plate::floor_law;
 use super::walls::PlateWalls;
 use crate::collide::restitution::RestitutionLaw;
 use crate::config::Config;
-use crate::engine::{Elastic, Engine, EngineParams, Geometry, Gravity, Smooth, State};
+use crate::engine::{Elastic, Engine, EngineParams, Geometry, Gravity, Observer, Smooth, State};
 use crate::predict::motion::WallMotion;
 
 #[derive(Clone, Copy, Debug)]
@@ -32,7 +32,7 @@ pub struct Ball {
     pub tc_speed: f64,
 }
 
-pub type BallEngine = Engine<Gravity, Smooth<Elastic>, PlateWalls>;
+pub type BallEngine<O = ()> = Engine<Gravity, Smooth<Elastic>, PlateWalls, O>;
 
 impl Ball {
     /// The `ball` scene of a config: the plate of `[plate]` at `forcing.frequency_hz`,
@@ -129,7 +129,7 @@ pub fn gamma(plate: &PlateMotion, g: f64) -> f64 {
 
 /// The ball's engine from `states` (one) at `t`; a start inside the plate at `t` is
 /// refused (touching it, to the contact tolerance, is allowed).
-pub fn engine_from(b: &Ball, states: Vec<State>, t: f64) -> Result<BallEngine> {
+pub fn engine_from<O: Observer>(b: &Ball, states: Vec<State>, t: f64) -> Result<BallEngine<O>> {
     let z = states.first().map_or(0.0, |s| s.pos.z);
     let gap = b.gap(z, t);
     if gap < -b.root_tolerance * b.sigma || !gap.is_finite() {
@@ -165,7 +165,7 @@ pub fn engine_from(b: &Ball, states: Vec<State>, t: f64) -> Result<BallEngine> {
 }
 
 /// The ball's engine at its start.
-pub fn engine(b: &Ball) -> Result<BallEngine> {
+pub fn engine<O: Observer>(b: &Ball) -> Result<BallEngine<O>> {
     let state = State {
         pos: b.pos,
         vel: b.vel,

@@ -132,7 +132,7 @@ pub fn compress_random(
         ..params
     };
     drop((pos, vel));
-    let mut e = Engine::new(Straight, law, NoWalls, geometry, states, 0.0, params)
+    let mut e: Engine<_, _, _> = Engine::new(Straight, law, NoWalls, geometry, states, 0.0, params)
         .map_err(anyhow::Error::msg)?;
     let t_end = sigma / rate;
     progress.phase("compress");

@@ -11,13 +11,13 @@ use super::walls::{PanWalls, Search};
 use crate::collide::Tangential;
 use crate::collide::restitution::{RestitutionLaw, VelocityDependent};
 use crate::config::{Config, InitKind};
-use crate::engine::{Engine, EngineParams, Geometry, Gravity, Rough, State};
+use crate::engine::{Engine, EngineParams, Geometry, Gravity, Observer, Rough, State};
 use crate::io::progress::Progress;
 use crate::io::xyz;
 use crate::predict::motion::WallMotion;
 
 pub type PanLaw = Rough<VelocityDependent>;
-pub type PanEngine = Engine<Gravity, PanLaw, PanWalls>;
+pub type PanEngine<O = ()> = Engine<Gravity, PanLaw, PanWalls, O>;
 
 /// Everything about the pan that does not change during a run.
 #[derive(Clone, Debug)]
@@ -114,14 +114,14 @@ impl Pan {
     }
 
     /// An engine with the given wall motion whose clock starts at `t0`.
-    pub fn engine(
+    pub fn engine<O: Observer>(
         &self,
         cfg: &Config,
         motion: PanMotion,
         states: Vec<State>,
         params: EngineParams,
         t0: f64,
-    ) -> Result<PanEngine> {
+    ) -> Result<PanEngine<O>> {
         Engine::new(
             Gravity { g: self.g },
             self.law(cfg),
@@ -248,7 +248,7 @@ impl Pan {
                 progress.phase("pour");
                 let mut r = init::rng(cfg.run.seed);
                 let poured = self.pour(&mut r)?;
-                let mut e = self
+                let mut e: PanEngine = self
                     .engine(cfg, self.at_rest(), poured, params, 0.0)
                     .context("settling the poured bed")?;
                 // In stretches, for the progress line (stops change no event).

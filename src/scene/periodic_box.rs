@@ -5,7 +5,7 @@ use glam::DVec3;
 
 use super::init;
 use crate::config::{Config, InitKind};
-use crate::engine::{Engine, EngineParams, Geometry, NoWalls, PairLaw, State, Straight};
+use crate::engine::{Engine, EngineParams, Geometry, NoWalls, Observer, PairLaw, State, Straight};
 use crate::io::xyz;
 
 pub const SIGMA: f64 = 1.0;
@@ -93,13 +93,13 @@ pub fn geometry(length: f64) -> Geometry {
 }
 
 /// An engine for the box: straight flight, no walls, the given pair law, from time `t0`.
-pub fn engine<P: PairLaw>(
+pub fn engine<P: PairLaw, O: Observer>(
     law: P,
     states: Vec<State>,
     length: f64,
     params: EngineParams,
     t0: f64,
-) -> Result<Engine<Straight, P, NoWalls>> {
+) -> Result<Engine<Straight, P, NoWalls, O>> {
     Engine::new(Straight, law, NoWalls, geometry(length), states, t0, params)
         .map_err(anyhow::Error::msg)
 }

@@ -11,9 +11,9 @@ use super::walls::PlateWalls;
 use crate::collide::Tangential;
 use crate::collide::restitution::{Constant, RestitutionLaw, VelocityDependent};
 use crate::config::{Config, FloorLaw};
-use crate::engine::{Engine, EngineParams, Geometry, Gravity, Rough, State};
+use crate::engine::{Engine, EngineParams, Geometry, Gravity, Observer, Rough, State};
 
-pub type PlateEngine = Engine<Gravity, PanLaw, PlateWalls>;
+pub type PlateEngine<O = ()> = Engine<Gravity, PanLaw, PlateWalls, O>;
 
 /// The floor's restitution law from the config (Eq. 7 at |u| or constant).
 pub fn floor_law(cfg: &Config) -> RestitutionLaw {
@@ -52,13 +52,13 @@ impl Plate {
         }
     }
 
-    pub fn engine(
+    pub fn engine<O: Observer>(
         &self,
         cfg: &Config,
         states: Vec<State>,
         params: EngineParams,
         t0: f64,
-    ) -> Result<PlateEngine> {
+    ) -> Result<PlateEngine<O>> {
         let tc_speed = 0.5 * self.g * cfg.collisions.wall_tc_time;
         let law = Rough {
             sigma: self.sigma,

@@ -2,8 +2,6 @@
 //! the flat vibrated plate (`ball` and `plate` scenes). Both use the same root kernels
 //! (`predict::sphere_plane`, `predict::sphere_cylinder`) and collision laws.
 
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use glam::DVec3;
 
 use super::motion::{PanMotion, PlateMotion};
@@ -11,7 +9,7 @@ use crate::collide::Tangential;
 use crate::collide::bottom::bottom_bounce_at;
 use crate::collide::restitution::RestitutionLaw;
 use crate::collide::walton::walton_wall_at;
-use crate::engine::{Particle, RECHECK, WallHit, Walls};
+use crate::engine::{Particle, RECHECK, WallHit, WallTally, Walls};
 use crate::predict::motion::WallMotion;
 use crate::predict::root::RootSearch;
 use crate::predict::sphere_cylinder::{cylinder_gap, sphere_cylinder_time};
@@ -21,90 +19,32 @@ pub const BOTTOM: u8 = 0;
 pub const SIDE: u8 = 1;
 pub const LID: u8 = 2;
 
-/// Add to a statistics counter. Only the engine's own thread writes a wall set's
-/// counters (the atomics make `&self` counting `Sync`), so a plain load and store is
-/// enough: a `fetch_add` is a locked instruction on x86, about 20 cycles and a full
-/// fence in the middle of every wall prediction.
-#[inline(always)]
-fn bump(counter: &AtomicU64, n: u64) {
-    counter.store(counter.load(Ordering::Relaxed) + n, Ordering::Relaxed);
-}
-
-/// Root-search settings and statistics shared by the wall sets.
-#[derive(Debug, Default)]
+/// Root-search settings shared by the wall sets.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Search {
     /// Distance tolerance of a contact (`engine.root_tolerance` × σ).
     pub tol: f64,
     /// Longest stretch searched at once; longer horizons resume (keeps the derivative
     /// bound tight).
     pub window: f64,
-    searches: AtomicU64,
-    iterations: AtomicU64,
-    /// Resolved collisions per wall (bottom, side, lid).
-    hits: [AtomicU64; 3],
 }
 
 impl Search {
     pub fn new(tol: f64, window: f64) -> Self {
-        Search {
-            tol,
-            window,
-            ..Default::default()
-        }
+        Search { tol, window }
     }
+}
 
-    fn record(&self, r: RootSearch, wall: u8) -> Option<(f64, u8)> {
-        bump(&self.searches, 1);
-        let (out, it) = match r {
-            RootSearch::Root { t, iterations } => (Some((t, wall)), iterations),
-            RootSearch::Resume { t, iterations } => (Some((t, RECHECK)), iterations),
-            RootSearch::None { iterations } => (None, iterations),
-        };
-        bump(&self.iterations, it as u64);
-        out
-    }
-
-    fn hit(&self, wall: u8) {
-        if let Some(h) = self.hits.get(wall as usize) {
-            bump(h, 1);
-        }
-    }
-
-    /// The tallies (searches, iterations, hits per wall), for a checkpoint.
-    pub fn tallies(&self) -> [u64; 5] {
-        let h = self.hits();
-        [
-            self.searches.load(Ordering::Relaxed),
-            self.iterations.load(Ordering::Relaxed),
-            h[0],
-            h[1],
-            h[2],
-        ]
-    }
-
-    /// Carry a checkpoint's tallies into a fresh search.
-    pub fn restore_tallies(&self, t: &[u64]) {
-        let at = |k: usize| t.get(k).copied().unwrap_or(0);
-        self.searches.store(at(0), Ordering::Relaxed);
-        self.iterations.store(at(1), Ordering::Relaxed);
-        for (k, h) in self.hits.iter().enumerate() {
-            h.store(at(2 + k), Ordering::Relaxed);
-        }
-    }
-
-    /// Resolved collisions with the bottom (or plate), the side wall and the lid.
-    pub fn hits(&self) -> [u64; 3] {
-        std::array::from_fn(|k| self.hits[k].load(Ordering::Relaxed))
-    }
-
-    fn mean(&self) -> f64 {
-        let s = self.searches.load(Ordering::Relaxed);
-        if s == 0 {
-            0.0
-        } else {
-            self.iterations.load(Ordering::Relaxed) as f64 / s as f64
-        }
-    }
+/// A search's outcome as the engine takes it, counted into `tally`.
+fn record(tally: &mut WallTally, r: RootSearch, wall: u8) -> Option<(f64, u8)> {
+    tally.searches += 1;
+    let (out, it) = match r {
+        RootSearch::Root { t, iterations } => (Some((t, wall)), iterations),
+        RootSearch::Resume { t, iterations } => (Some((t, RECHECK)), iterations),
+        RootSearch::None { iterations } => (None, iterations),
+    };
+    tally.iterations += it as u64;
+    out
 }
 
 fn earliest(a: Option<(f64, u8)>, b: Option<(f64, u8)>) -> Option<(f64, u8)> {
@@ -116,7 +56,7 @@ fn earliest(a: Option<(f64, u8)>, b: Option<(f64, u8)>) -> Option<(f64, u8)> {
 }
 
 /// A flat plate oscillating vertically, under gravity; the one-parameter bottom law.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct PlateWalls {
     pub motion: PlateMotion,
     pub sigma: f64,
@@ -161,6 +101,7 @@ impl Walls for PlateWalls {
         shell: (DVec3, DVec3),
         now: f64,
         horizon: f64,
+        tally: &mut WallTally,
     ) -> Option<(f64, u8)> {
         // The plate never rises above its amplitude.
         if shell.0.z > self.motion.amplitude.abs() + 0.5 * self.sigma {
@@ -178,7 +119,7 @@ impl Walls for PlateWalls {
             self.search.window,
             self.search.tol,
         );
-        self.search.record(r, BOTTOM)
+        record(tally, r, BOTTOM)
     }
 
     fn collide(
@@ -201,7 +142,6 @@ impl Walls for PlateWalls {
         let v = bottom_bounce_at(p.vel, u, DVec3::Z, rate, &self.law, self.min_speed);
         let dv = v - p.vel;
         p.vel = v;
-        self.search.hit(wall);
         Some(WallHit { wall, dv })
     }
 
@@ -209,26 +149,14 @@ impl Walls for PlateWalls {
         false
     }
 
-    fn mean_iterations(&self) -> f64 {
-        self.search.mean()
-    }
-
-    fn tallies(&self) -> Vec<u64> {
-        self.search.tallies().to_vec()
-    }
-
-    fn restore_tallies(&self, tallies: &[u64]) {
-        self.search.restore_tallies(tallies);
-    }
-
-    fn hits_by_wall(&self) -> Vec<(&'static str, u64)> {
-        vec![("plate", self.search.hits()[0])]
+    fn names(&self) -> &'static [&'static str] {
+        &["plate"]
     }
 }
 
 /// The pan: bottom (one-parameter law), side wall and lid (Walton against a massive
 /// moving wall).
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct PanWalls {
     pub motion: PanMotion,
     pub radius: f64,
@@ -272,6 +200,7 @@ impl Walls for PanWalls {
         shell: (DVec3, DVec3),
         now: f64,
         horizon: f64,
+        tally: &mut WallTally,
     ) -> Option<(f64, u8)> {
         let [bottom, side, lid] = self.reach(shell);
         let (tol, window) = (self.search.tol, self.search.window);
@@ -290,7 +219,7 @@ impl Walls for PanWalls {
                 window,
                 tol,
             );
-            best = earliest(best, self.search.record(r, BOTTOM));
+            best = earliest(best, record(tally, r, BOTTOM));
         }
         let horizon = best.map_or(horizon, |b: (f64, u8)| b.0);
         if side {
@@ -304,7 +233,7 @@ impl Walls for PanWalls {
                 window,
                 tol,
             );
-            best = earliest(best, self.search.record(r, SIDE));
+            best = earliest(best, record(tally, r, SIDE));
         }
         if let (true, Some(h)) = (lid, self.lid) {
             let horizon = best.map_or(horizon, |b: (f64, u8)| b.0);
@@ -320,7 +249,7 @@ impl Walls for PanWalls {
                 window,
                 tol,
             );
-            best = earliest(best, self.search.record(r, LID));
+            best = earliest(best, record(tally, r, LID));
         }
         best
     }
@@ -389,7 +318,6 @@ impl Walls for PanWalls {
             }
             _ => return None,
         }
-        self.search.hit(wall);
         Some(WallHit {
             wall,
             dv: p.vel - v0,
@@ -400,20 +328,7 @@ impl Walls for PanWalls {
         wall != BOTTOM
     }
 
-    fn mean_iterations(&self) -> f64 {
-        self.search.mean()
-    }
-
-    fn tallies(&self) -> Vec<u64> {
-        self.search.tallies().to_vec()
-    }
-
-    fn restore_tallies(&self, tallies: &[u64]) {
-        self.search.restore_tallies(tallies);
-    }
-
-    fn hits_by_wall(&self) -> Vec<(&'static str, u64)> {
-        let h = self.search.hits();
-        vec![("bottom", h[0]), ("side", h[1]), ("lid", h[2])]
+    fn names(&self) -> &'static [&'static str] {
+        &["bottom", "side", "lid"]
     }
 }

@@ -4,6 +4,7 @@
 use std::f64::consts::PI;
 
 use panflow::collide::restitution::{Constant, RestitutionLaw};
+use panflow::engine::WallLog;
 use panflow::scene::ball::{self, Ball};
 
 const G: f64 = 9.81;
@@ -24,12 +25,12 @@ fn setup(gamma: f64, e: f64, height: f64) -> Ball {
 
 /// Times of the first `count` plate impacts.
 fn impacts(b: &Ball, count: usize) -> Vec<f64> {
-    let mut e = ball::engine(b).unwrap();
-    e.enable_wall_log();
+    let mut e: ball::BallEngine<WallLog> = ball::engine(b).unwrap();
+    e.observer_mut().enable();
     let mut out = Vec::new();
     while out.len() < count {
         e.run_until(f64::INFINITY, 1000);
-        out.extend(e.drain_wall_log().into_iter().map(|w| w.time));
+        out.extend(e.observer_mut().drain().into_iter().map(|w| w.time));
         assert!(e.counters().events < 50_000_000, "runaway");
     }
     out.truncate(count);
@@ -116,7 +117,7 @@ fn period_two_just_above_gamma2() {
 fn inelastic_collapse_of_a_bouncing_ball_is_detected_at_its_time() {
     let (e_rest, height) = (0.5, 0.05);
     let b = setup(0.0, e_rest, height);
-    let mut e = ball::engine(&b).unwrap();
+    let mut e: ball::BallEngine = ball::engine(&b).unwrap();
     let stop = e.run_until(f64::INFINITY, 100_000_000);
     assert_eq!(stop, panflow::engine::Stop::Runaway, "at t = {}", e.time());
     let t0 = (2.0 * (height - 0.5 * SIGMA) / G).sqrt();
@@ -290,13 +291,13 @@ fn a_start_inside_the_plate_is_refused_at_the_start_time() {
         1e-12,
     );
     b.t0 = 0.25 / F;
-    let err = ball::engine(&b).map(|_| ()).unwrap_err().to_string();
+    let err = ball::engine::<()>(&b).map(|_| ()).unwrap_err().to_string();
     assert!(
         err.contains("inside the plate") && err.contains("90.000°"),
         "{err}"
     );
     b.t0 = 0.75 / F;
-    assert!(ball::engine(&b).is_ok());
+    assert!(ball::engine::<()>(&b).is_ok());
     let e =
         panflow::config::Config::load(None, &["scene=ball".into(), "ball.height=-0.001".into()])
             .unwrap_err()

@@ -242,7 +242,7 @@ fn a_damaged_or_missing_checkpoint_is_refused_by_name() {
         String::from_utf8_lossy(&o.stderr).to_string()
     };
     assert!(resume(&dir).contains("holds no checkpoint"));
-    std::fs::write(checkpoint::path(&dir), b"PFCKPT02 truncated").unwrap();
+    std::fs::write(checkpoint::path(&dir), b"PFCKPT03 truncated").unwrap();
     let e = resume(&dir);
     assert!(e.contains("checkpoint.bin") && e.contains("hash"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();

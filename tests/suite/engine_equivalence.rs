@@ -9,7 +9,7 @@
 //! O(1) difference at once.
 
 use panflow::config::Config;
-use panflow::engine::{Elastic, EngineKind, EngineParams, Processed, Smooth};
+use panflow::engine::{Elastic, Engine, EngineKind, EngineParams, EventLog, Processed, Smooth};
 use panflow::scene::periodic_box;
 
 fn start(eta: f64) -> (Vec<panflow::engine::State>, f64) {
@@ -36,8 +36,8 @@ fn compare(eta: f64) {
             kind,
             ..EngineParams::default()
         };
-        let mut e = periodic_box::engine(law, states.clone(), l, params, 0.0).unwrap();
-        e.enable_log();
+        let mut e: Engine<_, _, _, EventLog> =
+            periodic_box::engine(law, states.clone(), l, params, 0.0).unwrap();
         e.run_until(f64::INFINITY, 1000);
         e
     };
@@ -56,7 +56,10 @@ fn compare(eta: f64) {
             })
             .collect()
     };
-    let (a, b) = (physical(lazy.take_log()), physical(reference.take_log()));
+    let (a, b) = (
+        physical(lazy.take_observer().entries),
+        physical(reference.take_observer().entries),
+    );
     assert_eq!(a.len(), b.len());
     assert!(a.len() > 600, "{} physical events", a.len());
     for (k, (x, y)) in a.iter().zip(&b).enumerate() {
@@ -98,4 +101,49 @@ fn lazy_and_reference_agree_in_a_dilute_box() {
 #[test]
 fn lazy_and_reference_agree_in_a_dense_box() {
     compare(0.45);
+}
+
+/// Every engine × every queue on one exact case (DynamO's scheduler × sorter matrix): the
+/// bucketed calendar and the sorted-set reference queue give the same event log, event
+/// for event and bit for bit, for the lazy and the reference engine alike, in 10⁴
+/// events of a dense box (where ties and reschedules are common).
+#[test]
+fn every_engine_with_every_queue_gives_the_same_events() {
+    use panflow::engine::{Calendar, EventQueue, NoWalls, ReferenceQueue, Straight};
+    let (states, l) = start(0.45);
+    let law = Smooth {
+        sigma: 1.0,
+        restitution: Elastic,
+    };
+    fn log<Q: EventQueue>(
+        kind: EngineKind,
+        law: Smooth<Elastic>,
+        states: &[panflow::engine::State],
+        l: f64,
+    ) -> (Vec<panflow::engine::LogEntry>, String) {
+        let params = EngineParams {
+            kind,
+            ..EngineParams::default()
+        };
+        let mut e: Engine<_, _, _, EventLog, Q> = Engine::new(
+            Straight,
+            law,
+            NoWalls,
+            periodic_box::geometry(l),
+            states.to_vec(),
+            0.0,
+            params,
+        )
+        .unwrap();
+        e.run_until(f64::INFINITY, 10_000);
+        let hash = panflow::io::hash::state_hash(&e.states_at(e.time()));
+        (e.take_observer().entries, hash)
+    }
+    for kind in [EngineKind::Lazy, EngineKind::Reference] {
+        let (a, ha) = log::<Calendar>(kind, law, &states, l);
+        let (b, hb) = log::<ReferenceQueue>(kind, law, &states, l);
+        assert_eq!(a.len(), 10_000);
+        assert!(a == b, "{kind:?}: the queues disagree");
+        assert_eq!(ha, hb, "{kind:?}: final states differ");
+    }
 }

@@ -2,7 +2,7 @@
 //! with every dissipation switched off and the pan at rest.
 
 use panflow::config::Config;
-use panflow::engine::{EngineKind, EngineParams, Processed};
+use panflow::engine::{EngineKind, EngineParams, EventLog, Processed};
 use panflow::scene::pan::{Pan, PanEngine};
 
 fn config(sets: &[&str]) -> Config {
@@ -16,8 +16,9 @@ fn config(sets: &[&str]) -> Config {
 }
 
 /// Physical events only, pairs unordered (see tests/engine_equivalence.rs).
-fn physical(e: &mut PanEngine) -> Vec<(f64, Processed)> {
-    e.take_log()
+fn physical(e: &mut PanEngine<EventLog>) -> Vec<(f64, Processed)> {
+    e.take_observer()
+        .entries
         .into_iter()
         .filter(|x| {
             !matches!(
@@ -46,7 +47,7 @@ fn lazy_and_reference_engines_agree_in_the_pan() {
         )
         .unwrap();
     // Start from a moving bed: let it fall and hit the moving bottom first.
-    let mut warm = pan
+    let mut warm: PanEngine = pan
         .engine(&cfg, pan.motion, start, EngineParams::default(), 0.0)
         .unwrap();
     warm.run_until(0.05, u64::MAX);
@@ -57,10 +58,9 @@ fn lazy_and_reference_engines_agree_in_the_pan() {
             kind,
             ..EngineParams::default()
         };
-        let mut e = pan
+        let mut e: PanEngine<EventLog> = pan
             .engine(&cfg, pan.motion, states.clone(), params, t0)
             .unwrap();
-        e.enable_log();
         e.run_until(f64::INFINITY, 1000);
         e
     };

@@ -58,7 +58,8 @@ fn homogeneous_cooling_follows_haff_in_collision_count() {
         restitution: Constant(e),
     };
     let mut eng =
-        periodic_box::engine(law, states.clone(), l, EngineParams::default(), 0.0).unwrap();
+        periodic_box::engine::<_, ()>(law, states.clone(), l, EngineParams::default(), 0.0)
+            .unwrap();
     let n = states.len() as f64;
     let (t0, _) = temperatures(&eng);
     let mut worst: f64 = 0.0;
@@ -118,7 +119,7 @@ fn tc_model_makes_repeat_contacts_conserve_energy() {
             contact_duration,
             ..EngineParams::default()
         };
-        let mut eng = periodic_box::engine(law, states.clone(), l, params, 0.0).unwrap();
+        let mut eng = periodic_box::engine::<_, ()>(law, states.clone(), l, params, 0.0).unwrap();
         // 20 contacts per particle on average: every sphere has touched one (the chance
         // that one has not is about N e^{−20}).
         let run_pairs = |eng: &mut panflow::engine::Engine<_, _, _>, pairs: u64| {

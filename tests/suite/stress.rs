@@ -211,7 +211,7 @@ fn ring(tc_time: f64) -> (Stop, String) {
         contact_duration: tc_time,
         ..Default::default()
     };
-    let mut e = periodic_box::engine(law, states, length, params, 0.0).unwrap();
+    let mut e = periodic_box::engine::<_, ()>(law, states, length, params, 0.0).unwrap();
     let stop = e.run_until(1e3, 100_000_000);
     let report = if stop == Stop::Runaway {
         e.runaway_report()

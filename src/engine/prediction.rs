@@ -1,0 +1,179 @@
+//! Prediction: a particle's earliest event as a function of the store, the neighbourhood
+//! and the time, with the scene's kernels. Nothing here writes engine state; the wall
+//! searches count into the caller's tally.
+
+use glam::DVec3;
+
+use super::event::{Candidate, Cause, Event, NO_PARTNER};
+use super::flight::FreeFlight;
+use super::neighbourhood::Neighbourhood;
+use super::neighbours;
+use super::pair_law::PairLaw;
+use super::particles::{Particle, ParticleId};
+use super::store::Store;
+use super::tallies::WallTally;
+use super::walls::Walls;
+
+/// The scene's kernels, as prediction reads them.
+pub struct Kernels<'a, F, P, W> {
+    pub flight: F,
+    pub law: P,
+    pub walls: &'a W,
+}
+
+/// Earliest event of particle `i` from time `now`: leaving its shell, a wall, or a
+/// partner from its neighbour list. `prefetch`: ask for the partners' records first
+/// (large systems).
+#[inline]
+pub fn predict<F: FreeFlight, P: PairLaw, W: Walls>(
+    k: &Kernels<F, P, W>,
+    store: &Store,
+    nbhd: &Neighbourhood,
+    i: ParticleId,
+    now: f64,
+    prefetch: bool,
+    tally: &mut WallTally,
+) -> Event {
+    let particles = &store.particles[..];
+    let pi = particles[i as usize];
+    let (pos, vel) = if pi.time == now {
+        (pi.pos, pi.vel)
+    } else {
+        let dt = now - pi.time;
+        (
+            k.flight.position(pi.pos, pi.vel, dt),
+            k.flight.velocity(pi.vel, dt),
+        )
+    };
+    let x = nbhd.centres[i as usize];
+    let h = DVec3::splat(nbhd.half_width);
+    let exit = k.flight.cell_exit(pos, vel, x - h, x + h);
+    let (mut solo_t, mut solo_cause, mut solo_aux) = (exit.dt, Cause::Shell, exit.dir);
+    let here = Particle {
+        pos,
+        vel,
+        time: now,
+        ..pi
+    };
+    if let Some((dt, w)) = k.walls.predict(&here, (x - h, x + h), now, solo_t, tally)
+        && dt < solo_t
+    {
+        (solo_t, solo_cause, solo_aux) = (dt, Cause::Wall, w);
+    }
+    let scan = Scan {
+        particles,
+        shifts: &nbhd.shifts,
+        flight: k.flight,
+        law: k.law,
+        now,
+        pos,
+        vel,
+    };
+    let list = nbhd.lists.of(i);
+    // Ask for every partner's cache line first: the scan's branches would otherwise
+    // serialise the misses.
+    if prefetch {
+        prefetch_partners(particles, list);
+    }
+    let ((t1, j1), (t2, j2)) = if nbhd.periodic {
+        scan.two_earliest::<true>(list, solo_t)
+    } else {
+        scan.two_earliest::<false>(list, solo_t)
+    };
+    if solo_t == f64::INFINITY && j1 == NO_PARTNER {
+        return Event::NEVER;
+    }
+    // A select, not a branch (whether a partner exists is a coin toss here): the load
+    // reads a valid record either way and the result is masked.
+    let last = particles.len() - 1;
+    let counter = |j: u32| {
+        let c = particles[(j as usize).min(last)].counter;
+        if j == NO_PARTNER { 0 } else { c }
+    };
+    let mut best = Event {
+        time: solo_t + now,
+        partner: NO_PARTNER,
+        partner_counter: 0,
+        cause: solo_cause,
+        aux: solo_aux,
+        solo_cause,
+        solo_aux,
+        solo_time: solo_t + now,
+        alt: Candidate {
+            time: t2 + now,
+            partner: j2,
+            partner_counter: counter(j2),
+        },
+    };
+    if j1 != NO_PARTNER {
+        best.time = t1 + now;
+        best.partner = j1;
+        best.partner_counter = counter(j1);
+        best.cause = Cause::Pair;
+        best.aux = 0;
+    }
+    best
+}
+
+/// Hint that the records of the listed partners will be read soon.
+#[inline(always)]
+pub fn prefetch_partners(particles: &[Particle], list: &[u32]) {
+    // Pointer arithmetic, not indexing: a prefetch needs no bounds check (it never
+    // faults), and the list entries are valid indices anyway.
+    let base = particles.as_ptr();
+    for &e in list {
+        super::prefetch(base.wrapping_add(neighbours::unpack(e).0 as usize));
+    }
+}
+
+/// One particle's neighbour-list scan: what it reads, at the time `now`.
+struct Scan<'a, F, P> {
+    particles: &'a [Particle],
+    shifts: &'a [DVec3; 32],
+    flight: F,
+    law: P,
+    now: f64,
+    /// The scanning particle's position and velocity at `now`.
+    pos: DVec3,
+    vel: DVec3,
+}
+
+impl<F: FreeFlight, P: PairLaw> Scan<'_, F, P> {
+    /// The two earliest partners of the list before `horizon` (strict `<`, so of equal
+    /// times the earlier entry wins), as `((t1, j1), (t2, j2))` offsets from `now`;
+    /// `NO_PARTNER` where none. `PERIODIC = false` (no periodic axis, as in the pan)
+    /// skips the image shifts, which are all zero there.
+    #[inline(always)]
+    fn two_earliest<const PERIODIC: bool>(
+        &self,
+        list: &[u32],
+        horizon: f64,
+    ) -> ((f64, u32), (f64, u32)) {
+        let (now, pos, vel) = (self.now, self.pos, self.vel);
+        // The two best partners live in locals so they stay in registers.
+        let (mut t1, mut j1, mut t2, mut j2) = (horizon, NO_PARTNER, horizon, NO_PARTNER);
+        for &e in list {
+            let (j, image) = neighbours::unpack(e);
+            let pj = &self.particles[j as usize];
+            let dtj = now - pj.time;
+            let at = self.flight.position(pj.pos, pj.vel, dtj);
+            let dr = if PERIODIC {
+                at + self.shifts[image] - pos
+            } else {
+                at - pos
+            };
+            let dv = self.flight.velocity(pj.vel, dtj) - vel;
+            if self.law.may_hit_within(dr, dv, now, t2)
+                && let Some(dt) = self.law.predict(dr, dv, now)
+                && dt < t2
+            {
+                if dt < t1 {
+                    (t2, j2, t1, j1) = (t1, j1, dt, j);
+                } else {
+                    (t2, j2) = (dt, j);
+                }
+            }
+        }
+        ((t1, j1), (t2, j2))
+    }
+}
