@@ -1,6 +1,7 @@
 //! Whole-engine throughput on the elastic box, and what the monomorphised smooth path
 //! gains over the general rough-sphere path with the same physics (β = −1: no
-//! tangential impulse, so both produce the same trajectory).
+//! tangential impulse, so both produce the same trajectory); and the sector path's
+//! scheduler (speculation, commit) against the serial loop on the same events.
 
 use std::hint::black_box;
 
@@ -24,9 +25,17 @@ fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
 }
 
 fn events<P: PairLaw>(law: P, states: &[State], l: f64, count: u64) -> u64 {
-    let mut e =
-        periodic_box::engine::<_, ()>(law, states.to_vec(), l, EngineParams::default(), 0.0)
-            .unwrap();
+    events_on(law, states, l, count, EngineParams::default())
+}
+
+fn events_on<P: PairLaw>(
+    law: P,
+    states: &[State],
+    l: f64,
+    count: u64,
+    params: EngineParams,
+) -> u64 {
+    let mut e = periodic_box::engine::<_, ()>(law, states.to_vec(), l, params, 0.0).unwrap();
     e.run_until(f64::INFINITY, count);
     e.counters().pair
 }
@@ -56,6 +65,29 @@ fn engine(c: &mut Criterion) {
         };
         b.iter(|| events(law, black_box(&states), l, 100_000))
     });
+    g.finish();
+    // The sector path's per-event overhead: its scheduler on one thread and on two,
+    // against the serial loop, the same 100k events (the results are bit for bit equal).
+    let mut g = c.benchmark_group("sector path, box N=4000 eta=0.45, 100k events");
+    g.sample_size(10);
+    let law = Smooth {
+        sigma: 1.0,
+        restitution: Elastic,
+    };
+    for (name, sectors, threads) in [
+        ("serial loop", 1, 1),
+        ("sector path, 1 thread", 4, 1),
+        ("sector path, 2 threads", 4, 2),
+    ] {
+        let params = EngineParams {
+            sectors,
+            threads,
+            ..EngineParams::default()
+        };
+        g.bench_function(name, |b| {
+            b.iter(|| events_on(law, black_box(&states), l, 100_000, params))
+        });
+    }
     g.finish();
 }
 

@@ -108,6 +108,10 @@ pub struct WorkloadResult {
     pub ratios: Vec<f64>,
     pub ratio_median: f64,
     pub bytes_per_particle: f64,
+    /// The sector path on 2 threads over 1 thread, wall-clock, same start and events, per
+    /// round (the box workloads; the results are the same on both).
+    pub threads_ratios: Vec<f64>,
+    pub threads_ratio_median: f64,
 }
 
 /// Run the workloads whose names contain `only` (all when empty), `rounds` times each,
@@ -146,7 +150,25 @@ fn run_workload(w: &Workload, quick: bool, rounds: usize, work: &Path) -> Result
     let dir = work.join(if quick { "quick" } else { "full" }).join(w.name);
     let start = make_start(w, &dir)?;
     let (mut lazy, mut reference, mut ratios) = (vec![], vec![], vec![]);
+    let mut threads_ratios = vec![];
     for round in 0..rounds {
+        if w.config == BOX_CONFIG {
+            let on = |t: usize| {
+                let extra = [
+                    "engine.sectors=4".to_string(),
+                    format!("engine.threads={t}"),
+                ];
+                timed_with(
+                    w,
+                    &start,
+                    "lazy",
+                    &extra,
+                    &dir.join(format!("sectors-{t}-{round}")),
+                )
+            };
+            let (one, two) = (on(1)?.1, on(2)?.1);
+            threads_ratios.push(one / two);
+        }
         let l = timed(w, &start, "lazy", &dir.join(format!("lazy-{round}")))?;
         let r = timed(
             w,
@@ -180,6 +202,8 @@ fn run_workload(w: &Workload, quick: bool, rounds: usize, work: &Path) -> Result
         ratios,
         ratio_median,
         bytes_per_particle,
+        threads_ratio_median: median(&threads_ratios),
+        threads_ratios,
     })
 }
 
@@ -196,7 +220,18 @@ fn make_start(w: &Workload, dir: &Path) -> Result<PathBuf> {
 }
 
 fn timed(w: &Workload, start: &Path, engine: &str, out: &Path) -> Result<EngineRun> {
-    let sets = vec![
+    timed_with(w, start, engine, &[], out).map(|(r, _)| r)
+}
+
+/// A timed run with extra settings; also its wall seconds.
+fn timed_with(
+    w: &Workload,
+    start: &Path,
+    engine: &str,
+    extra: &[String],
+    out: &Path,
+) -> Result<(EngineRun, f64)> {
+    let mut sets = vec![
         "init.kind=file".to_string(),
         format!("init.file={}", start.display()),
         format!("run.max_events={}", w.events),
@@ -204,28 +239,33 @@ fn timed(w: &Workload, start: &Path, engine: &str, out: &Path) -> Result<EngineR
         "run.equilibrate=1e9".into(),
         format!("engine.kind={engine}"),
     ];
+    sets.extend_from_slice(extra);
     let cfg = Config::from_toml(w.config, &sets)?;
     let s = crate::run::run(&cfg, out)?.summary;
     let u = |k: &str| s[k].as_u64().unwrap_or(0);
     let f = |k: &str| s[k].as_f64().unwrap_or(0.0);
-    Ok(EngineRun {
-        engine: engine.to_string(),
-        n: u("n"),
-        events: u("events"),
-        cpu_seconds: f("cpu_seconds"),
-        events_per_cpu_second: f("events_per_cpu_second"),
-        collisions_per_cpu_second: f("collisions_per_cpu_second"),
-        pair_collisions: u("pair_collisions"),
-        wall_collisions: u("wall_collisions"),
-        wall_collisions_by_kind: s["wall_collisions_by_kind"].clone(),
-        shell_rebuilds: u("shell_rebuilds"),
-        stale_pops: u("stale_pops"),
-        stale_fallbacks: u("stale_fallbacks"),
-        wall_rechecks: u("wall_rechecks"),
-        wall_root_iterations_mean: f("wall_root_iterations_mean"),
-        engine_bytes: u("engine_bytes"),
-        peak_rss_bytes: u("peak_rss_bytes"),
-    })
+    let wall = f("wall_seconds");
+    Ok((
+        EngineRun {
+            engine: engine.to_string(),
+            n: u("n"),
+            events: u("events"),
+            cpu_seconds: f("cpu_seconds"),
+            events_per_cpu_second: f("events_per_cpu_second"),
+            collisions_per_cpu_second: f("collisions_per_cpu_second"),
+            pair_collisions: u("pair_collisions"),
+            wall_collisions: u("wall_collisions"),
+            wall_collisions_by_kind: s["wall_collisions_by_kind"].clone(),
+            shell_rebuilds: u("shell_rebuilds"),
+            stale_pops: u("stale_pops"),
+            stale_fallbacks: u("stale_fallbacks"),
+            wall_rechecks: u("wall_rechecks"),
+            wall_root_iterations_mean: f("wall_root_iterations_mean"),
+            engine_bytes: u("engine_bytes"),
+            peak_rss_bytes: u("peak_rss_bytes"),
+        },
+        wall,
+    ))
 }
 
 fn median(x: &[f64]) -> f64 {
@@ -242,7 +282,7 @@ fn median(x: &[f64]) -> f64 {
 /// lazy run; the ratio is the median over rounds of same-start, same-events pairs.
 pub fn table(results: &[WorkloadResult]) -> String {
     let mut s = format!(
-        "{:<18} {:>6} {:>8} {:>9} {:>9} {:>8} {:>9} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}\n",
+        "{:<18} {:>6} {:>8} {:>9} {:>9} {:>8} {:>9} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}\n",
         "workload",
         "N",
         "steady",
@@ -255,7 +295,8 @@ pub fn table(results: &[WorkloadResult]) -> String {
         "wall%",
         "shell%",
         "stale%",
-        "B/part"
+        "B/part",
+        "2thr/1"
     );
     for r in results {
         let l = &r.steady;
@@ -266,7 +307,7 @@ pub fn table(results: &[WorkloadResult]) -> String {
             .map(|e| e.events_per_cpu_second)
             .collect();
         s += &format!(
-            "{:<18} {:>6} {:>8} {:>8.3}M {:>8.3}M {:>8} {:>8.4}M {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.0}\n",
+            "{:<18} {:>6} {:>8} {:>8.3}M {:>8.3}M {:>8} {:>8.4}M {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.1} {:>6.0} {:>6}\n",
             r.name,
             r.n,
             l.events,
@@ -280,6 +321,11 @@ pub fn table(results: &[WorkloadResult]) -> String {
             pct(l.shell_rebuilds),
             pct(l.stale_pops),
             r.bytes_per_particle,
+            if r.threads_ratios.is_empty() {
+                "—".to_string()
+            } else {
+                format!("{:.2}", r.threads_ratio_median)
+            },
         );
     }
     s

@@ -41,6 +41,10 @@ enum Command {
         /// under the config it was started with.
         #[arg(long, value_name = "DIR", conflicts_with_all = ["config", "set", "out"])]
         resume: Option<PathBuf>,
+        /// Threads of the run's event loop (replaces engine.threads; with --resume too:
+        /// the results do not depend on it).
+        #[arg(long, value_name = "N")]
+        threads: Option<usize>,
     },
     /// Run a grid of state points (f, α) in parallel; resumable and shardable.
     Sweep(SweepArgs),
@@ -218,17 +222,22 @@ fn main() -> Result<()> {
         set: vec![],
         out: PathBuf::from("panflow-out"),
         resume: None,
+        threads: None,
     }) {
         Command::Run {
             config,
             set,
             out,
             resume,
+            threads,
         } => {
             let r = match resume {
-                Some(dir) => panflow::run::resume(&dir, &progress)?,
+                Some(dir) => panflow::run::resume(&dir, &progress, threads)?,
                 None => {
-                    let cfg = Config::load(config.as_deref(), &set)?;
+                    let mut cfg = Config::load(config.as_deref(), &set)?;
+                    if let Some(t) = threads {
+                        cfg.engine.threads = t;
+                    }
                     panflow::run::run_with(&cfg, &out, &progress)?
                 }
             };

@@ -215,7 +215,7 @@ pub fn run_index(out: &Path, index: usize) -> Result<(Point, Value)> {
 fn run_point(base: &Config, p: Point, out: &Path) -> Result<crate::run::RunOutput> {
     let dir = point_dir(out, p);
     let result = if crate::run::can_resume(&dir) {
-        crate::run::resume(&dir, &crate::io::progress::Progress::hidden())
+        crate::run::resume(&dir, &crate::io::progress::Progress::hidden(), None)
     } else {
         crate::run::run(&point_config(base, p), &dir)
     };

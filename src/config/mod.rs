@@ -294,6 +294,10 @@ pub struct EngineConfig {
     /// Contact tolerance of the moving-wall root search, in σ: a wall contact is reported
     /// at most this far before it happens, never after.
     pub root_tolerance: f64,
+    /// Threads of one run's event loop (0: all cores).
+    pub threads: usize,
+    /// Sector path: 0 chooses, 1 is the serial path, k ≥ 2 forces at least k sectors.
+    pub sectors: usize,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -388,6 +392,8 @@ impl Default for EngineConfig {
             bucket_width: 0.0,
             events_per_bucket: crate::engine::DEFAULT_EVENTS_PER_BUCKET,
             root_tolerance: 1e-12,
+            threads: 0,
+            sectors: 0,
         }
     }
 }
@@ -443,6 +449,8 @@ impl Config {
             },
             shell: self.engine.shell,
             contact_duration: self.collisions.tc_time,
+            sectors: self.engine.sectors,
+            threads: self.engine.threads,
         }
     }
 }

@@ -380,6 +380,22 @@ pub const FIELDS: &[Field] = &[
               at most this far before it happens, never after (perf/accuracy.md).",
     },
     Field {
+        name: "engine.threads",
+        unit: "threads",
+        allowed: int(0, 1024),
+        doc: "Threads of one run's event loop on the sector path (0: all cores). The \
+              results do not depend on it: the same events, bit for bit, on any number \
+              of threads.",
+    },
+    Field {
+        name: "engine.sectors",
+        unit: "sectors",
+        allowed: int(0, 4096),
+        doc: "0: the run chooses between the serial path and the sector path (printed, \
+              and in summary.json); 1: the serial path; k ≥ 2: the sector path with at \
+              least k sectors, whatever the thread count.",
+    },
+    Field {
         name: "init.kind",
         unit: "",
         allowed: Allowed::Choice(&["pour", "fcc", "random", "file"]),

@@ -15,6 +15,7 @@
 //! engine (the paper's footnote 17) runs the same loop but advances every particle at
 //! every event; it exists to check the lazy one and to measure what laziness buys.
 
+pub mod batch;
 pub mod calendar;
 pub mod cells;
 pub mod counters;
@@ -101,8 +102,13 @@ pub struct EngineParams {
     /// Half-width of the neighbour shell, in contact diameters.
     pub shell: f64,
     /// TC model (Luding & McNamara 1998): a contact within this time of a participant's
-    /// previous contact conserves energy (0: off). See [`Engine::recent_contact`].
+    /// previous contact conserves energy (0: off). See [`Store::recent_contact`].
     pub contact_duration: f64,
+    /// The sector path: 0 or 1 runs the serial loop, k ≥ 2 the batched loop over at
+    /// least k sectors (`batch.rs`).
+    pub sectors: usize,
+    /// Threads of the batched loop (0: all cores).
+    pub threads: usize,
 }
 
 impl Default for EngineParams {
@@ -112,6 +118,8 @@ impl Default for EngineParams {
             queue: QueueParams::default(),
             shell: DEFAULT_SHELL,
             contact_duration: 0.0,
+            sectors: 0,
+            threads: 0,
         }
     }
 }
@@ -135,7 +143,7 @@ pub enum Stop {
 }
 
 /// Events between runaway checks (a power of two: the check is a mask).
-const RUNAWAY_WINDOW: u64 = 1 << 22;
+pub(crate) const RUNAWAY_WINDOW: u64 = 1 << 22;
 /// A window whose event rate exceeds the run's earlier mean rate by this factor is a
 /// runaway. Healthy runs change their rate by far less (a settling pour, the onset of
 /// a gas: factors of 10–100); a collapse or a stopped clock diverges without bound.
@@ -187,6 +195,9 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls, O: Observer = (), Q: Even
     /// The first broken invariant seen inside the loop (see [`Engine::fault`]).
     fault: Option<Fault>,
     observer: O,
+    /// The pool and buffers of the batched loop (`batch.rs`), with two or more threads.
+    parallel: Option<Box<batch::Parallel>>,
+    stamps: Option<batch::Stamps>,
 }
 
 impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, P, W, O, Q> {
@@ -271,8 +282,15 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             },
             fault: None,
             observer: O::default(),
+            parallel: None,
+            stamps: None,
         };
         engine.rebuild_queue();
+        if params.sectors >= 2 {
+            engine
+                .set_parallel(params.sectors, params.threads)
+                .map_err(EngineError::Grid)?;
+        }
         Ok(engine)
     }
 
@@ -340,7 +358,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
 
     /// Heap bytes held by the engine's tables.
     pub fn bytes(&self) -> usize {
-        self.store.bytes() + self.nbhd.bytes() + self.scratch.bytes() + self.queue.bytes()
+        self.store.bytes()
+            + self.nbhd.bytes()
+            + self.scratch.bytes()
+            + self.queue.bytes()
+            + self.parallel.as_ref().map_or(0, |p| p.bytes())
     }
 
     #[inline(always)]
@@ -425,6 +447,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// the engine's clock is set to `t_end` (no event lies in between).
     pub fn run_until(&mut self, t_end: f64, max_events: u64) -> Stop {
         match self.kind {
+            EngineKind::Lazy if self.parallel.is_some() => self.run_batched(t_end, max_events),
             EngineKind::Lazy => self.run_loop::<false>(t_end, max_events),
             EngineKind::Reference => self.run_loop::<true>(t_end, max_events),
         }
@@ -488,7 +511,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
 
     /// Whether the last window's event rate diverged: more than `RUNAWAY_FACTOR` times
     /// the run's mean rate before it, or a clock that moved by no more than a few ulps.
-    fn runaway(&mut self) -> bool {
+    pub(crate) fn runaway(&mut self) -> bool {
         let last = self.watch;
         let events = self.tallies.counters.events;
         let window = events - last.events;
@@ -546,6 +569,20 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     #[inline(always)]
     pub fn step<const REFERENCE: bool>(&mut self) -> Option<Processed> {
         let (i, t) = self.queue.pop()?;
+        Some(self.process::<REFERENCE, false>(i, t))
+    }
+
+    /// The event of `i` at `t`, just popped from the queue. `STAMP`: mark everything it
+    /// writes for the batched loop's validation (`batch.rs`).
+    #[inline(always)]
+    pub(crate) fn process<const REFERENCE: bool, const STAMP: bool>(
+        &mut self,
+        i: ParticleId,
+        t: f64,
+    ) -> Processed {
+        if STAMP {
+            self.stamp(i);
+        }
         if t < self.time {
             self.note_time_reversal(i, t);
         }
@@ -574,6 +611,9 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
                     }
                     Processed::Stale(i)
                 } else {
+                    if STAMP {
+                        self.stamp(j);
+                    }
                     self.collide_pair(i, j, t);
                     // Large systems: ask for both scans' partners before the first one,
                     // so that `j`'s wait on memory overlaps `i`'s scan.
@@ -587,7 +627,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             }
             Cause::Shell => {
                 self.store.advance(&self.flight, i, t);
-                self.rebuild_shell(i);
+                self.rebuild_shell::<STAMP>(i);
                 self.schedule(i);
                 Processed::Shell(i)
             }
@@ -629,26 +669,31 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             Cause::None => unreachable!("a never-event was popped"),
         };
         if O::LOGS {
-            let id = |k: u32| self.store.ids[k as usize];
-            let external = match what {
-                Processed::Pair(a, b) => Processed::Pair(id(a), id(b)),
-                Processed::Shell(a) => Processed::Shell(id(a)),
-                Processed::Wall(a, w) => Processed::Wall(id(a), w),
-                Processed::Stale(a) => Processed::Stale(id(a)),
-            };
-            self.observer.processed(&LogEntry {
-                time: t,
-                what: external,
-            });
+            self.log(what, t);
         }
-        Some(what)
+        what
+    }
+
+    /// Tell the observer what an event did, in external ids.
+    pub(crate) fn log(&mut self, what: Processed, t: f64) {
+        let id = |k: u32| self.store.ids[k as usize];
+        let external = match what {
+            Processed::Pair(a, b) => Processed::Pair(id(a), id(b)),
+            Processed::Shell(a) => Processed::Shell(id(a)),
+            Processed::Wall(a, w) => Processed::Wall(id(a), w),
+            Processed::Stale(a) => Processed::Stale(id(a)),
+        };
+        self.observer.processed(&LogEntry {
+            time: t,
+            what: external,
+        });
     }
 
     /// A popped event earlier than the clock: a broken queue or prediction. The run
     /// goes on to the end of its stretch, where [`Engine::fault`] stops it.
     #[cold]
     #[inline(never)]
-    fn note_time_reversal(&mut self, i: ParticleId, t: f64) {
+    pub(crate) fn note_time_reversal(&mut self, i: ParticleId, t: f64) {
         if self.fault.is_none() {
             self.fault = Some(Fault::TimeReversal {
                 event: self.tallies.counters.events + 1,
@@ -753,13 +798,16 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
 
     /// Re-center `i`'s shell on its current position and rebuild its list entries (and
     /// its entries in its partners' lists) from the grid: planned, then applied.
-    fn rebuild_shell(&mut self, i: ParticleId) {
+    fn rebuild_shell<const STAMP: bool>(&mut self, i: ParticleId) {
         let iu = i as usize;
         let was = self.store.particles[iu].cell;
         let pos = self.store.particles[iu].pos;
         let r = self
             .nbhd
             .plan_rebuild(i, pos, was, self.prefetch_partners, &mut self.scratch);
+        if STAMP {
+            self.stamp_rebuild(r);
+        }
         self.nbhd.apply_rebuild(i, r, &self.scratch);
         let p = &mut self.store.particles[iu];
         p.pos = r.centre;
@@ -768,75 +816,38 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     }
 
     fn collide_pair(&mut self, i: ParticleId, j: ParticleId, t: f64) {
-        self.store.advance(&self.flight, i, t);
-        self.store.advance(&self.flight, j, t);
-        let (iu, ju) = (i as usize, j as usize);
-        let particles = &self.store.particles;
-        let dr = self
-            .nbhd
-            .cells
-            .min_image(particles[ju].pos - particles[iu].pos);
-        let dist = dr.length();
-        let n = dr / dist;
-        let d = self.law.contact(t);
-        if dist < d * (1.0 - 1e-14) {
-            self.note_overlap(i, j, (d - dist) / d, t);
-        }
-        let (wi, wj) = if P::SPIN {
-            (self.store.spins[iu], self.store.spins[ju])
-        } else {
-            (DVec3::ZERO, DVec3::ZERO)
-        };
-        let (vi, vj) = (self.store.particles[iu].vel, self.store.particles[ju].vel);
-        let imp = if self.store.recent_contact(i, t) || self.store.recent_contact(j, t) {
-            self.law.collide_conservative(n, vi, vj, wi, wj, t)
-        } else {
-            self.law.collide(n, vi, vj, wi, wj, t)
-        };
-        self.store.touch(i, t);
-        self.store.touch(j, t);
-        let (vi, vj) = (vi + imp.dv_i, vj - imp.dv_i);
-        self.store.particles[iu].vel = vi;
-        self.store.particles[ju].vel = vj;
-        if dr.dot(vj - vi) < 0.0 {
-            self.separate(iu, ju, dr, n);
-        }
-        if P::SPIN {
-            self.store.spins[iu] += imp.dw;
-            self.store.spins[ju] += imp.dw;
-        }
-        self.observer.pair(t, dist, imp.jn);
-        let particles = &mut self.store.particles;
-        particles[iu].counter = particles[iu].counter.wrapping_add(1);
-        particles[ju].counter = particles[ju].counter.wrapping_add(1);
-        self.tallies.counters.pair += 1;
+        let r = pair_collision(
+            self.flight,
+            self.law,
+            &self.nbhd.cells,
+            &self.store,
+            i,
+            j,
+            t,
+        );
+        self.apply_pair(i, j, t, &r);
     }
 
-    /// Round-off guard after a pair collision. A pair that meets at a relative normal
-    /// speed below the resolution of its own velocities (spheres touching at rest with
-    /// identical velocities, or `e = 0`) can come out of the impulse still approaching in
-    /// floating point, and would collide again at once, forever: a frozen clock. Such a
-    /// pair leaves with the smallest equal and opposite normal kick, doubled from one ulp
-    /// of its largest velocity component, that makes it separate as `predict` sees it
-    /// (the same `dr`, the same subtraction). Momentum is kept to rounding; the energy
-    /// change is of order ulp(|v|)·|v|.
-    #[cold]
-    #[inline(never)]
-    fn separate(&mut self, iu: usize, ju: usize, dr: DVec3, n: DVec3) {
-        let particles = &mut self.store.particles;
-        let (vi, vj) = (particles[iu].vel, particles[ju].vel);
-        let scale = vi.abs().max(vj.abs()).max_element().max(f64::MIN_POSITIVE);
-        let mut kick = scale * f64::EPSILON;
-        for _ in 0..64 {
-            let (a, b) = (vi - n * kick, vj + n * kick);
-            if dr.dot(b - a) >= 0.0 {
-                particles[iu].vel = a;
-                particles[ju].vel = b;
-                self.tallies.counters.roundoff_separations += 1;
-                return;
-            }
-            kick *= 2.0;
+    /// Write a pair collision's result: records, spins, TC memory, tallies, observer.
+    #[inline(always)]
+    pub(crate) fn apply_pair(&mut self, i: ParticleId, j: ParticleId, t: f64, r: &PairResult) {
+        let (iu, ju) = (i as usize, j as usize);
+        if r.depth > 0.0 {
+            self.note_overlap(i, j, r.depth, t);
         }
+        self.store.particles[iu] = r.pi;
+        self.store.particles[ju] = r.pj;
+        if P::SPIN {
+            self.store.spins[iu] = r.wi;
+            self.store.spins[ju] = r.wj;
+        }
+        self.store.touch(i, t);
+        self.store.touch(j, t);
+        if r.roundoff {
+            self.tallies.counters.roundoff_separations += 1;
+        }
+        self.observer.pair(t, r.dist, r.jn);
+        self.tallies.counters.pair += 1;
     }
 
     #[inline(always)]
@@ -856,9 +867,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         };
         prediction::predict(
             &k,
-            &self.store,
+            &self.store.particles[..],
             &self.nbhd,
             i,
+            self.nbhd.centres[i as usize],
+            self.nbhd.lists.of(i),
             self.time,
             self.prefetch_partners,
             &mut self.tallies.walls,
@@ -929,6 +942,108 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         };
         (tr, rot)
     }
+}
+
+/// A pair collision's result before it is written: both records advanced to the time and
+/// with their new velocities and counters, the spins, the centre distance and normal
+/// impulse (the virial's terms), the overlap depth found (0: none) and whether the
+/// round-off guard acted.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PairResult {
+    pub pi: Particle,
+    pub pj: Particle,
+    pub wi: DVec3,
+    pub wj: DVec3,
+    pub dist: f64,
+    pub jn: f64,
+    pub depth: f64,
+    pub roundoff: bool,
+}
+
+/// The collision of `i` and `j` at `t`, computed from the store without writing it.
+#[inline(always)]
+pub(crate) fn pair_collision<F: FreeFlight, P: PairLaw>(
+    flight: F,
+    law: P,
+    cells: &CellGrid,
+    store: &Store,
+    i: ParticleId,
+    j: ParticleId,
+    t: f64,
+) -> PairResult {
+    let (iu, ju) = (i as usize, j as usize);
+    let advanced = |p: Particle| {
+        let dt = t - p.time;
+        Particle {
+            pos: flight.position(p.pos, p.vel, dt),
+            vel: flight.velocity(p.vel, dt),
+            time: t,
+            ..p
+        }
+    };
+    let (mut pi, mut pj) = (advanced(store.particles[iu]), advanced(store.particles[ju]));
+    let dr = cells.min_image(pj.pos - pi.pos);
+    let dist = dr.length();
+    let n = dr / dist;
+    let d = law.contact(t);
+    let depth = if dist < d * (1.0 - 1e-14) {
+        (d - dist) / d
+    } else {
+        0.0
+    };
+    let (wi, wj) = if P::SPIN {
+        (store.spins[iu], store.spins[ju])
+    } else {
+        (DVec3::ZERO, DVec3::ZERO)
+    };
+    let (vi, vj) = (pi.vel, pj.vel);
+    let imp = if store.recent_contact(i, t) || store.recent_contact(j, t) {
+        law.collide_conservative(n, vi, vj, wi, wj, t)
+    } else {
+        law.collide(n, vi, vj, wi, wj, t)
+    };
+    let (mut vi, mut vj) = (vi + imp.dv_i, vj - imp.dv_i);
+    let roundoff = dr.dot(vj - vi) < 0.0 && separate(&mut vi, &mut vj, dr, n);
+    pi.vel = vi;
+    pj.vel = vj;
+    pi.counter = pi.counter.wrapping_add(1);
+    pj.counter = pj.counter.wrapping_add(1);
+    PairResult {
+        pi,
+        pj,
+        wi: wi + imp.dw,
+        wj: wj + imp.dw,
+        dist,
+        jn: imp.jn,
+        depth,
+        roundoff,
+    }
+}
+
+/// Round-off guard after a pair collision. A pair that meets at a relative normal speed
+/// below the resolution of its own velocities (spheres touching at rest with identical
+/// velocities, or `e = 0`) can come out of the impulse still approaching in floating
+/// point, and would collide again at once, forever: a frozen clock. Such a pair leaves
+/// with the smallest equal and opposite normal kick, doubled from one ulp of its largest
+/// velocity component, that makes it separate as `predict` sees it (the same `dr`, the
+/// same subtraction). Momentum is kept to rounding; the energy change is of order
+/// ulp(|v|)·|v|. Returns whether it acted.
+#[cold]
+#[inline(never)]
+fn separate(vi: &mut DVec3, vj: &mut DVec3, dr: DVec3, n: DVec3) -> bool {
+    let (a0, b0) = (*vi, *vj);
+    let scale = a0.abs().max(b0.abs()).max_element().max(f64::MIN_POSITIVE);
+    let mut kick = scale * f64::EPSILON;
+    for _ in 0..64 {
+        let (a, b) = (a0 - n * kick, b0 + n * kick);
+        if dr.dot(b - a) >= 0.0 {
+            *vi = a;
+            *vj = b;
+            return true;
+        }
+        kick *= 2.0;
+    }
+    false
 }
 
 /// Hint that `p` will be read soon (a no-op where the target has no prefetch instruction).

@@ -23,6 +23,17 @@ pub enum ListChange {
     Lost { partner: u32 },
 }
 
+impl ListChange {
+    /// The partner whose list the change edits.
+    pub fn partner(&self) -> u32 {
+        match *self {
+            ListChange::Gained { partner, .. }
+            | ListChange::Reimaged { partner, .. }
+            | ListChange::Lost { partner } => partner,
+        }
+    }
+}
+
 /// The workspace of rebuild plans (one per thread that plans them).
 #[derive(Clone, Debug)]
 pub struct RebuildScratch {
@@ -234,6 +245,11 @@ impl Neighbourhood {
     /// Apply a planned rebuild of `i`: move its centre (and cell), write its list, edit
     /// its partners' lists.
     pub fn apply_rebuild(&mut self, i: u32, r: Rebuild, s: &RebuildScratch) {
+        self.apply_planned(i, r, s.list(), &s.changes);
+    }
+
+    /// [`Neighbourhood::apply_rebuild`] from a plan's list and changes kept elsewhere.
+    pub fn apply_planned(&mut self, i: u32, r: Rebuild, list: &[u32], changes: &[ListChange]) {
         self.centres[i as usize] = r.centre;
         if r.to != r.from {
             self.cells.remove(r.from, i);
@@ -241,14 +257,14 @@ impl Neighbourhood {
         } else {
             self.cells.recentre(r.to, i, r.centre);
         }
-        for &c in &s.changes {
+        for &c in changes {
             match c {
                 ListChange::Gained { partner, entry } => self.lists.push(partner, entry),
                 ListChange::Reimaged { partner, entry } => self.lists.replace(partner, i, entry),
                 ListChange::Lost { partner } => self.lists.remove(partner, i),
             }
         }
-        self.lists.set(i, s.list());
+        self.lists.set(i, list);
     }
 
     /// The list entries of every particle other than `i` whose shell touches a shell

@@ -10,9 +10,61 @@ use super::neighbourhood::Neighbourhood;
 use super::neighbours;
 use super::pair_law::PairLaw;
 use super::particles::{Particle, ParticleId};
-use super::store::Store;
 use super::tallies::WallTally;
 use super::walls::Walls;
+
+/// Particle records as a prediction reads them: the store's, or the store's with a
+/// participant's new record laid over it (an event's outcome computed before it is
+/// written, `batch.rs`).
+pub trait Records {
+    fn record(&self, j: u32) -> &Particle;
+    fn count(&self) -> usize;
+    /// The store's records underneath (for prefetching).
+    fn base(&self) -> &[Particle];
+}
+
+impl Records for [Particle] {
+    #[inline(always)]
+    fn record(&self, j: u32) -> &Particle {
+        &self[j as usize]
+    }
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.len()
+    }
+    #[inline(always)]
+    fn base(&self) -> &[Particle] {
+        self
+    }
+}
+
+/// The store's records with up to two replaced (`b = NO_PARTNER`: one).
+pub struct Overlay<'a> {
+    pub base: &'a [Particle],
+    pub a: (u32, Particle),
+    pub b: (u32, Particle),
+}
+
+impl Records for Overlay<'_> {
+    #[inline(always)]
+    fn record(&self, j: u32) -> &Particle {
+        if j == self.a.0 {
+            &self.a.1
+        } else if j == self.b.0 {
+            &self.b.1
+        } else {
+            &self.base[j as usize]
+        }
+    }
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.base.len()
+    }
+    #[inline(always)]
+    fn base(&self) -> &[Particle] {
+        self.base
+    }
+}
 
 /// The scene's kernels, as prediction reads them.
 pub struct Kernels<'a, F, P, W> {
@@ -22,20 +74,23 @@ pub struct Kernels<'a, F, P, W> {
 }
 
 /// Earliest event of particle `i` from time `now`: leaving its shell, a wall, or a
-/// partner from its neighbour list. `prefetch`: ask for the partners' records first
-/// (large systems).
+/// partner from its neighbour list. The store's records are read through `records`; `i`'s
+/// shell centre and list are the neighbourhood's (or a planned rebuild's). `prefetch`:
+/// ask for the partners' records first (large systems).
 #[inline]
-pub fn predict<F: FreeFlight, P: PairLaw, W: Walls>(
+#[allow(clippy::too_many_arguments)]
+pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized>(
     k: &Kernels<F, P, W>,
-    store: &Store,
+    records: &R,
     nbhd: &Neighbourhood,
     i: ParticleId,
+    centre: DVec3,
+    list: &[u32],
     now: f64,
     prefetch: bool,
     tally: &mut WallTally,
 ) -> Event {
-    let particles = &store.particles[..];
-    let pi = particles[i as usize];
+    let pi = *records.record(i);
     let (pos, vel) = if pi.time == now {
         (pi.pos, pi.vel)
     } else {
@@ -45,7 +100,7 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls>(
             k.flight.velocity(pi.vel, dt),
         )
     };
-    let x = nbhd.centres[i as usize];
+    let x = centre;
     let h = DVec3::splat(nbhd.half_width);
     let exit = k.flight.cell_exit(pos, vel, x - h, x + h);
     let (mut solo_t, mut solo_cause, mut solo_aux) = (exit.dt, Cause::Shell, exit.dir);
@@ -61,7 +116,7 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls>(
         (solo_t, solo_cause, solo_aux) = (dt, Cause::Wall, w);
     }
     let scan = Scan {
-        particles,
+        records,
         shifts: &nbhd.shifts,
         flight: k.flight,
         law: k.law,
@@ -69,11 +124,10 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls>(
         pos,
         vel,
     };
-    let list = nbhd.lists.of(i);
     // Ask for every partner's cache line first: the scan's branches would otherwise
     // serialise the misses.
     if prefetch {
-        prefetch_partners(particles, list);
+        prefetch_partners(records.base(), list);
     }
     let ((t1, j1), (t2, j2)) = if nbhd.periodic {
         scan.two_earliest::<true>(list, solo_t)
@@ -85,9 +139,9 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls>(
     }
     // A select, not a branch (whether a partner exists is a coin toss here): the load
     // reads a valid record either way and the result is masked.
-    let last = particles.len() - 1;
+    let last = records.count() as u32 - 1;
     let counter = |j: u32| {
-        let c = particles[(j as usize).min(last)].counter;
+        let c = records.record(j.min(last)).counter;
         if j == NO_PARTNER { 0 } else { c }
     };
     let mut best = Event {
@@ -127,8 +181,8 @@ pub fn prefetch_partners(particles: &[Particle], list: &[u32]) {
 }
 
 /// One particle's neighbour-list scan: what it reads, at the time `now`.
-struct Scan<'a, F, P> {
-    particles: &'a [Particle],
+struct Scan<'a, F, P, R: ?Sized> {
+    records: &'a R,
     shifts: &'a [DVec3; 32],
     flight: F,
     law: P,
@@ -138,7 +192,7 @@ struct Scan<'a, F, P> {
     vel: DVec3,
 }
 
-impl<F: FreeFlight, P: PairLaw> Scan<'_, F, P> {
+impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
     /// The two earliest partners of the list before `horizon` (strict `<`, so of equal
     /// times the earlier entry wins), as `((t1, j1), (t2, j2))` offsets from `now`;
     /// `NO_PARTNER` where none. `PERIODIC = false` (no periodic axis, as in the pan)
@@ -154,7 +208,7 @@ impl<F: FreeFlight, P: PairLaw> Scan<'_, F, P> {
         let (mut t1, mut j1, mut t2, mut j2) = (horizon, NO_PARTNER, horizon, NO_PARTNER);
         for &e in list {
             let (j, image) = neighbours::unpack(e);
-            let pj = &self.particles[j as usize];
+            let pj = self.records.record(j);
             let dtj = now - pj.time;
             let at = self.flight.position(pj.pos, pj.vel, dtj);
             let dr = if PERIODIC {

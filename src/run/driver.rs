@@ -179,11 +179,15 @@ pub(crate) fn drive<R: Protocol>(
         cfg.run.max_events
     };
     let wall0 = Instant::now();
-    let cpu0 = resources::thread_cpu_seconds();
-    let spent = |c: &Clocks| {
+    // CPU time: this thread's and the engine pool's (whose threads are the run's own, so a
+    // sweep's points running side by side in one process do not count each other).
+    // A checkpoint rebuilds the engine and its pool: `pools` keeps what finished pools used.
+    let cpu0 = resources::thread_cpu_seconds() - e.pool_cpu_seconds();
+    let mut pools = 0.0;
+    let spent = |c: &Clocks, e: &EngineOf<R>, pools: f64| {
         (
             c.wall_before + wall0.elapsed().as_secs_f64(),
-            c.cpu_before + resources::thread_cpu_seconds() - cpu0,
+            c.cpu_before + resources::thread_cpu_seconds() + e.pool_cpu_seconds() + pools - cpu0,
         )
     };
     let full = cfg.run.invariants == Invariants::Full;
@@ -238,7 +242,8 @@ pub(crate) fn drive<R: Protocol>(
                 break;
             }
             if e.time() >= c.next_checkpoint {
-                let spent = spent(&c);
+                let spent = spent(&c, &e, pools);
+                pools += e.pool_cpu_seconds();
                 checkpoint_now(cfg, r, &mut e, &mut s, &mut c, &mut traj, spent, out)?;
             }
         }
@@ -246,7 +251,8 @@ pub(crate) fn drive<R: Protocol>(
         c.ticks += 1;
         check(&e, full || c.ticks.is_multiple_of(CHECK_EVERY))?;
         if e.time() >= c.next_checkpoint && r.next_tick(&s).is_some() {
-            let spent = spent(&c);
+            let spent = spent(&c, &e, pools);
+            pools += e.pool_cpu_seconds();
             checkpoint_now(cfg, r, &mut e, &mut s, &mut c, &mut traj, spent, out)?;
         }
     }
@@ -258,12 +264,13 @@ pub(crate) fn drive<R: Protocol>(
         }
         None => 0,
     };
-    let (wall, cpu) = spent(&c);
+    let (wall, cpu) = spent(&c, &e, pools);
     let mut fields = r.report(s, &mut e, out)?;
     let cell = r.cell();
     let (hash, final_path, overlap_max) = write_final_state(&mut e, out, cell)?;
     let mut summary = common_summary(R::SCENE, &e, wall, cpu, &hash, &final_path, overlap_max);
     summary.insert("start_time".into(), c.start.into());
+    summary.insert("engine_path_choice".into(), path_choice(cfg).into());
     summary.insert("truncated_by_max_events".into(), c.budget_out.into());
     summary.insert("trajectory_frames".into(), frames.into());
     summary.append(&mut fields);
@@ -273,6 +280,18 @@ pub(crate) fn drive<R: Protocol>(
         overlap_max,
         R::OVERLAP_TOLERANCE,
     )
+}
+
+/// Why the run took the path it took (`engine.sectors`).
+fn path_choice(cfg: &Config) -> &'static str {
+    match cfg.engine.sectors {
+        0 => {
+            "chosen: the serial path (the sector path ran slower than the serial loop on \
+             every workload measured, perf/parallel.md)"
+        }
+        1 => "set: the serial path (engine.sectors = 1)",
+        _ => "set: the sector path (engine.sectors >= 2)",
+    }
 }
 
 /// Write the checkpoint and continue from it exactly as a resumed run will: the engine is

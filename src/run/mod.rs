@@ -88,8 +88,9 @@ pub fn run_with(cfg: &Config, out: &Path, progress: &Progress) -> Result<RunOutp
 }
 
 /// Continue the run in `dir` from its checkpoint (`run.checkpoint_every`), with the
-/// config the checkpoint was written under, whatever its scene.
-pub fn resume(dir: &Path, progress: &Progress) -> Result<RunOutput> {
+/// config the checkpoint was written under, whatever its scene; `threads` replaces
+/// `engine.threads` (the results do not depend on it).
+pub fn resume(dir: &Path, progress: &Progress, threads: Option<usize>) -> Result<RunOutput> {
     if !can_resume(dir) {
         if dir.join("summary.json").exists() {
             bail!(
@@ -103,7 +104,10 @@ pub fn resume(dir: &Path, progress: &Progress) -> Result<RunOutput> {
             dir.display()
         );
     }
-    let cfg = driver::checkpoint_config(dir)?;
+    let mut cfg = driver::checkpoint_config(dir)?;
+    if let Some(t) = threads {
+        cfg.engine.threads = t;
+    }
     let summary = match cfg.scene {
         SceneKind::Box => periodic_box::resume_box(&cfg, dir, progress)?,
         SceneKind::Pan => pan::resume_pan(&cfg, dir, progress)?,
@@ -204,9 +208,15 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
         "cpu_seconds": cpu,
         "collisions_per_cpu_second": c.collisions() as f64 / cpu,
         "events_per_cpu_second": c.events as f64 / cpu,
+        "collisions_per_wall_second": c.collisions() as f64 / wall,
+        "events_per_wall_second": c.events as f64 / wall,
         "overlap_max": overlap_max,
         "overlapped_collisions": c.overlapped_collisions,
         "roundoff_separations": c.roundoff_separations,
+        "engine_path": if e.sectors() > 1 { "sectors" } else { "serial" },
+        "threads": e.threads(),
+        "sectors": e.sectors(),
+        "sector_path": e.batch_stats(),
         "final_state_hash": hash,
         "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
         "peak_rss_bytes": resources::peak_rss_bytes(),
@@ -231,6 +241,21 @@ pub fn human_summary(s: &Value) -> String {
         f("collisions_per_cpu_second") / 1e6,
         f("overlap_max"),
     );
+    if s["engine_path"] == "sectors" {
+        let p = &s["sector_path"];
+        out += &format!(
+            "\n  sector path: {} sectors on {} threads, {:.2} M events/wall-s; {} of {} outcomes \
+             written as computed, {} events across sector borders",
+            s["sectors"],
+            s["threads"],
+            f("events_per_wall_second") / 1e6,
+            p["committed"],
+            p["speculated"],
+            p["cross_sector"],
+        );
+    } else if let Some(why) = s["engine_path_choice"].as_str() {
+        out += &format!("\n  engine path: {why}");
+    }
     if s["scene"] == "pan" {
         let m = |k: &str, q: &str| s[k][q].as_f64().unwrap_or(f64::NAN);
         out += &format!(

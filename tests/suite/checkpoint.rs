@@ -247,3 +247,74 @@ fn a_damaged_or_missing_checkpoint_is_refused_by_name() {
     assert!(e.contains("checkpoint.bin") && e.contains("hash"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A checkpoint written on the sector path with 2 threads resumes with 3 threads, or on
+/// the serial path's thread, to the hash of the uninterrupted run (issue 16): the thread
+/// count decides nothing the checkpoint or the events depend on.
+#[test]
+fn checkpoints_resume_with_any_thread_count() {
+    let args = |threads: &str, out: &Path| -> Vec<String> {
+        [
+            "run",
+            "configs/box.toml",
+            "--set",
+            "particles.n=2000",
+            "--set",
+            "init.kind=fcc",
+            "--set",
+            "run.equilibrate=10",
+            "--set",
+            "run.duration=10",
+            "--set",
+            "run.checkpoint_every=2",
+            "--set",
+            "engine.sectors=4",
+            "--threads",
+            threads,
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out.display().to_string()])
+        .collect()
+    };
+    let whole = scratch("threads-whole");
+    finish(&args("2", &whole));
+    let expected = summary(&whole)["final_state_hash"].clone();
+    let serial = scratch("threads-serial");
+    let mut a = args("1", &serial);
+    a.extend(["--set".into(), "engine.sectors=1".into()]);
+    finish(&a);
+    assert_eq!(
+        summary(&serial)["final_state_hash"],
+        expected,
+        "serial path"
+    );
+    let span = {
+        let t0 = Instant::now();
+        finish(&args("2", &scratch("threads-timing")));
+        t0.elapsed()
+    };
+    let mut resumed = 0;
+    for k in 1..=4 {
+        let dir = scratch(&format!("threads-kill{k}"));
+        if !start_and_kill(&args("2", &dir), span.mul_f64(k as f64 / 5.0))
+            || !checkpoint::path(&dir).exists()
+        {
+            continue;
+        }
+        finish(&[
+            "run".into(),
+            "--resume".into(),
+            dir.display().to_string(),
+            "--threads".into(),
+            (1 + k % 3).to_string(),
+        ]);
+        assert_eq!(summary(&dir)["final_state_hash"], expected, "kill {k}");
+        resumed += 1;
+    }
+    assert!(
+        resumed >= 2,
+        "only {resumed} kills landed after a checkpoint"
+    );
+}

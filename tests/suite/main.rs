@@ -11,6 +11,7 @@ mod engine_equivalence;
 mod kernels_proptest;
 mod pan;
 mod pan_states;
+mod parallel;
 mod rough_and_cooling;
 mod stress;
 mod sweep;

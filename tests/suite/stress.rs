@@ -73,6 +73,55 @@ fn extreme_but_legal_parameters() {
     scene("fast-1kHz", &["forcing.frequency_hz=1000"]);
 }
 
+/// The pan scenes on the sector path (issue 16), under the same full check, and with the
+/// serial path's hash: on 2 threads here, on 2 and 4 threads in the long suite.
+fn on_threads(threads: &[usize], scenes: &[(&str, &[&str])]) {
+    for &t in threads {
+        for &(name, sets) in scenes {
+            let serial = scene(&format!("{name}-serial"), sets);
+            let mut with: Vec<&str> = sets.to_vec();
+            let threads = format!("engine.threads={t}");
+            with.extend(["engine.sectors=4", threads.as_str()]);
+            let v = scene(&format!("{name}-{t}-threads"), &with);
+            assert_eq!(v["engine_path"], "sectors", "{name}");
+            assert_eq!(
+                v["final_state_hash"], serial["final_state_hash"],
+                "{name} on {t} threads"
+            );
+        }
+    }
+}
+
+#[test]
+fn gas_under_a_lid_on_two_threads() {
+    on_threads(
+        &[2],
+        &[(
+            "gas-55Hz-lid",
+            &["forcing.frequency_hz=55", "pan.lid_height=0.115"],
+        )],
+    );
+}
+
+#[test]
+#[ignore = "long: cargo test --profile ci --test suite -- --ignored"]
+fn stress_scenes_on_two_and_four_threads() {
+    on_threads(
+        &[2, 4],
+        &[
+            ("heap-5Hz", &["forcing.frequency_hz=5"]),
+            (
+                "gas-55Hz-lid",
+                &["forcing.frequency_hz=55", "pan.lid_height=0.115"],
+            ),
+            ("flat-gamma0", &["pan.tilt_deg=0"]),
+            ("no-orbit", &["pan.orbit_over_sigma=0"]),
+            ("at-rest-f0", &["forcing.frequency_hz=0"]),
+            ("fast-1kHz", &["forcing.frequency_hz=1000"]),
+        ],
+    );
+}
+
 /// The paper's pan, with its config.
 fn paper_pan() -> (Config, Pan) {
     let cfg = config(&[]);
