@@ -13,11 +13,13 @@ use std::sync::Once;
 
 use anyhow::{Context, Result, anyhow};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::analysis::fit::fit_sine;
 use crate::analysis::phase_row::PhaseRow;
 use crate::analysis::state::FlowState;
+use crate::boundary::{Boundary, Estimate};
 
 static FONT: Once = Once::new();
 
@@ -57,8 +59,22 @@ fn both(stem: &Path, fig: &impl Figure) -> Result<Vec<PathBuf>> {
     Ok(vec![png, svg])
 }
 
-/// Rows, and the minimum onset frequency of Eq. 16's model to draw over them (Fig. 7).
-struct PhaseDiagram<'a>(&'a [PhaseRow], Option<f64>);
+/// Eq. 16's model to draw over a diagram (Fig. 7): its constant, with its error where it
+/// was fitted, and where the constant came from.
+#[derive(Clone, Copy)]
+struct Model {
+    k_hz: f64,
+    k_err_hz: Option<f64>,
+    source: &'static str,
+}
+
+/// Grid rows, the boundaries found by bisection (`boundary.csv`) and the model, each
+/// optional.
+struct PhaseDiagram<'a> {
+    rows: &'a [PhaseRow],
+    boundary: &'a [Boundary],
+    model: Option<Model>,
+}
 struct OmegaCurves<'a>(&'a [PhaseRow]);
 
 impl Figure for PhaseDiagram<'_> {
@@ -66,7 +82,7 @@ impl Figure for PhaseDiagram<'_> {
     where
         DB::ErrorType: 'static,
     {
-        phase_diagram(root, self.0, self.1)
+        phase_diagram(root, self)
     }
 }
 
@@ -110,31 +126,36 @@ fn state_style(s: FlowState) -> (RGBColor, &'static str) {
 
 /// Fig. 4: one marker per state point, coloured by state; filled when the tangential
 /// flow runs against the pan's rotation, open when with it, a cross when neither.
-fn phase_diagram<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    rows: &[PhaseRow],
-    model: Option<f64>,
-) -> Result<()>
+fn phase_diagram<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, d: &PhaseDiagram) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
+    let (rows, model) = (d.rows, d.model);
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
     root.fill(&WHITE).map_err(err)?;
-    let fmax = rows.iter().map(|r| r.frequency_hz).fold(0.0, f64::max) + 3.0;
-    let fmin = (rows
-        .iter()
-        .map(|r| r.frequency_hz)
-        .fold(f64::INFINITY, f64::min)
-        - 3.0)
-        .max(0.0);
+    let ends = d.boundary.iter().flat_map(|b| {
+        [b.onset, b.gas]
+            .into_iter()
+            .flat_map(|e| [e.f_low_hz, e.f_high_hz])
+    });
+    let freqs = || rows.iter().map(|r| r.frequency_hz).chain(ends.clone());
+    let fmax = freqs().fold(0.0, f64::max) + 3.0;
+    let fmin = (freqs().fold(f64::INFINITY, f64::min) - 3.0).max(0.0);
+    let caption = match model {
+        None if rows.is_empty() => "Phase boundaries by bisection (Fig. 4)".to_string(),
+        None => "Phase diagram (Fig. 4): filled = tangential flow against the pan, open = with it"
+            .to_string(),
+        Some(Model {
+            k_hz,
+            k_err_hz: Some(e),
+            source,
+        }) => format!("Model (Fig. 7, Eq. 16): K = {k_hz:.2} ± {e:.2} Hz fitted to {source}"),
+        Some(Model { k_hz, source, .. }) => {
+            format!("Model (Fig. 7, Eq. 16): K = {k_hz:.1} Hz, the {source}")
+        }
+    };
     let mut chart = ChartBuilder::on(root)
-        .caption(
-            match model {
-                None => "Phase diagram (Fig. 4): filled = tangential flow against the pan, open = with it".to_string(),
-                Some(f) => format!("Model (Fig. 7, Eq. 16, f_min = {f:.1} Hz) over the measured diagram"),
-            },
-            ("sans-serif", 20),
-        )
+        .caption(caption, ("sans-serif", 20))
         .margin(15)
         .x_label_area_size(45)
         .y_label_area_size(60)
@@ -206,12 +227,13 @@ where
                 .map_err(err)?;
         }
     }
-    if let Some(f_min) = model {
+    boundary_overlay(&mut chart, d.boundary)?;
+    if let Some(Model { k_hz, .. }) = model {
         // Onset of the roll (solid) and the tangential reversals at α = 0°, 180°, 360°
         // where v_p,t = −A_c ω sin α changes sign (dotted).
         let curve: Vec<(f64, f64)> = (0..=3600)
             .map(|k| k as f64 * 0.1)
-            .map(|a| (a, crate::analysis::phase::model_onset(f_min, a)))
+            .map(|a| (a, crate::analysis::phase::model_onset(k_hz, a)))
             .collect();
         for part in curve.split(|p| p.1 > fmax) {
             if part.len() > 1 {
@@ -238,6 +260,92 @@ where
         SeriesLabelPosition::UpperRight,
     )?;
     Ok(())
+}
+
+/// The boundaries of a bisection search over a diagram: each estimate inside the range as
+/// a marker with its bracket (the union of the seeds' brackets) as an error bar, the
+/// onset's joined by a line, the crossover's by a dashed one.
+fn boundary_overlay<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    boundary: &[Boundary],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
+    type Pick = fn(&Boundary) -> Estimate;
+    let kinds: [(&str, RGBColor, Pick); 2] = [
+        ("onset f_c by bisection", BLACK, |b| b.onset),
+        ("gas crossover by bisection", RGBColor(0, 110, 40), |b| {
+            b.gas
+        }),
+    ];
+    for (name, color, pick) in kinds {
+        let pts: Vec<(f64, Estimate)> = boundary
+            .iter()
+            .filter_map(|b| pick(b).f_hz.map(|_| (b.alpha_deg, pick(b))))
+            .collect();
+        if pts.is_empty() {
+            continue;
+        }
+        chart
+            .draw_series(pts.iter().map(|(a, e)| {
+                ErrorBar::new_vertical(
+                    *a,
+                    e.f_low_hz,
+                    e.f_hz.unwrap_or(e.f_low_hz),
+                    e.f_high_hz,
+                    color.stroke_width(2),
+                    10,
+                )
+            }))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x - 8, y), (x + 8, y)], color.stroke_width(2))
+            });
+        let line: Vec<(f64, f64)> = pts
+            .iter()
+            .map(|(a, e)| (*a, e.f_hz.unwrap_or(0.0)))
+            .collect();
+        // A line across a gap in α (a boundary outside the range there) is broken.
+        let step = line
+            .windows(2)
+            .map(|w| w[1].0 - w[0].0)
+            .fold(f64::INFINITY, f64::min);
+        for seg in line.chunk_by(|p, q| q.0 - p.0 <= step * 1.5) {
+            if name.starts_with("gas") {
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        seg.to_vec(),
+                        8,
+                        5,
+                        color.stroke_width(2),
+                    ))
+                    .map_err(err)?;
+            } else {
+                chart
+                    .draw_series(LineSeries::new(seg.to_vec(), color.stroke_width(2)))
+                    .map_err(err)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Eq. 16 fitted to the onsets of a bisection search; each point weighs by its bracket,
+/// read as a uniform distribution over the union of the seeds' brackets (σ = width/√12),
+/// so that both the resolution and the seeds' disagreement count.
+pub fn model_fit_of(boundary: &[Boundary]) -> Option<crate::analysis::phase::ModelFit> {
+    let pts: Vec<(f64, f64, f64)> = boundary
+        .iter()
+        .filter_map(|b| {
+            let e = b.onset;
+            e.f_hz
+                .map(|f| (b.alpha_deg, f, (e.f_high_hz - e.f_low_hz) / 12f64.sqrt()))
+        })
+        .collect();
+    crate::analysis::phase::fit_model_constant(&pts)
 }
 
 /// Frequencies drawn in Fig. 3: up to four, spread over those where at least a quarter of
@@ -627,11 +735,14 @@ pub fn draw_run_figures(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
-/// Figures of a folder: a sweep's (it has `points/`), the scaling table of `perf/` (it has
-/// `scaling.csv`), or a single run's.
-pub fn draw(dir: &Path) -> Result<Vec<PathBuf>> {
+/// Figures of a folder: a sweep's (it has `points/`; with a bisection search's
+/// `boundary.csv` over it when given), a bisection search's (it has `boundary.csv`), the
+/// scaling table of `perf/` (it has `scaling.csv`), or a single run's.
+pub fn draw(dir: &Path, boundary: Option<&Path>) -> Result<Vec<PathBuf>> {
     if dir.join("points").is_dir() {
-        draw_sweep_figures(dir)
+        draw_sweep_figures(dir, boundary)
+    } else if dir.join("boundary.csv").is_file() {
+        draw_boundary_figures(dir)
     } else if dir.join("scaling.csv").is_file() {
         draw_scaling(dir)
     } else {
@@ -639,12 +750,17 @@ pub fn draw(dir: &Path) -> Result<Vec<PathBuf>> {
     }
 }
 
-/// Draw every figure that the sweep in `dir` supports into `dir/figures`.
-pub fn draw_sweep_figures(dir: &Path) -> Result<Vec<PathBuf>> {
+/// Draw every figure that the sweep in `dir` supports into `dir/figures`, with the
+/// boundaries of `boundary` (a `boundary.csv`) over Figs. 4 and 7 when given.
+pub fn draw_sweep_figures(dir: &Path, boundary: Option<&Path>) -> Result<Vec<PathBuf>> {
     let rows = crate::sweep::rows(dir)?;
     if rows.is_empty() {
         anyhow::bail!("no finished points under {}", dir.display());
     }
+    let boundary = match boundary {
+        Some(p) => crate::boundary::read_csv(p)?,
+        None => Vec::new(),
+    };
     let out = dir.join("figures");
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let analysis = crate::analysis::phase::summary(&rows);
@@ -655,13 +771,70 @@ pub fn draw_sweep_figures(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut written = vec![dir.join("analysis.json")];
     written.extend(both(
         &out.join("fig4_phase_diagram"),
-        &PhaseDiagram(&rows, None),
+        &PhaseDiagram {
+            rows: &rows,
+            boundary: &boundary,
+            model: None,
+        },
     )?);
     written.extend(both(&out.join("fig3_omega_vs_alpha"), &OmegaCurves(&rows))?);
-    if let Some(f_min) = analysis["minimum_onset"]["frequency_hz"].as_f64() {
+    let model = match model_fit_of(&boundary) {
+        Some(fit) => Some(Model {
+            k_hz: fit.k_hz,
+            k_err_hz: Some(fit.k_err_hz),
+            source: "the bisected onsets",
+        }),
+        None => analysis["minimum_onset"]["frequency_hz"]
+            .as_f64()
+            .map(|k_hz| Model {
+                k_hz,
+                k_err_hz: None,
+                source: "grid's minimum onset",
+            }),
+    };
+    if let Some(model) = model {
         written.extend(both(
             &out.join("fig7_model"),
-            &PhaseDiagram(&rows, Some(f_min)),
+            &PhaseDiagram {
+                rows: &rows,
+                boundary: &boundary,
+                model: Some(model),
+            },
+        )?);
+    }
+    Ok(written)
+}
+
+/// Figures of a bisection search alone (`dir/boundary.csv`): its boundaries (Fig. 4) and
+/// Eq. 16 fitted to them (Fig. 7), into `dir/figures`; the fit also in `dir/model_fit.json`.
+pub fn draw_boundary_figures(dir: &Path) -> Result<Vec<PathBuf>> {
+    let boundary = crate::boundary::read_csv(&dir.join("boundary.csv"))?;
+    let out = dir.join("figures");
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let diagram = |model| PhaseDiagram {
+        rows: &[],
+        boundary: &boundary,
+        model,
+    };
+    let mut written = both(&out.join("fig4_boundary"), &diagram(None))?;
+    if let Some(fit) = model_fit_of(&boundary) {
+        let json = serde_json::json!({
+            "k_hz": fit.k_hz, "k_err_hz": fit.k_err_hz, "chi2_dof": fit.chi2_dof,
+            "points": fit.points,
+        });
+        let path = dir.join("model_fit.json");
+        crate::io::write_atomic(
+            &path,
+            (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
+        )?;
+        written.push(path);
+        written.extend(both(
+            &out.join("fig7_boundary_model"),
+            &diagram(Some(Model {
+                k_hz: fit.k_hz,
+                k_err_hz: Some(fit.k_err_hz),
+                source: "the bisected onsets",
+            })),
         )?);
     }
     Ok(written)
@@ -785,7 +958,7 @@ mod tests {
         let rows = "box,1000,lazy,20000,0.01,465,439216,439\nbox,1000,reference,21000,0.03,1550,439216,439\n\
                     box,100000,lazy,2000000,3.9,1946,46029614,460\nbox,100000,reference,1200,0.29,239457,46029614,460\n";
         std::fs::write(dir.join("scaling.csv"), format!("{header}{rows}")).unwrap();
-        let written = draw(&dir).unwrap();
+        let written = draw(&dir, None).unwrap();
         assert_eq!(written.len(), 2);
         assert!(
             written
@@ -797,8 +970,41 @@ mod tests {
             format!("{header}box,many,lazy,1,1,1,1,1\n"),
         )
         .unwrap();
-        let e = draw(&dir).unwrap_err().to_string();
+        let e = draw(&dir, None).unwrap_err().to_string();
         assert!(e.contains("scaling.csv:2"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_boundary_table_draws_with_eq16_fitted_to_its_onsets() {
+        let dir = std::env::temp_dir().join(format!("panflow-bfig-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // Onsets on K = 16 Hz exactly, brackets 0.5 Hz wide; 90° above the range.
+        let mut csv = String::from(crate::boundary::BOUNDARY_HEADER) + "\n";
+        for a in [0.0f64, 36.0, 144.0, 180.0] {
+            let f = crate::analysis::phase::model_onset(16.0, a);
+            csv += &format!(
+                "{a},{f},{},{},0,inside,40,39.75,40.25,0,inside,20,1000\n",
+                f - 0.25,
+                f + 0.25
+            );
+        }
+        csv += "90,nan,55,55,0,above,nan,55,55,0,above,4,100\n";
+        std::fs::write(dir.join("boundary.csv"), csv).unwrap();
+        let written = draw(&dir, None).unwrap();
+        assert_eq!(written.len(), 5, "{written:?}");
+        let fit: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("model_fit.json")).unwrap())
+                .unwrap();
+        assert!((fit["k_hz"].as_f64().unwrap() - 16.0).abs() < 1e-9, "{fit}");
+        assert_eq!(fit["points"], 4);
+        // σ = 0.5/√12 per point: K's error is that over √(Σ 1/|cos α|).
+        let g2: f64 = [0.0f64, 36.0, 144.0, 180.0]
+            .iter()
+            .map(|a| 1.0 / a.to_radians().cos().abs())
+            .sum();
+        let want = 0.5 / 12f64.sqrt() / g2.sqrt();
+        assert!((fit["k_err_hz"].as_f64().unwrap() - want).abs() < 1e-12);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

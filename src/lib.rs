@@ -7,6 +7,7 @@
 
 pub mod analysis;
 pub mod bench;
+pub mod boundary;
 pub mod collide;
 pub mod config;
 pub mod engine;

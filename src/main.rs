@@ -47,9 +47,15 @@ enum Command {
         threads: Option<usize>,
     },
     /// Run a grid of state points (f, α) in parallel; resumable and shardable.
-    Sweep(SweepArgs),
+    Sweep(Box<SweepArgs>),
     /// Draw the paper's figures from a sweep or run folder into DIR/figures (PNG and SVG).
-    Figures { dir: PathBuf },
+    Figures {
+        dir: PathBuf,
+        /// A bisection search's boundary.csv (or its folder) to draw over a grid's Figs.
+        /// 4 and 7, with Eq. 16 fitted to its onsets.
+        #[arg(long, value_name = "CSV")]
+        boundary: Option<PathBuf>,
+    },
     /// Time the standard workloads, lazy against reference engine from the same start,
     /// and print the table (results also in RESULTS/<workload>.json).
     Bench {
@@ -159,10 +165,124 @@ enum SweepAction {
     },
     /// Gather the finished points of DIR into DIR/phase.csv.
     Collect { dir: PathBuf },
+    /// Find the heap → toroidal onset and the toroidal → gas crossover at each α by
+    /// bracketing and bisection (DIR/boundary.csv).
+    Boundary(BoundaryArgs),
+}
+
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct BoundaryArgs {
+    #[command(subcommand)]
+    action: Option<BoundaryAction>,
+    #[command(flatten)]
+    spec: BoundarySpec,
+    #[arg(long, default_value = "panflow-boundary")]
+    out: PathBuf,
+}
+
+/// The α's and the search of a boundary run.
+#[derive(Args)]
+struct BoundarySpec {
+    /// Base TOML config (the embedded default when absent).
+    config: Option<PathBuf>,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Phase shifts α_xz in degrees: a list `a,b,c` or `START:STOP:COUNT`.
+    #[arg(long, default_value = panflow::sweep::PAPER_ALPHAS)]
+    alphas: String,
+    /// Lowest and highest frequency searched, Hz.
+    #[arg(long, default_value_t = 5.0)]
+    f_min: f64,
+    #[arg(long, default_value_t = 55.0)]
+    f_max: f64,
+    /// Final bracket width, Hz.
+    #[arg(long, default_value_t = 0.5)]
+    width: f64,
+    /// Seeds per α (each brackets the boundaries on its own).
+    #[arg(long, default_value_t = 2)]
+    seeds: u32,
+}
+
+impl BoundarySpec {
+    fn resolve(self) -> Result<(Config, panflow::boundary::Search, Vec<f64>)> {
+        let cfg = Config::load(self.config.as_deref(), &self.set)?;
+        let search = panflow::boundary::Search {
+            f_min: self.f_min,
+            f_max: self.f_max,
+            width: self.width,
+            seeds: self.seeds,
+        };
+        Ok((cfg, search, panflow::sweep::parse_axis(&self.alphas)?))
+    }
+}
+
+#[derive(Subcommand)]
+enum BoundaryAction {
+    /// Write the plan (DIR/boundary.toml, DIR/boundary.json) for a job array.
+    Plan {
+        #[command(flatten)]
+        spec: BoundarySpec,
+        #[arg(long, default_value = "panflow-boundary")]
+        out: PathBuf,
+    },
+    /// Search α number K of the plan in DIR (a job-array task).
+    Run {
+        dir: PathBuf,
+        #[arg(long, value_name = "K")]
+        index: usize,
+    },
+    /// Gather the searched α's of DIR into DIR/boundary.csv.
+    Collect { dir: PathBuf },
+}
+
+fn boundary(a: BoundaryArgs) -> Result<()> {
+    use panflow::boundary as b;
+    let say = |r: &b::Boundary| {
+        let f = |e: &b::Estimate| match e.f_hz {
+            Some(x) => format!("{x:.2} Hz [{}, {}]", e.f_low_hz, e.f_high_hz),
+            None => format!("{:?} the range", e.place),
+        };
+        println!(
+            "α = {:6.1}°: onset {}, gas {}, {} runs",
+            r.alpha_deg,
+            f(&r.onset),
+            f(&r.gas),
+            r.runs
+        )
+    };
+    match a.action {
+        Some(BoundaryAction::Plan { spec, out }) => {
+            let (cfg, search, alphas) = spec.resolve()?;
+            let n = b::plan(&cfg, &search, &alphas, &out)?;
+            println!(
+                "planned {n} phase shifts in {}: run them with `panflow sweep boundary run {} \
+                 --index K`, K = 0 … {}",
+                out.join("boundary.json").display(),
+                out.display(),
+                n - 1
+            );
+        }
+        Some(BoundaryAction::Run { dir, index }) => say(&b::run_index(&dir, index)?),
+        Some(BoundaryAction::Collect { dir }) => {
+            let (path, rows) = b::collect(&dir)?;
+            println!("wrote {} ({} phase shifts)", path.display(), rows.len());
+        }
+        None => {
+            let (cfg, search, alphas) = a.spec.resolve()?;
+            b::plan(&cfg, &search, &alphas, &a.out)?;
+            for r in b::run_all(&a.out)? {
+                say(&r);
+            }
+            println!("wrote {}", a.out.join("boundary.csv").display());
+        }
+    }
+    Ok(())
 }
 
 fn sweep(a: SweepArgs, quiet: bool) -> Result<()> {
     match a.action {
+        Some(SweepAction::Boundary(b)) => return boundary(b),
         Some(SweepAction::Collect { dir }) => {
             let (path, n) = panflow::sweep::collect(&dir)?;
             println!("wrote {} ({n} points)", path.display());
@@ -244,9 +364,16 @@ fn main() -> Result<()> {
             println!("{}", panflow::run::human_summary(&r.summary));
             println!("wrote {}", r.out_dir.join("summary.json").display());
         }
-        Command::Sweep(a) => sweep(a, cli.quiet)?,
-        Command::Figures { dir } => {
-            for p in panflow::figures::draw(&dir)? {
+        Command::Sweep(a) => sweep(*a, cli.quiet)?,
+        Command::Figures { dir, boundary } => {
+            let boundary = boundary.map(|b| {
+                if b.is_dir() {
+                    b.join("boundary.csv")
+                } else {
+                    b
+                }
+            });
+            for p in panflow::figures::draw(&dir, boundary.as_deref())? {
                 println!("wrote {}", p.display());
             }
         }

@@ -213,14 +213,19 @@ pub fn run_index(out: &Path, index: usize) -> Result<(Point, Value)> {
 /// One point of a sweep: from its checkpoint if it was killed after one, afresh
 /// otherwise. A failure is written to the point's `error.txt`.
 fn run_point(base: &Config, p: Point, out: &Path) -> Result<crate::run::RunOutput> {
-    let dir = point_dir(out, p);
-    let result = if crate::run::can_resume(&dir) {
-        crate::run::resume(&dir, &crate::io::progress::Progress::hidden(), None)
+    run_in(&point_config(base, p), &point_dir(out, p))
+}
+
+/// Run `cfg` in `dir`, from its checkpoint if a killed run left one there (its own
+/// config then); a failure is written to `dir/error.txt`.
+pub fn run_in(cfg: &Config, dir: &Path) -> Result<crate::run::RunOutput> {
+    let result = if crate::run::can_resume(dir) {
+        crate::run::resume(dir, &crate::io::progress::Progress::hidden(), None)
     } else {
-        crate::run::run(&point_config(base, p), &dir)
+        crate::run::run(cfg, dir)
     };
     if let Err(e) = &result {
-        let _ = std::fs::create_dir_all(&dir);
+        let _ = std::fs::create_dir_all(dir);
         let _ = std::fs::write(dir.join("error.txt"), format!("{e:#}"));
     }
     result

@@ -148,6 +148,47 @@ pub fn model_onset(f_min: f64, alpha_deg: f64) -> f64 {
     f_min / alpha_deg.to_radians().cos().abs().sqrt()
 }
 
+/// Eq. 16's constant fitted to measured onsets: `f_c(α) = K / √|cos α|`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelFit {
+    pub k_hz: f64,
+    /// Standard error of `k_hz`, scaled up by √(χ²/dof) when the points scatter more than
+    /// their errors say (never down).
+    pub k_err_hz: f64,
+    pub chi2_dof: f64,
+    pub points: usize,
+}
+
+/// Weighted least squares of Eq. 16 over `(α in degrees, f_c, σ_f)` points: one
+/// parameter, so the normal equation is solved in closed form,
+/// `K = Σ f g / σ² ÷ Σ g² / σ²` with `g = 1/√|cos α|`. Points with a non-positive error,
+/// or where the model is singular (|cos α| ≤ 1e-9), are left out; `None` with none left.
+pub fn fit_model_constant(points: &[(f64, f64, f64)]) -> Option<ModelFit> {
+    let used: Vec<(f64, f64, f64)> = points
+        .iter()
+        .filter(|p| p.2 > 0.0 && p.1.is_finite())
+        .map(|&(a, f, s)| (a.to_radians().cos().abs(), f, s))
+        // cos 90° is 6e-17 in floating point, not 0: the model is singular there.
+        .filter(|p| p.0 > 1e-9)
+        .map(|(c, f, s)| (c.sqrt().recip(), f, s))
+        .collect();
+    if used.is_empty() {
+        return None;
+    }
+    let sgg: f64 = used.iter().map(|(g, _, s)| g * g / (s * s)).sum();
+    let sfg: f64 = used.iter().map(|(g, f, s)| f * g / (s * s)).sum();
+    let k = sfg / sgg;
+    let chi2: f64 = used.iter().map(|(g, f, s)| ((f - k * g) / s).powi(2)).sum();
+    let dof = used.len().saturating_sub(1);
+    let chi2_dof = if dof > 0 { chi2 / dof as f64 } else { 0.0 };
+    Some(ModelFit {
+        k_hz: k,
+        k_err_hz: sgg.recip().sqrt() * chi2_dof.max(1.0).sqrt(),
+        chi2_dof,
+        points: used.len(),
+    })
+}
+
 /// Everything the report's claim table needs, as JSON.
 pub fn summary(rows: &[PhaseRow]) -> Value {
     let fits = frequency_fits(rows, 12);
@@ -258,6 +299,37 @@ mod tests {
         assert_eq!((up.len(), down.len()), (1, 1));
         assert!((up[0] - 190.0).abs() < 2.0, "{up:?}");
         assert!((down[0] - 10.0).abs() < 2.0, "{down:?}");
+    }
+
+    #[test]
+    fn the_model_constant_is_recovered_with_its_error() {
+        // Exact points of K = 16 Hz: K back to round-off, error from the points' σ alone.
+        let pts: Vec<(f64, f64, f64)> = [0.0, 36.0, 144.0, 180.0, 216.0]
+            .iter()
+            .map(|&a| (a, model_onset(16.0, a), 0.5))
+            .collect();
+        let fit = fit_model_constant(&pts).unwrap();
+        assert!((fit.k_hz - 16.0).abs() < 1e-12, "{fit:?}");
+        assert!(fit.chi2_dof < 1e-20);
+        let sgg: f64 = pts
+            .iter()
+            .map(|p| 1.0 / p.0.to_radians().cos().abs() / 0.25)
+            .sum();
+        assert!((fit.k_err_hz - sgg.recip().sqrt()).abs() < 1e-12);
+        // Scatter beyond the errors widens the error by √(χ²/dof).
+        let mut noisy = pts.clone();
+        noisy[0].1 += 3.0;
+        noisy[3].1 -= 3.0;
+        let wide = fit_model_constant(&noisy).unwrap();
+        assert!(
+            wide.chi2_dof > 1.0 && wide.k_err_hz > fit.k_err_hz * 1.5,
+            "{wide:?}"
+        );
+        // α = 90° (singular) and points without an error are left out.
+        assert_eq!(
+            fit_model_constant(&[(90.0, 40.0, 0.5), (0.0, 15.0, 0.0)]),
+            None
+        );
     }
 
     #[test]

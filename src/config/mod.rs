@@ -43,6 +43,16 @@ pub enum FloorLaw {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
+pub enum BottomLaw {
+    /// The paper's one-parameter law: `v_rel' = e(|u|)[u − 2(u·n)n]`, spin unchanged.
+    Paper,
+    /// Walton's operator against the moving bottom: e(v_n) of Eq. 7 with
+    /// `collisions.bottom_epsilon`, Coulomb friction `collisions.mu`, `collisions.beta0`.
+    Walton,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum CollisionModel {
     /// No tangential force, no spin.
     Smooth,
@@ -137,6 +147,9 @@ pub struct RunConfig {
     pub checkpoint_every: f64,
     /// How much checking runs alongside the physics: "cheap" or "full".
     pub invariants: Invariants,
+    /// Pan: also sample the diagnostics of `observe::flow::diagnostics` (ω_r's
+    /// sensitivity, gas criteria) on every sample.
+    pub diagnostics: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -258,6 +271,8 @@ pub struct CollisionConfig {
     pub epsilon: f64,
     /// ε of Eq. 7 for the bottom's one-parameter law, evaluated at |u| (pan).
     pub bottom_epsilon: f64,
+    /// The pan bottom's law: the paper's, or Walton's with friction.
+    pub bottom_law: BottomLaw,
     /// Normal restitution against the side wall and lid (pan).
     pub wall_restitution: f64,
     /// TC model contact duration t_c (s; τ in the box), Luding & McNamara (1998): a pair,
@@ -345,6 +360,7 @@ impl Default for RunConfig {
             bottom_map: false,
             checkpoint_every: 0.0,
             invariants: Invariants::Cheap,
+            diagnostics: false,
         }
     }
 }
@@ -374,6 +390,7 @@ impl Default for CollisionConfig {
             restitution: 1.0,
             epsilon: 0.6,
             bottom_epsilon: 0.8,
+            bottom_law: BottomLaw::Paper,
             wall_restitution: 1.0,
             tc_time: 1e-6,
             wall_tc_time: 1e-4,

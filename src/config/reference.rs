@@ -156,6 +156,17 @@ pub const FIELDS: &[Field] = &[
               violation_state.xyz.",
     },
     Field {
+        name: "run.diagnostics",
+        unit: "",
+        allowed: Allowed::Bool,
+        doc: "Pan: also sample, on the sample clock, ω_r about other circles (r₀, h₀), \
+              about the measured bed height, in the pan's frame and without the spheres \
+              nearest the circle; ω_t in the pan's frame; and gas criteria (the fraction \
+              of spheres above 2H and 4H, the vertical granular temperature, the density's \
+              decay length, the measured bed height). In summary.json's `diagnostics`, \
+              with block errors.",
+    },
+    Field {
         name: "particles.n",
         unit: "spheres",
         allowed: int(1, 100_000_000),
@@ -303,6 +314,16 @@ pub const FIELDS: &[Field] = &[
         unit: "",
         allowed: closed(0.0, 1.0),
         doc: "ε of Eq. 7 for the bottom's one-parameter law, at |u| (0.8 in the paper).",
+    },
+    Field {
+        name: "collisions.bottom_law",
+        unit: "",
+        allowed: Allowed::Choice(&["paper", "walton"]),
+        doc: "Pan bottom: paper (the one-parameter law, v_rel' = e(|u|)[u − 2(u·n)n] with \
+              ε = collisions.bottom_epsilon, spin unchanged) or walton (Walton's operator \
+              against the moving bottom: e(v_n) of Eq. 7 with bottom_epsilon, Coulomb \
+              friction collisions.mu and collisions.beta0; not in the paper, for the \
+              controlled test of the 5 Hz creep).",
     },
     Field {
         name: "collisions.wall_restitution",

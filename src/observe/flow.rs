@@ -38,13 +38,8 @@ pub fn sample(pan: &Pan, states: &[State], t: f64) -> FlowSample {
             continue;
         }
         let rhat = DVec3::new(r.x / d, r.y / d, 0.0);
-        let that = DVec3::Z.cross(rhat);
-        wt += v.dot(that) / d;
-        let a = r - (h0 * DVec3::Z + r0 * rhat);
-        let alen = a.length();
-        if alen > 0.0 {
-            wr += v.dot(that.cross(a / alen)) / alen;
-        }
+        wt += v.dot(DVec3::Z.cross(rhat)) / d;
+        wr += poloidal_rate(r, v, r0, h0, 0.0);
         counted += 1;
     }
     let k = counted.max(1) as f64;
@@ -60,6 +55,162 @@ pub fn sample(pan: &Pan, states: &[State], t: f64) -> FlowSample {
         height_p95: p95.unwrap_or(0.0),
         kinetic: ke,
     }
+}
+
+/// One sphere's term of Eq. 10: its angular velocity `v · (t̂ × â) / |a|` about the
+/// circle of radius `r0` at height `h0` (`a` from the circle's nearest point in the
+/// sphere's vertical plane through the axis), 0 on the axis, on the circle, or closer to
+/// it than `a_min`.
+fn poloidal_rate(r: DVec3, v: DVec3, r0: f64, h0: f64, a_min: f64) -> f64 {
+    let d = r.truncate().length();
+    if d == 0.0 {
+        return 0.0;
+    }
+    let rhat = DVec3::new(r.x / d, r.y / d, 0.0);
+    let a = r - (h0 * DVec3::Z + r0 * rhat);
+    let alen = a.length();
+    if alen > 0.0 && alen >= a_min {
+        v.dot(DVec3::Z.cross(rhat).cross(a / alen)) / alen
+    } else {
+        0.0
+    }
+}
+
+/// The distance |a| of `r` from the circle of radius `r0` at height `h0` about the axis.
+fn distance_from_circle(r: DVec3, r0: f64, h0: f64) -> f64 {
+    let d = r.truncate().length();
+    let rhat = DVec3::new(r.x / d, r.y / d, 0.0);
+    (r - (h0 * DVec3::Z + r0 * rhat)).length()
+}
+
+/// The names of [`diagnostics`]' values, in order.
+pub const DIAGNOSTICS: [&str; 16] = [
+    "omega_r_r0_0.50R_h0_0.75H",
+    "omega_r_r0_0.90R_h0_0.75H",
+    "omega_r_r0_0.75R_h0_0.50H",
+    "omega_r_r0_0.75R_h0_1.00H",
+    "omega_r_h0_0.75_measured_H",
+    "omega_r_pan_frame",
+    "omega_r_without_a_below_1sigma",
+    "omega_r_without_a_below_2sigma",
+    "omega_r_share_of_a_below_1sigma",
+    "omega_r_weight_median_a_over_sigma",
+    "omega_t_pan_frame",
+    "fraction_above_2H",
+    "fraction_above_4H",
+    "vertical_temperature",
+    "decay_length_over_sigma",
+    "measured_bed_height_over_sigma",
+];
+
+/// Diagnostics of one sample (opt-in, `run.diagnostics`): ω_r's sensitivity to its
+/// circle (r₀, h₀), to the measured bed height instead of H from Φ, to the frame (the
+/// pan's centre and velocity instead of the lab's axis), and to the spheres nearest the
+/// circle, whose 1/a weight is largest (the share of the sum from a < σ, and the median
+/// a of the weight); ω_t in the pan frame; and gas criteria: the fractions of spheres
+/// more than 2H and 4H above the bottom, the vertical granular temperature (m²/s²), the
+/// decay length of the density above the median height (the mean excess height over
+/// it: for an exponential atmosphere, its scale height) and the measured bed height
+/// (twice the mean centre height above the bottom). In the order of [`DIAGNOSTICS`].
+pub fn diagnostics(pan: &Pan, states: &[State], t: f64) -> [f64; 16] {
+    let (n, _) = pan.motion.normal(t);
+    let (c, vc) = pan.motion.point(t);
+    let sigma = pan.sigma;
+    let heights: Vec<f64> = states.iter().map(|s| n.dot(s.pos - c)).collect();
+    let h_mean = heights.iter().sum::<f64>() / heights.len().max(1) as f64;
+    let measured = 2.0 * h_mean;
+    // ω_r about the circle (r0, h0), over the spheres with a ≥ a_min, in a frame moving
+    // with `origin` and `drift`.
+    let roll = |r0: f64, h0: f64, a_min: f64, origin: DVec3, drift: DVec3| -> (f64, f64) {
+        let (mut sum, mut near, mut count) = (0.0, 0.0, 0usize);
+        for s in states {
+            let r = s.pos - DVec3::new(origin.x, origin.y, 0.0);
+            if r.truncate().length() == 0.0 {
+                continue;
+            }
+            let w = poloidal_rate(r, s.vel - DVec3::new(drift.x, drift.y, 0.0), r0, h0, a_min);
+            sum += w;
+            if distance_from_circle(r, r0, h0) < sigma {
+                near += w;
+            }
+            count += 1;
+        }
+        let k = count.max(1) as f64;
+        (sum / k, near / k)
+    };
+    let (r, h) = (pan.radius, pan.depth);
+    let lab = (DVec3::ZERO, DVec3::ZERO);
+    let base = roll(0.75 * r, 0.75 * h, 0.0, lab.0, lab.1);
+    // Where the weight of ω_r sits: the median distance a from the circle, weighted by 1/a.
+    let mut weights: Vec<(f64, f64)> = states
+        .iter()
+        .filter(|s| s.pos.truncate().length() > 0.0)
+        .map(|s| {
+            let a = distance_from_circle(s.pos, 0.75 * r, 0.75 * h);
+            (a, 1.0 / a.max(1e-12))
+        })
+        .collect();
+    weights.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let total: f64 = weights.iter().map(|w| w.1).sum();
+    let mut acc = 0.0;
+    let median_a = weights
+        .iter()
+        .find(|w| {
+            acc += w.1;
+            acc >= 0.5 * total
+        })
+        .map_or(f64::NAN, |w| w.0);
+    // ω_t about the pan's centre, relative to its velocity.
+    let (mut wt, mut counted) = (0.0, 0usize);
+    for st in states {
+        let rr = (st.pos - c).truncate();
+        let d = rr.length();
+        if d > 0.0 {
+            let v = (st.vel - vc).truncate();
+            wt += (rr.x * v.y - rr.y * v.x) / (d * d);
+            counted += 1;
+        }
+    }
+    let above = |k: f64| {
+        heights.iter().filter(|&&z| z > k * h).count() as f64 / heights.len().max(1) as f64
+    };
+    let vz_mean = states.iter().map(|s| s.vel.z).sum::<f64>() / states.len().max(1) as f64;
+    let tz = states
+        .iter()
+        .map(|s| (s.vel.z - vz_mean).powi(2))
+        .sum::<f64>()
+        / states.len().max(1) as f64;
+    let mut sorted = heights.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+    let excess: Vec<f64> = sorted
+        .iter()
+        .filter(|&&z| z > median)
+        .map(|z| z - median)
+        .collect();
+    let decay = excess.iter().sum::<f64>() / excess.len().max(1) as f64;
+    [
+        roll(0.5 * r, 0.75 * h, 0.0, lab.0, lab.1).0,
+        roll(0.9 * r, 0.75 * h, 0.0, lab.0, lab.1).0,
+        roll(0.75 * r, 0.5 * h, 0.0, lab.0, lab.1).0,
+        roll(0.75 * r, 1.0 * h, 0.0, lab.0, lab.1).0,
+        roll(0.75 * r, 0.75 * measured, 0.0, lab.0, lab.1).0,
+        roll(0.75 * r, 0.75 * h, 0.0, c, vc).0,
+        roll(0.75 * r, 0.75 * h, sigma, lab.0, lab.1).0,
+        roll(0.75 * r, 0.75 * h, 2.0 * sigma, lab.0, lab.1).0,
+        if base.0 != 0.0 {
+            base.1 / base.0
+        } else {
+            f64::NAN
+        },
+        median_a / sigma,
+        wt / counted.max(1) as f64,
+        above(2.0),
+        above(4.0),
+        tz,
+        decay / sigma,
+        measured / sigma,
+    ]
 }
 
 #[cfg(test)]
@@ -109,5 +260,45 @@ mod tests {
         };
         let s = sample(&p, &[top, bottom], 0.0);
         assert!((s.omega_r - 10.0).abs() < 1e-9, "{}", s.omega_r);
+    }
+
+    #[test]
+    fn a_rigid_roll_about_the_circle_reads_the_same_in_every_variant_that_keeps_it() {
+        let p = pan();
+        let (r0, h0, sigma) = (0.75 * p.radius, 0.75 * p.depth, p.sigma);
+        let omega = 3.0;
+        // Half the spheres 0.5σ from the circle, half 3σ, all rolling at ω about it.
+        let states: Vec<State> = (0..200)
+            .map(|k| {
+                let (th, phi) = (0.1 * k as f64, 0.7 * k as f64);
+                let a = if k % 2 == 0 { 0.5 * sigma } else { 3.0 * sigma };
+                let rhat = DVec3::new(th.cos(), th.sin(), 0.0);
+                let ahat = phi.cos() * rhat + phi.sin() * DVec3::Z;
+                State {
+                    pos: r0 * rhat + h0 * DVec3::Z + a * ahat,
+                    vel: omega * a * DVec3::Z.cross(rhat).cross(ahat),
+                    spin: DVec3::ZERO,
+                }
+            })
+            .collect();
+        let d = diagnostics(&p, &states, 0.0);
+        let at = |name: &str| d[DIAGNOSTICS.iter().position(|n| *n == name).unwrap()];
+        assert!((sample(&p, &states, 0.0).omega_r - omega).abs() < 1e-12);
+        // Only the spheres 3σ away are left without those nearer than 1σ (or 2σ).
+        assert!((at("omega_r_without_a_below_1sigma") - 0.5 * omega).abs() < 1e-12);
+        assert!((at("omega_r_without_a_below_2sigma") - 0.5 * omega).abs() < 1e-12);
+        assert!((at("omega_r_share_of_a_below_1sigma") - 0.5).abs() < 1e-12);
+        // The 1/a weight: 2/σ per near sphere against 1/(3σ), so the median is a near one.
+        assert!((at("omega_r_weight_median_a_over_sigma") - 0.5).abs() < 1e-9);
+        // Another circle does not see the same roll.
+        assert!((at("omega_r_r0_0.50R_h0_0.75H") - omega).abs() > 0.1);
+        // Heights along the bottom's normal: the measured bed height and the fractions.
+        let (n, _) = p.motion.normal(0.0);
+        let (c, _) = p.motion.point(0.0);
+        let hs: Vec<f64> = states.iter().map(|s| n.dot(s.pos - c)).collect();
+        let mean = hs.iter().sum::<f64>() / hs.len() as f64;
+        assert!((at("measured_bed_height_over_sigma") - 2.0 * mean / sigma).abs() < 1e-9);
+        let above = hs.iter().filter(|&&z| z > 2.0 * p.depth).count() as f64 / 200.0;
+        assert_eq!(at("fraction_above_2H"), above);
     }
 }

@@ -15,7 +15,7 @@ use crate::io::progress::Progress;
 use crate::io::trajectory::FrameCell;
 use crate::observe::BlockStats;
 use crate::observe::fields::{BottomMap, VelocityField};
-use crate::observe::flow::FlowSample;
+use crate::observe::flow::{self, FlowSample};
 use crate::predict::motion::WallMotion;
 use crate::scene::pan::{Pan, PanLaw};
 use crate::scene::walls::{BOTTOM, PanWalls};
@@ -40,6 +40,10 @@ pub fn run_pan(cfg: &Config, out: &Path, progress: &Progress) -> Result<Value> {
         taken: 0,
         field: None,
         map: None,
+        diag: cfg.run.diagnostics.then(|| Diagnostics {
+            acc: vec![0.0; flow::DIAGNOSTICS.len()],
+            blocks: Vec::new(),
+        }),
     };
     driver::drive(cfg, &run, e, state, Clocks::new(start, cfg), out, progress)
 }
@@ -89,6 +93,15 @@ struct PanState {
     taken: u64,
     field: Option<VelocityField>,
     map: Option<BottomMap>,
+    /// `run.diagnostics`: the current block's sums and the finished blocks' means.
+    diag: Option<Diagnostics>,
+}
+
+/// Sums of the diagnostics over the current block, and each finished block's means.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+struct Diagnostics {
+    acc: Vec<f64>,
+    blocks: Vec<Vec<f64>>,
 }
 
 impl Protocol for PanRun {
@@ -173,6 +186,11 @@ impl Protocol for PanRun {
                 }
             }
         }
+        if let Some(d) = s.diag.as_mut() {
+            for (a, x) in d.acc.iter_mut().zip(flow::diagnostics(pan, &states, t)) {
+                *a += x;
+            }
+        }
         for a in [&mut s.acc, &mut s.all] {
             a.omega_t += sample.omega_t;
             a.omega_r += sample.omega_r;
@@ -197,6 +215,10 @@ impl Protocol for PanRun {
                 kinetic: acc.kinetic / m,
             });
             s.acc = FlowSample::default();
+            if let Some(d) = s.diag.as_mut() {
+                d.blocks.push(d.acc.iter().map(|x| x / m).collect());
+                d.acc.iter_mut().for_each(|x| *x = 0.0);
+            }
             s.in_block = 0;
         }
         Ok(())
@@ -259,6 +281,17 @@ impl Protocol for PanRun {
             fields.insert("theta0_stderr_deg".into(), m.theta0_stderr_deg().into());
             fields.insert("theta0_eq11_deg".into(), m.theta0_eq11_deg().into());
             fields.insert("bottom_map_anisotropy".into(), m.anisotropy().into());
+        }
+        if let Some(d) = &s.diag {
+            let stats: serde_json::Map<String, Value> = flow::DIAGNOSTICS
+                .iter()
+                .enumerate()
+                .map(|(k, name)| {
+                    let vals: Vec<f64> = d.blocks.iter().map(|b| b[k]).collect();
+                    (name.to_string(), json!(BlockStats::from_blocks(&vals)))
+                })
+                .collect();
+            fields.insert("diagnostics".into(), Value::Object(stats));
         }
         let v = json!({
             "frequency_hz": cfg.forcing.frequency_hz,

@@ -95,6 +95,11 @@ impl Pan {
                 mu: cfg.collisions.mu,
                 beta0: cfg.collisions.beta0,
             },
+            bottom_friction: (cfg.collisions.bottom_law == crate::config::BottomLaw::Walton)
+                .then_some(Tangential::Coulomb {
+                    mu: cfg.collisions.mu,
+                    beta0: cfg.collisions.beta0,
+                }),
             lid: self.lid,
             search: Search::new(cfg.engine.root_tolerance * self.sigma, window),
         }

@@ -7,7 +7,7 @@ use glam::DVec3;
 use super::motion::{PanMotion, PlateMotion};
 use crate::collide::Tangential;
 use crate::collide::bottom::bottom_bounce_at;
-use crate::collide::restitution::RestitutionLaw;
+use crate::collide::restitution::{NormalRestitution, RestitutionLaw};
 use crate::collide::walton::walton_wall_at;
 use crate::engine::{Particle, RECHECK, WallHit, WallTally, Walls};
 use crate::predict::motion::WallMotion;
@@ -168,6 +168,10 @@ pub struct PanWalls {
     pub min_speed: f64,
     pub wall_restitution: f64,
     pub wall_tangential: Tangential,
+    /// `collisions.bottom_law = "walton"`: Walton's operator against the moving bottom with
+    /// this tangential law (and e(v_n) of the bottom's Eq. 7), instead of the paper's
+    /// one-parameter law.
+    pub bottom_friction: Option<Tangential>,
     /// Lid distance above the bottom along the normal, if closed.
     pub lid: Option<f64>,
     pub search: Search,
@@ -275,7 +279,30 @@ impl Walls for PanWalls {
                     return None;
                 }
                 let u = self.motion.velocity_at(p.pos - half * n, now);
-                p.vel = bottom_bounce_at(p.vel, u, n, rate, &self.bottom_law, self.min_speed);
+                match self.bottom_friction {
+                    None => {
+                        p.vel =
+                            bottom_bounce_at(p.vel, u, n, rate, &self.bottom_law, self.min_speed)
+                    }
+                    Some(tangential) => {
+                        // Towards the wall is −n; the approach speed is the root function's.
+                        let approach = -rate;
+                        let e = self.bottom_law.e(approach);
+                        let (dv, dw) = walton_wall_at(
+                            -n,
+                            p.vel,
+                            *spin,
+                            u,
+                            approach,
+                            self.sigma,
+                            e,
+                            tangential,
+                            self.min_speed,
+                        );
+                        p.vel += dv;
+                        *spin += dw;
+                    }
+                }
             }
             SIDE | LID => {
                 // Unit normal from the centre towards the wall, and the approach speed.
@@ -330,5 +357,55 @@ impl Walls for PanWalls {
 
     fn names(&self) -> &'static [&'static str] {
         &["bottom", "side", "lid"]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{BottomLaw, Config};
+    use crate::scene::pan::Pan;
+
+    /// One bounce off the moving bottom under `law`: the sphere touches the bottom at
+    /// t = 0.01 s, coming down and sliding relative to it. Returns the contact point's
+    /// velocity relative to the bottom before and after, and the spin after.
+    fn bounce(law: BottomLaw) -> (DVec3, DVec3, DVec3, DVec3) {
+        let mut cfg = Config::default();
+        cfg.collisions.bottom_law = law;
+        let pan = Pan::from_config(&cfg);
+        let walls = pan.walls(&cfg, pan.motion);
+        let t = 0.01;
+        let (n, _) = pan.motion.normal(t);
+        let (c, _) = pan.motion.point(t);
+        let pos = c + 0.5 * pan.sigma * n;
+        let u = pan.motion.velocity_at(pos - 0.5 * pan.sigma * n, t);
+        let vel = u + DVec3::new(0.3, -0.1, 0.0) - 0.4 * n;
+        let mut p = Particle::new(pos, vel, t);
+        let mut spin = DVec3::ZERO;
+        let contact = |v: DVec3, w: DVec3| v - u + (0.5 * pan.sigma) * w.cross(-n);
+        let before = contact(p.vel, spin);
+        walls.collide(&mut p, &mut spin, BOTTOM, t, false).unwrap();
+        (before, contact(p.vel, spin), spin, n)
+    }
+
+    #[test]
+    fn the_walton_bottom_law_grips_where_the_papers_law_only_reflects() {
+        let (before, after, spin, n) = bounce(BottomLaw::Paper);
+        // The paper's law: spin untouched, tangential slip kept (scaled by e at most).
+        assert_eq!(spin, DVec3::ZERO);
+        let tangential = |g: DVec3| g - g.dot(n) * n;
+        assert!(tangential(after).length() > 0.5 * tangential(before).length());
+        let (before, after, spin, n) = bounce(BottomLaw::Walton);
+        // Walton's: the sphere rebounds slower than it came (e < 1), and friction spins it
+        // up and cuts the slip, never reversing it beyond β₀ = 0.35.
+        assert!(before.dot(n) < 0.0 && 0.0 < after.dot(n) && after.dot(n) < -before.dot(n));
+        assert!(spin.length() > 0.0);
+        assert!(
+            spin.dot(n).abs() < 1e-12 * spin.length(),
+            "spin about the normal"
+        );
+        let (gt0, gt1) = (tangential(before), tangential(after));
+        assert!(gt1.length() < gt0.length(), "{gt0} → {gt1}");
+        assert!(gt1.dot(gt0) >= -0.35 * gt0.length_squared() - 1e-12);
     }
 }

@@ -185,3 +185,26 @@ proptest! {
         }
     }
 }
+
+/// The laboratory pan's config (issue 17) is the paper's Table I "Expt." row: R/σ = 33.1,
+/// a 30 kg load of 0.9 g spheres (N ≈ 33 300) giving H/σ = 8.7 at Φ = 0.58, and a point
+/// inside the experiment's window.
+#[test]
+fn the_experiment_config_is_table_one() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/experiment.toml");
+    let cfg = Config::load(Some(std::path::Path::new(path)), &[]).unwrap();
+    let pan = panflow::scene::pan::Pan::from_config(&cfg);
+    assert_eq!(cfg.pan.radius_over_sigma, 33.1);
+    assert!((pan.radius - 0.381).abs() < 1e-3, "R = {}", pan.radius);
+    let load = cfg.particles.n as f64 * cfg.particles.mass;
+    assert!((load - 30.0).abs() < 0.1, "load {load} kg");
+    assert!(
+        ((pan.depth / pan.sigma) - 8.7).abs() < 0.05,
+        "H/σ = {}",
+        pan.depth / pan.sigma
+    );
+    assert!((0.09..=0.17).contains(&cfg.pan.orbit_over_sigma));
+    assert!((0.15..=0.60).contains(&cfg.pan.tilt_deg));
+    assert!((10.0..=20.0).contains(&cfg.forcing.frequency_hz));
+    assert!((0.0..=150.0).contains(&cfg.forcing.alpha_deg));
+}

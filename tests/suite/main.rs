@@ -3,6 +3,7 @@
 //! runs beyond the default suite run with `PANFLOW_LONG=1` (`.ci/run` sets it).
 
 mod ball;
+mod boundary;
 mod box_equation_of_state;
 mod checkpoint;
 mod common;
