@@ -42,7 +42,7 @@ pub struct Search {
 impl Default for Search {
     fn default() -> Self {
         Search {
-            f_min: 5.0,
+            f_min: 10.0,
             f_max: 55.0,
             width: 0.5,
             seeds: 2,

@@ -735,11 +735,11 @@ pub fn draw_run_figures(dir: &Path) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
-/// Figures of a folder: a sweep's (it has `points/`; with a bisection search's
+/// Figures of a folder: a sweep's (it has `points/`, or only its `phase.csv`; with a bisection search's
 /// `boundary.csv` over it when given), a bisection search's (it has `boundary.csv`), the
 /// scaling table of `perf/` (it has `scaling.csv`), or a single run's.
 pub fn draw(dir: &Path, boundary: Option<&Path>) -> Result<Vec<PathBuf>> {
-    if dir.join("points").is_dir() {
+    if dir.join("points").is_dir() || dir.join("phase.csv").is_file() {
         draw_sweep_figures(dir, boundary)
     } else if dir.join("boundary.csv").is_file() {
         draw_boundary_figures(dir)

@@ -191,16 +191,18 @@ struct BoundarySpec {
     /// Phase shifts α_xz in degrees: a list `a,b,c` or `START:STOP:COUNT`.
     #[arg(long, default_value = panflow::sweep::PAPER_ALPHAS)]
     alphas: String,
-    /// Lowest and highest frequency searched, Hz.
-    #[arg(long, default_value_t = 5.0)]
+    /// Lowest frequency searched, Hz. 10 Hz, not the grid's 5: the 5 Hz bed's creep
+    /// passes the roll test at some α (docs/reproduction.md) and costs 25 × a probe.
+    #[arg(long, default_value_t = panflow::boundary::Search::default().f_min)]
     f_min: f64,
-    #[arg(long, default_value_t = 55.0)]
+    /// Highest frequency searched, Hz.
+    #[arg(long, default_value_t = panflow::boundary::Search::default().f_max)]
     f_max: f64,
     /// Final bracket width, Hz.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = panflow::boundary::Search::default().width)]
     width: f64,
     /// Seeds per α (each brackets the boundaries on its own).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = panflow::boundary::Search::default().seeds)]
     seeds: u32,
 }
 

@@ -333,9 +333,22 @@ pub fn run_sweep(
     })
 }
 
-/// Every finished point under `out`, sorted by (f, α).
+/// Every finished point under `out`, sorted by (f, α); a folder without `points/` but with
+/// a `phase.csv` is read from the table.
 pub fn rows(out: &Path) -> Result<Vec<PhaseRow>> {
     let dir = out.join("points");
+    // A sweep kept as its table alone (docs/data) is read from it.
+    if !dir.is_dir() && out.join("phase.csv").is_file() {
+        let path = out.join("phase.csv");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        return text
+            .lines()
+            .skip(1)
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| PhaseRow::from_csv(l).with_context(|| format!("in {}", path.display())))
+            .collect();
+    }
     let mut rows = Vec::new();
     for entry in std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))? {
         let path = entry?.path();

@@ -60,6 +60,47 @@ pub fn phase_row(s: &Value) -> Result<PhaseRow> {
 }
 
 impl PhaseRow {
+    /// A row read back from `phase.csv` (the inverse of [`PhaseRow::csv`]; the state and
+    /// tangential label are classified anew, as [`phase_row`] does). Block counts are not
+    /// in the table and read as 0.
+    pub fn from_csv(line: &str) -> Result<PhaseRow> {
+        let c: Vec<&str> = line.trim().split(',').collect();
+        if c.len() != 13 {
+            anyhow::bail!(
+                "a phase.csv row has 13 columns, this one {}: {line}",
+                c.len()
+            );
+        }
+        let x = |k: usize| -> Result<f64> {
+            c[k].parse()
+                .with_context(|| format!("column {} of `{line}`", k + 1))
+        };
+        let stats = |k: usize| -> Result<BlockStats> {
+            Ok(BlockStats {
+                mean: x(k)?,
+                stderr: x(k + 1)?,
+                blocks: 0,
+            })
+        };
+        let (omega_t, omega_r) = (stats(2)?, stats(4)?);
+        let (mean, depth) = (x(6)?, x(8)?);
+        Ok(PhaseRow {
+            frequency_hz: x(0)?,
+            alpha_deg: x(1)?,
+            omega_t,
+            omega_r,
+            bed_height_over_sigma: mean,
+            bed_height_p95_over_sigma: x(7)?,
+            layer_depth_over_sigma: depth,
+            state: classify(omega_r, mean / depth),
+            tangential: tangential(omega_t),
+            events: c[11]
+                .parse()
+                .with_context(|| format!("column 12 of `{line}`"))?,
+            wall_seconds: x(12)?,
+        })
+    }
+
     pub fn csv(&self) -> String {
         format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -77,5 +118,25 @@ impl PhaseRow {
             self.events,
             self.wall_seconds
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_row_reads_back_from_its_csv_line_bit_for_bit() {
+        let text = include_str!("../../docs/data/phase.csv");
+        let lines: Vec<&str> = text.lines().skip(1).collect();
+        assert_eq!(lines.len(), 300);
+        for line in lines {
+            let row = PhaseRow::from_csv(line).unwrap();
+            // Written back, the same text: every float round-trips, and the state the
+            // classifier gives from the stored numbers is the one the grid recorded.
+            assert_eq!(row.csv(), line);
+        }
+        let e = PhaseRow::from_csv("1,2,3").unwrap_err().to_string();
+        assert!(e.contains("13 columns"), "{e}");
     }
 }

@@ -163,8 +163,10 @@ pub const FIELDS: &[Field] = &[
               about the measured bed height, in the pan's frame and without the spheres \
               nearest the circle; ω_t in the pan's frame; and gas criteria (the fraction \
               of spheres above 2H and 4H, the vertical granular temperature, the density's \
-              decay length, the measured bed height). In summary.json's `diagnostics`, \
-              with block errors.",
+              decay length, the measured bed height); and the heap's orientation (the \
+              centre of its upper half from the pan's centre). In summary.json's \
+              `diagnostics`, with block errors, and block by block in \
+              `diagnostics_blocks`.",
     },
     Field {
         name: "particles.n",

@@ -84,7 +84,7 @@ fn distance_from_circle(r: DVec3, r0: f64, h0: f64) -> f64 {
 }
 
 /// The names of [`diagnostics`]' values, in order.
-pub const DIAGNOSTICS: [&str; 16] = [
+pub const DIAGNOSTICS: [&str; 18] = [
     "omega_r_r0_0.50R_h0_0.75H",
     "omega_r_r0_0.90R_h0_0.75H",
     "omega_r_r0_0.75R_h0_0.50H",
@@ -101,6 +101,8 @@ pub const DIAGNOSTICS: [&str; 16] = [
     "vertical_temperature",
     "decay_length_over_sigma",
     "measured_bed_height_over_sigma",
+    "upper_half_x_over_sigma",
+    "upper_half_y_over_sigma",
 ];
 
 /// Diagnostics of one sample (opt-in, `run.diagnostics`): ω_r's sensitivity to its
@@ -111,8 +113,12 @@ pub const DIAGNOSTICS: [&str; 16] = [
 /// more than 2H and 4H above the bottom, the vertical granular temperature (m²/s²), the
 /// decay length of the density above the median height (the mean excess height over
 /// it: for an exponential atmosphere, its scale height) and the measured bed height
-/// (twice the mean centre height above the bottom). In the order of [`DIAGNOSTICS`].
-pub fn diagnostics(pan: &Pan, states: &[State], t: f64) -> [f64; 16] {
+/// (twice the mean centre height above the bottom); and the heap's orientation: the
+/// horizontal centre of the upper half of the spheres (above the median height) from the
+/// pan's centre, in σ. A heap leaning one way has it off-centre towards its thick side; a
+/// rigid heap that drifts turns it, a steady flow in a still heap does not. In the order
+/// of [`DIAGNOSTICS`].
+pub fn diagnostics(pan: &Pan, states: &[State], t: f64) -> [f64; 18] {
     let (n, _) = pan.motion.normal(t);
     let (c, vc) = pan.motion.point(t);
     let sigma = pan.sigma;
@@ -189,6 +195,14 @@ pub fn diagnostics(pan: &Pan, states: &[State], t: f64) -> [f64; 16] {
         .map(|z| z - median)
         .collect();
     let decay = excess.iter().sum::<f64>() / excess.len().max(1) as f64;
+    let (mut upper, mut uppers) = (DVec3::ZERO, 0usize);
+    for (st, &z) in states.iter().zip(&heights) {
+        if z > median {
+            upper += st.pos - c;
+            uppers += 1;
+        }
+    }
+    let upper = upper / (uppers.max(1) as f64 * sigma);
     [
         roll(0.5 * r, 0.75 * h, 0.0, lab.0, lab.1).0,
         roll(0.9 * r, 0.75 * h, 0.0, lab.0, lab.1).0,
@@ -210,6 +224,8 @@ pub fn diagnostics(pan: &Pan, states: &[State], t: f64) -> [f64; 16] {
         tz,
         decay / sigma,
         measured / sigma,
+        upper.x,
+        upper.y,
     ]
 }
 
@@ -300,5 +316,26 @@ mod tests {
         assert!((at("measured_bed_height_over_sigma") - 2.0 * mean / sigma).abs() < 1e-9);
         let above = hs.iter().filter(|&&z| z > 2.0 * p.depth).count() as f64 / 200.0;
         assert_eq!(at("fraction_above_2H"), above);
+        // The upper half of this ring (sin φ > 0 sits higher) is centred on the axis.
+        assert!(at("upper_half_x_over_sigma").abs() < 2.0);
+        // A heap: the spheres at x > 0 lifted by 10σ, its upper half; centred at 2r₀/π.
+        let heap: Vec<State> = states
+            .iter()
+            .map(|s| State {
+                pos: s.pos
+                    + if s.pos.x > 0.0 {
+                        10.0 * sigma * DVec3::Z
+                    } else {
+                        DVec3::ZERO
+                    },
+                ..*s
+            })
+            .collect();
+        let h = diagnostics(&p, &heap, 0.0);
+        let ux = h[DIAGNOSTICS
+            .iter()
+            .position(|n| *n == "upper_half_x_over_sigma")
+            .unwrap()];
+        assert!(ux > 0.5 * r0 / sigma, "{ux}");
     }
 }

@@ -292,6 +292,17 @@ impl Protocol for PanRun {
                 })
                 .collect();
             fields.insert("diagnostics".into(), Value::Object(stats));
+            // Each block's means too: a drift (a heap turning, a creep that slows) shows
+            // only in the series.
+            let series: serde_json::Map<String, Value> = flow::DIAGNOSTICS
+                .iter()
+                .enumerate()
+                .map(|(k, name)| {
+                    let vals: Vec<f64> = d.blocks.iter().map(|b| b[k]).collect();
+                    (name.to_string(), json!(vals))
+                })
+                .collect();
+            fields.insert("diagnostics_blocks".into(), Value::Object(series));
         }
         let v = json!({
             "frequency_hz": cfg.forcing.frequency_hz,

@@ -258,14 +258,17 @@ impl Pan {
                     .context("settling the poured bed")?;
                 // In stretches, for the progress line (stops change no event).
                 let settle = cfg.init.settle_time;
-                progress.phase("settle");
-                progress.span(0.0, settle, "s");
-                for k in 1..=100 {
-                    let t = settle * k as f64 / 100.0;
-                    if e.run_until(t, u64::MAX) == crate::engine::Stop::Runaway {
-                        bail!("settling the poured bed: {}", e.runaway_report());
+                // A bed poured without settling (`init.settle_time = 0`) shows no phase.
+                if settle > 0.0 {
+                    progress.phase("settle");
+                    progress.span(0.0, settle, "s");
+                    for k in 1..=100 {
+                        let t = settle * k as f64 / 100.0;
+                        if e.run_until(t, u64::MAX) == crate::engine::Stop::Runaway {
+                            bail!("settling the poured bed: {}", e.runaway_report());
+                        }
+                        progress.at(t, e.counters().events);
                     }
-                    progress.at(t, e.counters().events);
                 }
                 // The forcing starts at t = 0 from the settled bed.
                 Ok((e.states_at(e.time()), 0.0))
