@@ -1,16 +1,23 @@
-//! Phase boundaries by bracketing and bisection instead of a grid (issue 17): for each
-//! α, the heap → toroidal onset f_c(α) and the toroidal → gas crossover f_g(α).
+//! Phase boundaries by bracketing and bisection instead of a fine grid (issue 17): for
+//! each α, the heap → toroidal onset f_c(α) and the toroidal → gas crossover f_g(α).
 //!
 //! A *probe* is one run at (f, α) with one seed, labelled by the state classifier
 //! (`analysis::state`: its 3σ test on ω_r with a floor, and the bed height for the gas).
-//! The onset is where the label leaves "heap"; the crossover where it becomes "gas".
-//! Each seed brackets each boundary on its own: the ends of `[f_min, f_max]` are probed
-//! first (a boundary outside the range is reported as such), then the bracket is halved
-//! at its midpoint until it is no wider than `width`. A seed's estimate is its bracket's
-//! midpoint; the boundary is the mean over seeds, with the seeds' spread (their standard
-//! deviation) and the union of their brackets. This assumes one crossing in the range per
-//! seed (the label changes once): the grid of `docs/reproduction.md` has that shape at
-//! every α; a non-monotone seed would show as a spread far beyond the width.
+//! The onset is the lowest frequency where the label leaves "heap"; the crossover the
+//! lowest where it becomes "gas". Each seed searches on its own:
+//!
+//! 1. **Bracketing:** a coarse scan of `scan` evenly spaced frequencies over
+//!    `[f_min, f_max]`. The label is not monotone in f everywhere: at α ≈ 0°–18° an
+//!    outward roll lies below a heap band below the inward roll, so a bisection of the
+//!    whole range can land on the upper crossing and miss the lower one. The scan finds
+//!    the lowest interval where the label changes; a boundary outside the range is
+//!    reported as such, and the number of changes the scan saw is kept (more than one:
+//!    a re-entrant label, worth a look at the grid).
+//! 2. **Bisection** of that interval until it is no wider than `width`. Inside it, one
+//!    crossing is assumed; a band narrower than the scan's step can still hide there.
+//!
+//! A seed's estimate is its bracket's midpoint; the boundary is the mean over seeds, with
+//! the seeds' spread (their standard deviation) and the union of their brackets.
 //!
 //! A probe's seed derives from the base seed, the seed's number and (f, α) alone, and
 //! seed 0 is the grid's own seed for the point, so probes are reproducible, resumable
@@ -29,21 +36,27 @@ use serde_json::Value;
 use crate::config::Config;
 use crate::sweep::{Point, point_config, point_seed, run_in};
 
-/// How a search runs: the frequency range, the final bracket width and the seeds.
+/// How a search runs: the frequency range, the coarse scan, the final bracket width and
+/// the seeds.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Search {
     pub f_min: f64,
     pub f_max: f64,
+    /// Frequencies of the bracketing scan, ends included (at least 2).
+    pub scan: u32,
     /// Stop when a bracket is no wider than this (Hz).
     pub width: f64,
     pub seeds: u32,
 }
 
 impl Default for Search {
+    /// 13 scan points over 10–55 Hz are 3.75 Hz apart, about the paper's grid step;
+    /// three halvings then reach 0.47 Hz.
     fn default() -> Self {
         Search {
             f_min: 10.0,
             f_max: 55.0,
+            scan: 13,
             width: 0.5,
             seeds: 2,
         }
@@ -62,6 +75,8 @@ pub struct Estimate {
     pub spread_hz: f64,
     /// `below`, `inside` or `above` the search range.
     pub place: Place,
+    /// The most label changes any seed's scan saw (1 for a clean boundary).
+    pub crossings: u32,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -97,7 +112,8 @@ struct Probes<'a> {
     dir: PathBuf,
     alpha: f64,
     seed: u32,
-    events: u64,
+    /// The frequencies probed, and their events (a frequency asked twice counts once).
+    seen: Vec<(f64, u64)>,
 }
 
 impl Probes<'_> {
@@ -118,7 +134,9 @@ impl Probes<'_> {
                 run_in(&cfg, &dir)?.summary
             }
         };
-        self.events += summary["events"].as_u64().unwrap_or(0);
+        if !self.seen.iter().any(|x| x.0 == f) {
+            self.seen.push((f, summary["events"].as_u64().unwrap_or(0)));
+        }
         side(&summary)
     }
 }
@@ -133,33 +151,40 @@ fn side(s: &Value) -> Result<Side> {
     )
 }
 
-/// One seed's bracket of the boundary where `past` first holds, inside `[lo, hi]`.
-fn bisect(
-    probes: &mut Probes,
-    mut lo: f64,
-    mut hi: f64,
+/// One seed's bracket of the lowest crossing into `past` over the scan `fs` (ascending,
+/// with their labels), halved until no wider than `width`; and the number of label
+/// changes the scan saw.
+fn bracket(
+    mut probe: impl FnMut(f64) -> Result<Side>,
+    scan: &[(f64, Side)],
     width: f64,
     past: impl Fn(Side) -> bool,
-) -> Result<(f64, f64, Place)> {
-    if past(probes.at(lo)?) {
-        return Ok((lo, lo, Place::Below));
+) -> Result<((f64, f64, Place), u32)> {
+    let changes = scan
+        .windows(2)
+        .filter(|w| past(w[0].1) != past(w[1].1))
+        .count() as u32;
+    let (first, last) = (scan[0], scan[scan.len() - 1]);
+    if past(first.1) {
+        return Ok(((first.0, first.0, Place::Below), changes));
     }
-    if !past(probes.at(hi)?) {
-        return Ok((hi, hi, Place::Above));
-    }
+    let Some(k) = scan.windows(2).position(|w| past(w[1].1)) else {
+        return Ok(((last.0, last.0, Place::Above), changes));
+    };
+    let (mut lo, mut hi) = (scan[k].0, scan[k + 1].0);
     while hi - lo > width {
         let mid = 0.5 * (lo + hi);
-        if past(probes.at(mid)?) {
+        if past(probe(mid)?) {
             hi = mid;
         } else {
             lo = mid;
         }
     }
-    Ok((lo, hi, Place::Inside))
+    Ok(((lo, hi, Place::Inside), changes))
 }
 
 /// The seeds' brackets as one estimate.
-fn combine(brackets: &[(f64, f64, Place)]) -> Estimate {
+fn combine(brackets: &[(f64, f64, Place)], crossings: u32) -> Estimate {
     let place = if brackets.iter().all(|b| b.2 == Place::Below) {
         Place::Below
     } else if brackets.iter().all(|b| b.2 == Place::Above) {
@@ -184,13 +209,16 @@ fn combine(brackets: &[(f64, f64, Place)]) -> Estimate {
             .fold(f64::NEG_INFINITY, f64::max),
         spread_hz: spread,
         place,
+        crossings,
     }
 }
 
 /// Search both boundaries at `alpha` (probe folders under `out`).
 pub fn search_alpha(base: &Config, s: &Search, alpha: f64, out: &Path) -> Result<Boundary> {
     let (mut onsets, mut gases) = (Vec::new(), Vec::new());
+    let (mut onset_changes, mut gas_changes) = (0, 0);
     let (mut runs, mut events) = (0, 0);
+    let n = s.scan.max(2);
     for seed in 0..s.seeds {
         let mut probes = Probes {
             base,
@@ -200,28 +228,27 @@ pub fn search_alpha(base: &Config, s: &Search, alpha: f64, out: &Path) -> Result
                 .join(format!("s{seed}")),
             alpha,
             seed,
-            events: 0,
+            seen: Vec::new(),
         };
-        let onset = bisect(&mut probes, s.f_min, s.f_max, s.width, |x| x != Side::Heap)?;
-        // The crossover lies above the onset: its search starts there.
-        let gas_lo = if onset.2 == Place::Above {
-            s.f_max
-        } else {
-            onset.1
-        };
-        let gas = bisect(&mut probes, gas_lo, s.f_max, s.width, |x| x == Side::Gas)?;
+        let scan = (0..n)
+            .map(|k| {
+                let f = s.f_min + (s.f_max - s.f_min) * k as f64 / (n - 1) as f64;
+                probes.at(f).map(|side| (f, side))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let (onset, c) = bracket(|f| probes.at(f), &scan, s.width, |x| x != Side::Heap)?;
         onsets.push(onset);
+        onset_changes = onset_changes.max(c);
+        let (gas, c) = bracket(|f| probes.at(f), &scan, s.width, |x| x == Side::Gas)?;
         gases.push(gas);
-        // Probes at the same frequency are one run (read back): count distinct folders.
-        runs += std::fs::read_dir(&probes.dir)
-            .map(|d| d.filter_map(|e| e.ok()).count() as u64)
-            .unwrap_or(0);
-        events += probes.events;
+        gas_changes = gas_changes.max(c);
+        runs += probes.seen.len() as u64;
+        events += probes.seen.iter().map(|x| x.1).sum::<u64>();
     }
     Ok(Boundary {
         alpha_deg: alpha,
-        onset: combine(&onsets),
-        gas: combine(&gases),
+        onset: combine(&onsets, onset_changes),
+        gas: combine(&gases, gas_changes),
         runs,
         events,
     })
@@ -236,12 +263,13 @@ struct Plan {
 
 /// Write the plan into `out` (`boundary.toml`: the base; `boundary.json`: the rest).
 pub fn plan(base: &Config, s: &Search, alphas: &[f64], out: &Path) -> Result<usize> {
-    if !(s.width > 0.0 && s.f_min < s.f_max && s.seeds > 0) {
+    if !(s.width > 0.0 && s.f_min < s.f_max && s.seeds > 0 && s.scan >= 2) {
         bail!(
-            "a boundary search needs f_min < f_max, a positive width and a seed (got {} … {} Hz, \
-             width {}, {} seeds)",
+            "a boundary search needs f_min < f_max, a scan of at least 2 frequencies, a \
+             positive width and a seed (got {} … {} Hz, scan {}, width {}, {} seeds)",
             s.f_min,
             s.f_max,
+            s.scan,
             s.width,
             s.seeds
         );
@@ -302,7 +330,7 @@ pub fn run_all(out: &Path) -> Result<Vec<Boundary>> {
 }
 
 pub const BOUNDARY_HEADER: &str = "alpha_deg,fc_hz,f_low_hz,f_high_hz,fc_spread_hz,fc_place,\
-gas_hz,gas_low_hz,gas_high_hz,gas_spread_hz,gas_place,runs,events";
+gas_hz,gas_low_hz,gas_high_hz,gas_spread_hz,gas_place,runs,events,fc_crossings,gas_crossings";
 
 /// Gather the searched α's of `out` into `out/boundary.csv`.
 pub fn collect(out: &Path) -> Result<(PathBuf, Vec<Boundary>)> {
@@ -325,7 +353,7 @@ pub fn collect(out: &Path) -> Result<(PathBuf, Vec<Boundary>)> {
     for b in &all {
         let (o, g) = (&b.onset, &b.gas);
         text += &format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n",
             b.alpha_deg,
             opt(o.f_hz),
             o.f_low_hz,
@@ -338,7 +366,9 @@ pub fn collect(out: &Path) -> Result<(PathBuf, Vec<Boundary>)> {
             g.spread_hz,
             place(g.place),
             b.runs,
-            b.events
+            b.events,
+            o.crossings,
+            g.crossings
         );
     }
     let path = out.join("boundary.csv");
@@ -363,25 +393,26 @@ pub fn read_csv(path: &Path) -> Result<Vec<Boundary>> {
         .filter(|l| !l.trim().is_empty())
         .map(|l| {
             let c: Vec<&str> = l.split(',').collect();
-            if c.len() != 13 {
-                bail!("a boundary.csv row with {} columns: {l}", c.len());
+            if c.len() != 15 {
+                bail!("a boundary.csv row with {} columns, not 15: {l}", c.len());
             }
             let x = |k: usize| -> Result<f64> {
                 c[k].parse().with_context(|| format!("column {k} of {l}"))
             };
-            let est = |k: usize| -> Result<Estimate> {
+            let est = |k: usize, crossings: usize| -> Result<Estimate> {
                 Ok(Estimate {
                     f_hz: Some(x(k)?).filter(|v| v.is_finite()),
                     f_low_hz: x(k + 1)?,
                     f_high_hz: x(k + 2)?,
                     spread_hz: x(k + 3)?,
                     place: place(c[k + 4])?,
+                    crossings: x(crossings)? as u32,
                 })
             };
             Ok(Boundary {
                 alpha_deg: x(0)?,
-                onset: est(1)?,
-                gas: est(6)?,
+                onset: est(1, 13)?,
+                gas: est(6, 14)?,
                 runs: x(11)? as u64,
                 events: x(12)? as u64,
             })
@@ -393,13 +424,67 @@ pub fn read_csv(path: &Path) -> Result<Vec<Boundary>> {
 mod tests {
     use super::*;
 
+    /// The label at α ≈ 18° in the paper's grid, re-entrant: heap, outward roll, a heap
+    /// band, the inward roll, gas.
+    fn reentrant(f: f64) -> Side {
+        match f {
+            f if f < 18.3 => Side::Heap,
+            f if f < 26.0 => Side::Flowing,
+            f if f < 35.3 => Side::Heap,
+            f if f < 44.1 => Side::Flowing,
+            _ => Side::Gas,
+        }
+    }
+
+    #[test]
+    fn the_scan_finds_the_lowest_crossing_of_a_reentrant_label() {
+        let s = Search::default();
+        let n = s.scan;
+        let scan: Vec<(f64, Side)> = (0..n)
+            .map(|k| s.f_min + (s.f_max - s.f_min) * k as f64 / (n - 1) as f64)
+            .map(|f| (f, reentrant(f)))
+            .collect();
+        let mut probed = Vec::new();
+        let mut probe = |f: f64| {
+            probed.push(f);
+            Ok(reentrant(f))
+        };
+        let ((lo, hi, place), changes) =
+            bracket(&mut probe, &scan, s.width, |x| x != Side::Heap).unwrap();
+        assert_eq!(place, Place::Inside);
+        assert!(lo < 18.3 && 18.3 <= hi && hi - lo <= s.width, "{lo} … {hi}");
+        assert_eq!(changes, 3, "heap → roll → heap → roll");
+        // Three halvings of the 3.75 Hz step, all inside it.
+        assert_eq!(probed.len(), 3);
+        assert!(probed.iter().all(|&f| (17.5..=21.25).contains(&f)));
+        // A bisection of the whole range would have gone up: its first midpoint, 32.5 Hz,
+        // is in the heap band.
+        assert_eq!(reentrant(0.5 * (s.f_min + s.f_max)), Side::Heap);
+        let ((lo, hi, _), changes) =
+            bracket(|f| Ok(reentrant(f)), &scan, s.width, |x| x == Side::Gas).unwrap();
+        assert!(lo < 44.1 && 44.1 <= hi && hi - lo <= s.width);
+        assert_eq!(changes, 1);
+        // Outside the range: below when the first scan point is past, above when none is.
+        let all_gas: Vec<(f64, Side)> = scan.iter().map(|&(f, _)| (f, Side::Gas)).collect();
+        let ((_, _, place), _) =
+            bracket(|_| Ok(Side::Gas), &all_gas, s.width, |x| x != Side::Heap).unwrap();
+        assert_eq!(place, Place::Below);
+        let all_heap: Vec<(f64, Side)> = scan.iter().map(|&(f, _)| (f, Side::Heap)).collect();
+        let ((_, _, place), changes) =
+            bracket(|_| Ok(Side::Heap), &all_heap, s.width, |x| x == Side::Gas).unwrap();
+        assert_eq!((place, changes), (Place::Above, 0));
+    }
+
     #[test]
     fn seeds_combine_into_a_mean_a_union_and_a_spread() {
-        let e = combine(&[(20.0, 20.5, Place::Inside), (21.0, 21.5, Place::Inside)]);
+        let e = combine(
+            &[(20.0, 20.5, Place::Inside), (21.0, 21.5, Place::Inside)],
+            1,
+        );
         assert_eq!(e.f_hz, Some(20.75));
         assert_eq!((e.f_low_hz, e.f_high_hz), (20.0, 21.5));
         assert!((e.spread_hz - 0.5f64.sqrt() * 1.0).abs() < 1e-12);
-        let none = combine(&[(55.0, 55.0, Place::Above), (55.0, 55.0, Place::Above)]);
+        let none = combine(&[(55.0, 55.0, Place::Above), (55.0, 55.0, Place::Above)], 0);
         assert!(none.f_hz.is_none() && none.place == Place::Above);
     }
 }

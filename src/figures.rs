@@ -984,12 +984,12 @@ mod tests {
         for a in [0.0f64, 36.0, 144.0, 180.0] {
             let f = crate::analysis::phase::model_onset(16.0, a);
             csv += &format!(
-                "{a},{f},{},{},0,inside,40,39.75,40.25,0,inside,20,1000\n",
+                "{a},{f},{},{},0,inside,40,39.75,40.25,0,inside,20,1000,1,1\n",
                 f - 0.25,
                 f + 0.25
             );
         }
-        csv += "90,nan,55,55,0,above,nan,55,55,0,above,4,100\n";
+        csv += "90,nan,55,55,0,above,nan,55,55,0,above,4,100,0,0\n";
         std::fs::write(dir.join("boundary.csv"), csv).unwrap();
         let written = draw(&dir, None).unwrap();
         assert_eq!(written.len(), 5, "{written:?}");

@@ -198,6 +198,9 @@ struct BoundarySpec {
     /// Highest frequency searched, Hz.
     #[arg(long, default_value_t = panflow::boundary::Search::default().f_max)]
     f_max: f64,
+    /// Frequencies of the bracketing scan over [f-min, f-max], ends included.
+    #[arg(long, default_value_t = panflow::boundary::Search::default().scan)]
+    scan: u32,
     /// Final bracket width, Hz.
     #[arg(long, default_value_t = panflow::boundary::Search::default().width)]
     width: f64,
@@ -212,6 +215,7 @@ impl BoundarySpec {
         let search = panflow::boundary::Search {
             f_min: self.f_min,
             f_max: self.f_max,
+            scan: self.scan,
             width: self.width,
             seeds: self.seeds,
         };

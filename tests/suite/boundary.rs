@@ -1,5 +1,5 @@
-//! The boundary search (issue 17), small and coarse: two phase shifts, one seed, brackets
-//! of 8 Hz on short runs. It checks the search's own promises, not the paper's numbers
+//! The boundary search (issue 17), small and coarse: two phase shifts, one seed, a scan of
+//! four frequencies (16 Hz apart) halved once to brackets of 8 Hz, on short runs. It checks the search's own promises, not the paper's numbers
 //! (docs/reproduction.md has those): every bracket inside the range is no wider than the
 //! width, its lower end's probe is on the heap side and its upper end's past the
 //! boundary, the crossover lies above the onset, and a second invocation runs nothing new
@@ -20,6 +20,8 @@ fn search(out: &Path) -> String {
             "10",
             "--f-max",
             "58",
+            "--scan",
+            "4",
             "--width",
             "8",
             "--seeds",
@@ -83,7 +85,12 @@ fn a_coarse_search_brackets_both_boundaries_and_resumes() {
         if let (Some(a), Some(b)) = (r.onset.f_hz, r.gas.f_hz) {
             assert!(a < b, "the crossover lies above the onset: {r:?}");
         }
-        assert!(r.runs >= 2 && r.events > 0);
+        assert!(r.runs >= 4 && r.events > 0, "the scan alone is four runs");
+        for e in [&r.onset, &r.gas] {
+            if e.f_hz.is_some() {
+                assert!(e.crossings >= 1, "{r:?}");
+            }
+        }
     }
     // Every probe is a finished run folder: a second search runs none and agrees.
     let probes = |out: &Path| {
