@@ -304,16 +304,18 @@ where
             .legend(move |(x, y)| {
                 PathElement::new(vec![(x - 8, y), (x + 8, y)], color.stroke_width(2))
             });
-        let line: Vec<(f64, f64)> = pts
-            .iter()
-            .map(|(a, e)| (*a, e.f_hz.unwrap_or(0.0)))
-            .collect();
-        // A line across a gap in α (a boundary outside the range there) is broken.
-        let step = line
-            .windows(2)
-            .map(|w| w[1].0 - w[0].0)
-            .fold(f64::INFINITY, f64::min);
-        for seg in line.chunk_by(|p, q| q.0 - p.0 <= step * 1.5) {
+        // A line is broken where a boundary lies outside the range (no estimate there).
+        let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for b in boundary {
+            match pick(b).f_hz {
+                Some(f) => segments
+                    .last_mut()
+                    .expect("one at least")
+                    .push((b.alpha_deg, f)),
+                None => segments.push(Vec::new()),
+            }
+        }
+        for seg in segments.iter().filter(|s| s.len() > 1) {
             if name.starts_with("gas") {
                 chart
                     .draw_series(DashedLineSeries::new(

@@ -93,7 +93,7 @@ pub const DIAGNOSTICS: [&str; 18] = [
     "omega_r_pan_frame",
     "omega_r_without_a_below_1sigma",
     "omega_r_without_a_below_2sigma",
-    "omega_r_share_of_a_below_1sigma",
+    "omega_r_from_a_below_1sigma",
     "omega_r_weight_median_a_over_sigma",
     "omega_t_pan_frame",
     "fraction_above_2H",
@@ -108,7 +108,7 @@ pub const DIAGNOSTICS: [&str; 18] = [
 /// Diagnostics of one sample (opt-in, `run.diagnostics`): ω_r's sensitivity to its
 /// circle (r₀, h₀), to the measured bed height instead of H from Φ, to the frame (the
 /// pan's centre and velocity instead of the lab's axis), and to the spheres nearest the
-/// circle, whose 1/a weight is largest (the share of the sum from a < σ, and the median
+/// circle, whose 1/a weight is largest (the part of the sum from a < σ, and the median
 /// a of the weight); ω_t in the pan frame; and gas criteria: the fractions of spheres
 /// more than 2H and 4H above the bottom, the vertical granular temperature (m²/s²), the
 /// decay length of the density above the median height (the mean excess height over
@@ -212,11 +212,9 @@ pub fn diagnostics(pan: &Pan, states: &[State], t: f64) -> [f64; 18] {
         roll(0.75 * r, 0.75 * h, 0.0, c, vc).0,
         roll(0.75 * r, 0.75 * h, sigma, lab.0, lab.1).0,
         roll(0.75 * r, 0.75 * h, 2.0 * sigma, lab.0, lab.1).0,
-        if base.0 != 0.0 {
-            base.1 / base.0
-        } else {
-            f64::NAN
-        },
+        // The part of ω_r from the spheres within σ of the circle: a sum, so that block
+        // means are means (a per-sample share would blow up where ω_r crosses zero).
+        base.1,
         median_a / sigma,
         wt / counted.max(1) as f64,
         above(2.0),
@@ -303,7 +301,7 @@ mod tests {
         // Only the spheres 3σ away are left without those nearer than 1σ (or 2σ).
         assert!((at("omega_r_without_a_below_1sigma") - 0.5 * omega).abs() < 1e-12);
         assert!((at("omega_r_without_a_below_2sigma") - 0.5 * omega).abs() < 1e-12);
-        assert!((at("omega_r_share_of_a_below_1sigma") - 0.5).abs() < 1e-12);
+        assert!((at("omega_r_from_a_below_1sigma") - 0.5 * omega).abs() < 1e-12);
         // The 1/a weight: 2/σ per near sphere against 1/(3σ), so the median is a near one.
         assert!((at("omega_r_weight_median_a_over_sigma") - 0.5).abs() < 1e-9);
         // Another circle does not see the same roll.
