@@ -5,7 +5,11 @@
 
 It reads each run's summary.json (and `diagnostics` where the run had
 `run.diagnostics = true`), writes the CSVs of docs/data/ and prints the markdown tables.
-Nothing here changes a number: it only gathers and formats.
+Nothing here changes a number: it only gathers and formats. RUNS holds the folders that
+docs/reproduction.md's commands write: gasscan, lid0.092, lid0.184, lid0.368 (sweeps),
+large (sweep), large_default_s1/s2 and large_gamma_s1/s2 (runs), creep_paper and
+creep_walton (sweeps), exp017, exp017b, exp017c, exp050, exp050b (sweeps) and lab (run).
+A folder that is absent is skipped.
 """
 import csv, glob, json, math, os, sys
 
