@@ -8,7 +8,7 @@ It reads each run's summary.json (and `diagnostics` where the run had
 Nothing here changes a number: it only gathers and formats. RUNS holds the folders that
 docs/reproduction.md's commands write: gasscan, lid0.092, lid0.184, lid0.368 (sweeps),
 large (sweep), large_default_s1/s2 and large_gamma_s1/s2 (runs), creep_paper and
-creep_walton (sweeps), exp017, exp017b, exp017c, exp050, exp050b (sweeps) and lab (run).
+creep_walton (sweeps), exp017 and exp017b–f, exp050 and exp050b (sweeps), and lab (run).
 A folder that is absent is skipped.
 """
 import csv, glob, json, math, os, sys
@@ -190,12 +190,14 @@ def main():
 
     # The laboratory pan.
     rows = []
-    for pat, ac in [("exp017/points/*", 0.17), ("exp017b/points/*", 0.17), ("exp017c/points/*", 0.17), ("exp050/points/*", 0.5), ("exp050b/points/*", 0.5), ("lab", 0.17)]:
+    for pat, ac in [("exp017/points/*", 0.17), ("exp017b/points/*", 0.17), ("exp017c/points/*", 0.17), ("exp017d/points/*", 0.17), ("exp017e/points/*", 0.17), ("exp017f/points/*", 0.17), ("exp050/points/*", 0.5), ("exp050b/points/*", 0.5), ("lab", 0.17)]:
         for s in summaries(pat):
             rows.append([ac, s["frequency_hz"], s["alpha_deg"], s["state"], s["tangential"],
                          s["omega_t"]["mean"], s["omega_t"]["stderr"], s["omega_r"]["mean"],
                          s["omega_r"]["stderr"], s["bed_height_mean_over_sigma"], s["events"],
                          s["wall_seconds"], s["cpu_seconds"], s["sim_time"], s.get("peak_rss_bytes", 0)])
+    # By A_c, f and α; the full-protocol run last.
+    rows.sort(key=lambda r: (r[13] > 1.0, r[0], r[1], r[2]))
     if rows:
         write("experiment.csv", ["orbit_over_sigma", "frequency_hz", "alpha_deg", "state", "tangential",
               "omega_t", "omega_t_stderr", "omega_r", "omega_r_stderr", "bed_height_over_sigma",
