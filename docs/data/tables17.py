@@ -190,7 +190,7 @@ def main():
 
     # The laboratory pan.
     rows = []
-    for pat, ac in [("exp017/points/*", 0.17), ("exp017b/points/*", 0.17), ("exp017c/points/*", 0.17), ("exp017d/points/*", 0.17), ("exp017e/points/*", 0.17), ("exp017f/points/*", 0.17), ("exp050/points/*", 0.5), ("exp050b/points/*", 0.5), ("lab", 0.17)]:
+    for pat, ac in [("exp017/points/*", 0.17), ("exp017b/points/*", 0.17), ("exp017c/points/*", 0.17), ("exp017d/points/*", 0.17), ("exp017e/points/*", 0.17), ("exp017f/points/*", 0.17), ("exp050/points/*", 0.5), ("exp050b/points/*", 0.5), ("exp050c/points/*", 0.5), ("exp050d/points/*", 0.5), ("exp050e/points/*", 0.5), ("lab", 0.17)]:
         for s in summaries(pat):
             rows.append([ac, s["frequency_hz"], s["alpha_deg"], s["state"], s["tangential"],
                          s["omega_t"]["mean"], s["omega_t"]["stderr"], s["omega_r"]["mean"],
