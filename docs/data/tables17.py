@@ -8,7 +8,7 @@ It reads each run's summary.json (and `diagnostics` where the run had
 Nothing here changes a number: it only gathers and formats. RUNS holds the folders that
 docs/reproduction.md's commands write: gasscan, lid0.092, lid0.184, lid0.368 (sweeps),
 large (sweep), large_default_s1/s2 and large_gamma_s1/s2 (runs), creep_paper and
-creep_walton (sweeps), exp017 and exp017b–f, exp050 and exp050b (sweeps), and lab (run).
+creep_walton, creep_small_short and creep_large (sweeps), exp017 and exp017b–f, exp050 and exp050b (sweeps), and lab (run).
 A folder that is absent is skipped.
 """
 import csv, glob, json, math, os, sys
@@ -187,6 +187,21 @@ def main():
         print("|---|---|---|---|---|---|---|---|")
         for r in rows:
             print(f"| {r[0]} | {r[1]:g}° | {r[2]} | {r[3]:+.3f} ± {r[4]:.3f} | {r[5]:+.3f} ± {r[6]:.3f} | {r[7]:.2f} | {r[8]:+.0f} ± {r[9]:.0f} | {r[10]/1e6:.0f} M |")
+
+    # The creep against N: the small and the large pan at 5 Hz, the same short protocol.
+    rows = []
+    for name, n in [("creep_small_short", 2175), ("creep_large", 15000)]:
+        for s in summaries(f"{name}/points/*"):
+            rows.append([n, s["alpha_deg"], s["state"], s["omega_r"]["mean"], s["omega_r"]["stderr"],
+                         s["omega_t"]["mean"], s["omega_t"]["stderr"], s["events"], s["cpu_seconds"]])
+    if rows:
+        write("creep_n.csv", ["n", "alpha_deg", "state", "omega_r", "omega_r_stderr", "omega_t",
+              "omega_t_stderr", "events", "cpu_seconds"], rows)
+        print("\n### creep N\n")
+        print("| N | α | state | ω_r (rad/s) | ω_t (rad/s) | events | CPU (s) |")
+        print("|---|---|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r[0]} | {r[1]:g}° | {r[2]} | {r[3]:+.3f} ± {r[4]:.3f} | {r[5]:+.3f} ± {r[6]:.3f} | {r[7]/1e6:.0f} M | {r[8]:.0f} |")
 
     # The laboratory pan.
     rows = []
