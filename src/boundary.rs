@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::config::Config;
-use crate::sweep::{Point, point_config, point_seed, run_in};
+use crate::sweep::{Point, point_config, point_seed, read_plan_files, run_in, write_plan_files};
 
 /// How a search runs: the frequency range, the coarse scan, the final bracket width and
 /// the seeds.
@@ -274,28 +274,21 @@ pub fn plan(base: &Config, s: &Search, alphas: &[f64], out: &Path) -> Result<usi
             s.seeds
         );
     }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    crate::io::write_atomic(&out.join("boundary.toml"), base.to_toml().as_bytes())?;
     let plan = Plan {
         search: *s,
         alphas: alphas.to_vec(),
     };
-    crate::io::write_atomic(
-        &out.join("boundary.json"),
-        (serde_json::to_string_pretty(&plan)? + "\n").as_bytes(),
-    )?;
+    write_plan_files(out, "boundary.toml", base, "boundary.json", &plan)?;
     Ok(alphas.len())
 }
 
 fn read_plan(out: &Path) -> Result<(Config, Plan)> {
-    let base = Config::load(Some(&out.join("boundary.toml")), &[]).with_context(|| {
-        format!(
-            "{} has no usable boundary.toml (run `panflow sweep boundary plan`)",
-            out.display()
-        )
-    })?;
-    let text = std::fs::read_to_string(out.join("boundary.json"))
-        .with_context(|| format!("reading {}/boundary.json", out.display()))?;
+    let (base, text) = read_plan_files(
+        out,
+        "boundary.toml",
+        "boundary.json",
+        "panflow sweep boundary plan",
+    )?;
     Ok((base, serde_json::from_str(&text).context("boundary.json")?))
 }
 

@@ -149,8 +149,6 @@ pub fn parse_shard(spec: &str) -> Result<(usize, usize)> {
 /// Write the plan of a sweep into `out`: the base config (`sweep.toml`) and every point
 /// with its index, seed and folder (`manifest.json`). Returns the number of points.
 pub fn plan(base: &Config, points: &[Point], out: &Path) -> Result<usize> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    crate::io::write_atomic(&out.join("sweep.toml"), base.to_toml().as_bytes())?;
     let entries: Vec<Value> = points
         .iter()
         .enumerate()
@@ -165,23 +163,45 @@ pub fn plan(base: &Config, points: &[Point], out: &Path) -> Result<usize> {
         })
         .collect();
     let manifest = serde_json::json!({ "count": points.len(), "points": entries });
-    crate::io::write_atomic(
-        &out.join("manifest.json"),
-        (serde_json::to_string_pretty(&manifest)? + "\n").as_bytes(),
-    )?;
+    write_plan_files(out, "sweep.toml", base, "manifest.json", &manifest)?;
     Ok(points.len())
+}
+
+/// A job-array plan in `out`: the base config (`toml`) and what the tasks share (`json`).
+/// The sweep's and the boundary search's plans are both written this way.
+pub(crate) fn write_plan_files(
+    out: &Path,
+    toml: &str,
+    base: &Config,
+    json: &str,
+    value: &impl serde::Serialize,
+) -> Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    crate::io::write_atomic(&out.join(toml), base.to_toml().as_bytes())?;
+    crate::io::write_atomic(
+        &out.join(json),
+        (serde_json::to_string_pretty(value)? + "\n").as_bytes(),
+    )
+}
+
+/// Read back a plan of [`write_plan_files`]: the base config and the JSON's text. `plan`
+/// names the command that writes it, for the error.
+pub(crate) fn read_plan_files(
+    out: &Path,
+    toml: &str,
+    json: &str,
+    plan: &str,
+) -> Result<(Config, String)> {
+    let base = Config::load(Some(&out.join(toml)), &[])
+        .with_context(|| format!("{} has no usable {toml} (run `{plan}`)", out.display()))?;
+    let text = std::fs::read_to_string(out.join(json))
+        .with_context(|| format!("reading {}/{json}", out.display()))?;
+    Ok((base, text))
 }
 
 /// The base config and the points of a planned sweep.
 pub fn read_plan(out: &Path) -> Result<(Config, Vec<Point>)> {
-    let base = Config::load(Some(&out.join("sweep.toml")), &[]).with_context(|| {
-        format!(
-            "{} has no usable sweep.toml (run `panflow sweep plan`)",
-            out.display()
-        )
-    })?;
-    let text = std::fs::read_to_string(out.join("manifest.json"))
-        .with_context(|| format!("reading {}/manifest.json", out.display()))?;
+    let (base, text) = read_plan_files(out, "sweep.toml", "manifest.json", "panflow sweep plan")?;
     let v: Value = serde_json::from_str(&text).context("manifest.json is not JSON")?;
     let points = v["points"]
         .as_array()

@@ -762,28 +762,22 @@ impl<F: FreeFlight, P: PairLaw, W: Walls> View<'_, F, P, W> {
                     a: (i, r.pi),
                     b: (j, r.pj),
                 };
-                let ev_i = predict(
-                    &self.k,
-                    &records,
-                    self.nbhd,
-                    i,
-                    self.nbhd.centre(i),
-                    self.nbhd.list(i),
-                    t,
-                    self.prefetch,
-                    &mut walls,
-                );
-                let ev_j = predict(
-                    &self.k,
-                    &records,
-                    self.nbhd,
-                    j,
-                    self.nbhd.centre(j),
-                    self.nbhd.list(j),
-                    t,
-                    self.prefetch,
-                    &mut walls,
-                );
+                // Both partners re-predicted over the overlay, i first as the serial loop.
+                let mut next = |k: u32| {
+                    predict(
+                        &self.k,
+                        &records,
+                        self.nbhd,
+                        k,
+                        self.nbhd.centre(k),
+                        self.nbhd.list(k),
+                        t,
+                        self.prefetch,
+                        &mut walls,
+                    )
+                };
+                let ev_i = next(i);
+                let ev_j = next(j);
                 Outcome {
                     pi: r.pi,
                     ev_i,

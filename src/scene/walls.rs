@@ -197,6 +197,39 @@ impl PanWalls {
     }
 }
 
+impl PanWalls {
+    /// Walton's operator against a wall moving with `u` at the contact, `towards` the
+    /// wall from the centre, with the root function's approach speed and the walls' TC
+    /// lift (`min_speed`): the bottom under `collisions.bottom_law = "walton"`, the side
+    /// wall and the lid.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn walton(
+        &self,
+        p: &mut Particle,
+        spin: &mut DVec3,
+        towards: DVec3,
+        u: DVec3,
+        approach: f64,
+        e: f64,
+        tangential: Tangential,
+    ) {
+        let (dv, dw) = walton_wall_at(
+            towards,
+            p.vel,
+            *spin,
+            u,
+            approach,
+            self.sigma,
+            e,
+            tangential,
+            self.min_speed,
+        );
+        p.vel += dv;
+        *spin += dw;
+    }
+}
+
 impl Walls for PanWalls {
     fn predict(
         &self,
@@ -288,19 +321,7 @@ impl Walls for PanWalls {
                         // Towards the wall is −n; the approach speed is the root function's.
                         let approach = -rate;
                         let e = self.bottom_law.e(approach);
-                        let (dv, dw) = walton_wall_at(
-                            -n,
-                            p.vel,
-                            *spin,
-                            u,
-                            approach,
-                            self.sigma,
-                            e,
-                            tangential,
-                            self.min_speed,
-                        );
-                        p.vel += dv;
-                        *spin += dw;
+                        self.walton(p, spin, -n, u, approach, e, tangential);
                     }
                 }
             }
@@ -329,19 +350,7 @@ impl Walls for PanWalls {
                 };
                 // A sphere pressed against the orbiting wall by its acceleration rests on
                 // it as on a floor: lifted like at the bottom (collide::bottom).
-                let (dv, dw) = walton_wall_at(
-                    out,
-                    p.vel,
-                    *spin,
-                    u,
-                    approach,
-                    self.sigma,
-                    e,
-                    tangential,
-                    self.min_speed,
-                );
-                p.vel += dv;
-                *spin += dw;
+                self.walton(p, spin, out, u, approach, e, tangential);
             }
             _ => return None,
         }
