@@ -36,6 +36,18 @@ struct Node {
     prev: u32,
     loc: u32,
     heap_pos: u32,
+    /// What breaks ties between equal times: the particle's stable id (its rank), not
+    /// where it is stored (`set_rank`; the id itself until set).
+    rank: u32,
+}
+
+/// A heap entry: the time, the id and the id's rank (ties), kept together so that a
+/// comparison reads one entry.
+#[derive(Clone, Copy, Debug)]
+struct HeapEntry {
+    key: f64,
+    id: u32,
+    rank: u32,
 }
 
 #[derive(Clone, Debug)]
@@ -49,7 +61,7 @@ pub struct Calendar {
     overflow: u32,
     /// Per-id node, one struct so that touching an id costs one cache line.
     nodes: Vec<Node>,
-    heap: Vec<(f64, u32)>,
+    heap: Vec<HeapEntry>,
     len: usize,
     finite: usize,
     pops_this_year: u64,
@@ -61,7 +73,7 @@ impl Calendar {
     /// `n_buckets` the buckets per year.
     pub fn new(n: usize, n_buckets: usize, width: f64, t0: f64, events_per_bucket: f64) -> Self {
         assert!(n_buckets >= 1 && width > 0.0 && width.is_finite());
-        Calendar {
+        let mut cal = Calendar {
             width,
             inv_width: 1.0 / width,
             events_per_bucket,
@@ -75,7 +87,8 @@ impl Calendar {
                     next: NIL,
                     prev: NIL,
                     loc: ABSENT,
-                    heap_pos: NIL
+                    heap_pos: NIL,
+                    rank: 0,
                 };
                 n
             ],
@@ -84,11 +97,22 @@ impl Calendar {
             finite: 0,
             pops_this_year: 0,
             stats: CalendarStats::default(),
+        };
+        for (k, node) in cal.nodes.iter_mut().enumerate() {
+            node.rank = k as u32;
         }
+        cal
     }
 
     pub fn len(&self) -> usize {
         self.len
+    }
+
+    /// Break `id`'s ties by `rank` (its stable id) from now on. Only for an id that is
+    /// not scheduled (a rank never changes under a live entry).
+    pub fn set_rank(&mut self, id: u32, rank: u32) {
+        debug_assert_eq!(self.nodes[id as usize].loc, ABSENT);
+        self.nodes[id as usize].rank = rank;
     }
 
     pub fn is_empty(&self) -> bool {
@@ -185,15 +209,15 @@ impl Calendar {
         while self.heap.len() < 2 && self.finite > self.heap.len() {
             self.advance_bucket();
         }
-        let (t, id) = self.heap[0];
-        Some((id, t))
+        let e = self.heap[0];
+        Some((e.id, e.key))
     }
 
     /// The earliest entry if the current bucket holds it (a hint for prefetching; `peek`
     /// is the exact answer).
     #[inline]
     pub fn peek_first(&self) -> Option<u32> {
-        self.heap.first().map(|&(_, id)| id)
+        self.heap.first().map(|e| e.id)
     }
 
     /// The earliest entry after the first one other than `skip`, if the heap holds it:
@@ -210,17 +234,17 @@ impl Calendar {
         // The second entry is a child of the root (which one is a coin toss: index
         // arithmetic, not a branch).
         let second = 1 + (n > 2 && Self::less(h[2], h[1])) as usize;
-        if h[second].1 != skip {
-            return Some(h[second].1);
+        if h[second].id != skip {
+            return Some(h[second].id);
         }
         // The third is the root's other child or a child of the second.
-        let mut best: Option<(f64, u32)> = None;
+        let mut best: Option<HeapEntry> = None;
         for k in [3 - second, 2 * second + 1, 2 * second + 2] {
             if k < n && best.is_none_or(|b| Self::less(h[k], b)) {
                 best = Some(h[k]);
             }
         }
-        best.map(|(_, id)| id)
+        best.map(|e| e.id)
     }
 
     /// Hint that `id`'s entry will be touched soon.
@@ -342,7 +366,8 @@ impl Calendar {
 
     fn heap_push(&mut self, id: u32, t: f64) {
         self.nodes[id as usize].loc = IN_HEAP;
-        self.heap.push((t, id));
+        let rank = self.nodes[id as usize].rank;
+        self.heap.push(HeapEntry { key: t, id, rank });
         let k = self.heap.len() - 1;
         self.nodes[id as usize].heap_pos = k as u32;
         self.sift_up(k);
@@ -355,17 +380,18 @@ impl Calendar {
         self.heap.swap(k, last);
         self.heap.pop();
         if k < self.heap.len() {
-            self.nodes[self.heap[k].1 as usize].heap_pos = k as u32;
+            self.nodes[self.heap[k].id as usize].heap_pos = k as u32;
             self.sift_down(k);
             self.sift_up(k);
         }
     }
 
     #[inline]
-    fn less(a: (f64, u32), b: (f64, u32)) -> bool {
-        // Ties broken by id so the order is a total, reproducible one. Bitwise operators:
-        // the tie test is rarely needed, and short-circuiting it cost a branch.
-        (a.0 < b.0) | ((a.0 == b.0) & (a.1 < b.1))
+    fn less(a: HeapEntry, b: HeapEntry) -> bool {
+        // Ties broken by rank so the order is a total, reproducible one that does not
+        // depend on where a particle is stored. Bitwise operators: the tie test is rarely
+        // needed, and short-circuiting it cost a branch.
+        (a.key < b.key) | ((a.key == b.key) & (a.rank < b.rank))
     }
 
     fn sift_up(&mut self, mut k: usize) {
@@ -376,11 +402,11 @@ impl Calendar {
                 break;
             }
             self.heap[k] = self.heap[parent];
-            self.nodes[self.heap[k].1 as usize].heap_pos = k as u32;
+            self.nodes[self.heap[k].id as usize].heap_pos = k as u32;
             k = parent;
         }
         self.heap[k] = item;
-        self.nodes[item.1 as usize].heap_pos = k as u32;
+        self.nodes[item.id as usize].heap_pos = k as u32;
     }
 
     fn sift_down(&mut self, mut k: usize) {
@@ -401,11 +427,11 @@ impl Calendar {
                 break;
             }
             self.heap[k] = self.heap[c];
-            self.nodes[self.heap[k].1 as usize].heap_pos = k as u32;
+            self.nodes[self.heap[k].id as usize].heap_pos = k as u32;
             k = c;
         }
         self.heap[k] = item;
-        self.nodes[item.1 as usize].heap_pos = k as u32;
+        self.nodes[item.id as usize].heap_pos = k as u32;
     }
 }
 

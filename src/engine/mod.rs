@@ -32,6 +32,7 @@ pub mod queue;
 pub mod slots;
 pub mod store;
 pub mod tallies;
+pub mod trace;
 pub mod walls;
 
 use glam::DVec3;
@@ -313,6 +314,9 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         // Free the old queue before the new one is allocated (peak memory at large N).
         self.queue = Q::laid_out(0, self.queue_params, self.time, 1.0);
         self.queue = Q::laid_out(n, self.queue_params, self.time, mean);
+        for i in 0..n as u32 {
+            self.queue.set_rank(i, self.store.ids[i as usize]);
+        }
         for i in 0..n as u32 {
             self.queue.schedule(i, self.store.events[i as usize].time);
         }

@@ -15,6 +15,9 @@ pub trait EventQueue: Send {
     fn laid_out(n: usize, params: QueueParams, now: f64, mean: f64) -> Self;
     /// Schedule `id` at `t`, replacing its previous entry.
     fn schedule(&mut self, id: u32, t: f64);
+    /// Break `id`'s ties by `rank` (its stable id, independent of storage); `id` must not
+    /// be scheduled. Until set, an id's rank is the id.
+    fn set_rank(&mut self, id: u32, rank: u32);
     /// The earliest finite entry, without removing it.
     fn peek(&mut self) -> Option<(u32, f64)>;
     /// Remove and return the earliest finite entry.
@@ -57,6 +60,9 @@ impl EventQueue for Calendar {
     #[inline(always)]
     fn schedule(&mut self, id: u32, t: f64) {
         Calendar::schedule(self, id, t)
+    }
+    fn set_rank(&mut self, id: u32, rank: u32) {
+        Calendar::set_rank(self, id, rank)
     }
     #[inline(always)]
     fn peek(&mut self) -> Option<(u32, f64)> {
@@ -106,11 +112,12 @@ impl Ord for Key {
     }
 }
 
-/// The exact reference queue: a sorted set of (time, id), O(log n) everything.
+/// The exact reference queue: a sorted set of (time, rank, id), O(log n) everything.
 #[derive(Clone, Debug, Default)]
 pub struct ReferenceQueue {
-    set: BTreeSet<(Key, u32)>,
+    set: BTreeSet<(Key, u32, u32)>,
     times: Vec<f64>,
+    ranks: Vec<u32>,
 }
 
 impl EventQueue for ReferenceQueue {
@@ -118,25 +125,30 @@ impl EventQueue for ReferenceQueue {
         ReferenceQueue {
             set: BTreeSet::new(),
             times: vec![f64::NAN; n],
+            ranks: (0..n as u32).collect(),
         }
     }
     fn schedule(&mut self, id: u32, t: f64) {
-        let old = self.times[id as usize];
+        let (old, rank) = (self.times[id as usize], self.ranks[id as usize]);
         if !old.is_nan() {
-            self.set.remove(&(Key(old), id));
+            self.set.remove(&(Key(old), rank, id));
         }
         self.times[id as usize] = t;
-        self.set.insert((Key(t), id));
+        self.set.insert((Key(t), rank, id));
+    }
+    fn set_rank(&mut self, id: u32, rank: u32) {
+        debug_assert!(self.times[id as usize].is_nan());
+        self.ranks[id as usize] = rank;
     }
     fn peek(&mut self) -> Option<(u32, f64)> {
         self.set
             .first()
-            .filter(|(k, _)| k.0.is_finite())
-            .map(|&(k, id)| (id, k.0))
+            .filter(|(k, _, _)| k.0.is_finite())
+            .map(|&(k, _, id)| (id, k.0))
     }
     fn pop(&mut self) -> Option<(u32, f64)> {
         let (id, t) = self.peek()?;
-        self.set.remove(&(Key(t), id));
+        self.set.remove(&(Key(t), self.ranks[id as usize], id));
         self.times[id as usize] = f64::NAN;
         Some((id, t))
     }
@@ -145,7 +157,7 @@ impl EventQueue for ReferenceQueue {
         if t.is_nan() { f64::INFINITY } else { t }
     }
     fn bytes(&self) -> usize {
-        self.times.len() * 8 + self.set.len() * 32
+        self.times.len() * 12 + self.set.len() * 32
     }
 }
 
