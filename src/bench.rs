@@ -108,8 +108,8 @@ pub struct WorkloadResult {
     pub ratios: Vec<f64>,
     pub ratio_median: f64,
     pub bytes_per_particle: f64,
-    /// The sector path on 2 threads over 1 thread, wall-clock, same start and events, per
-    /// round (the box workloads; the results are the same on both).
+    /// The sector engine (2 sectors) on 2 threads over the serial loop, wall clock, same
+    /// start and events, per round (the box workloads; the results are the same on both).
     pub threads_ratios: Vec<f64>,
     pub threads_ratio_median: f64,
 }
@@ -153,21 +153,22 @@ fn run_workload(w: &Workload, quick: bool, rounds: usize, work: &Path) -> Result
     let mut threads_ratios = vec![];
     for round in 0..rounds {
         if w.config == BOX_CONFIG {
-            let on = |t: usize| {
-                let extra = [
-                    "engine.sectors=4".to_string(),
-                    format!("engine.threads={t}"),
-                ];
+            // The serial loop and the sector engine on 2 threads, alternated, wall clock.
+            let run = |extra: &[String], name: &str| {
                 timed_with(
                     w,
                     &start,
                     "lazy",
-                    &extra,
-                    &dir.join(format!("sectors-{t}-{round}")),
+                    extra,
+                    &dir.join(format!("{name}-{round}")),
                 )
             };
-            let (one, two) = (on(1)?.1, on(2)?.1);
-            threads_ratios.push(one / two);
+            let serial = run(&["engine.sectors=1".to_string()], "serial")?.1;
+            let sectors = [
+                "engine.sectors=2".to_string(),
+                "engine.threads=2".to_string(),
+            ];
+            threads_ratios.push(serial / run(&sectors, "sectors")?.1);
         }
         let l = timed(w, &start, "lazy", &dir.join(format!("lazy-{round}")))?;
         let r = timed(
@@ -296,7 +297,7 @@ pub fn table(results: &[WorkloadResult]) -> String {
         "shell%",
         "stale%",
         "B/part",
-        "2thr/1"
+        "2thr/ser"
     );
     for r in results {
         let l = &r.steady;

@@ -364,6 +364,9 @@ fn main() -> Result<()> {
                     if let Some(t) = threads {
                         cfg.engine.threads = t;
                     }
+                    if !cli.quiet {
+                        eprintln!("engine: {}", panflow::run::path_choice(&cfg));
+                    }
                     panflow::run::run_with(&cfg, &out, &progress)?
                 }
             };

@@ -311,8 +311,10 @@ pub struct EngineConfig {
     pub root_tolerance: f64,
     /// Threads of one run's event loop (0: all cores).
     pub threads: usize,
-    /// Sector path: 0 chooses, 1 is the serial path, k ≥ 2 forces at least k sectors.
+    /// Sector engine: 0 chooses, 1 is the serial loop, k ≥ 2 forces at least k sectors.
     pub sectors: usize,
+    /// Testing: a seed for a schedule that holds one sector back (0: off).
+    pub hold_back: u64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -411,6 +413,7 @@ impl Default for EngineConfig {
             root_tolerance: 1e-12,
             threads: 0,
             sectors: 0,
+            hold_back: 0,
         }
     }
 }
@@ -468,6 +471,7 @@ impl Config {
             contact_duration: self.collisions.tc_time,
             sectors: self.engine.sectors,
             threads: self.engine.threads,
+            hold_back: self.engine.hold_back,
         }
     }
 }

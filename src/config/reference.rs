@@ -406,17 +406,28 @@ pub const FIELDS: &[Field] = &[
         name: "engine.threads",
         unit: "threads",
         allowed: int(0, 1024),
-        doc: "Threads of one run's event loop on the sector path (0: all cores). The \
-              results do not depend on it: the same events, bit for bit, on any number \
-              of threads.",
+        doc: "Threads of the sector engine (0: all cores; more than the cores run as the \
+              cores, since a descheduled thread's messages would arrive late and undo \
+              work). The results do not depend on it: the same events, bit for bit, on \
+              any number of threads.",
     },
     Field {
         name: "engine.sectors",
         unit: "sectors",
         allowed: int(0, 4096),
-        doc: "0: the run chooses between the serial path and the sector path (printed, \
-              and in summary.json); 1: the serial path; k ≥ 2: the sector path with at \
-              least k sectors, whatever the thread count.",
+        doc: "0: the run chooses between the serial loop and the sector engine by the \
+              measured rule of perf/parallel.md (printed, and in summary.json); 1: the \
+              serial loop; k >= 2: the sector engine with k sectors (slabs or a k-d split \
+              of the box, wedges of equal load in the pan), whatever the thread count. \
+              Every sector count gives the serial loop's events, bit for bit.",
+    },
+    Field {
+        name: "engine.hold_back",
+        unit: "seed",
+        allowed: int(0, 1 << 40),
+        doc: "Testing: a seed for a schedule of the sector engine that holds sector 0 back \
+              and delays border messages, so that much work is undone and redone (0: \
+              off). The results do not depend on it.",
     },
     Field {
         name: "init.kind",

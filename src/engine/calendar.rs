@@ -36,9 +36,10 @@ struct Node {
     prev: u32,
     loc: u32,
     heap_pos: u32,
-    /// What breaks ties between equal times: the particle's stable id (its rank), not
-    /// where it is stored (`set_rank`; the id itself until set).
-    rank: u32,
+    /// What breaks ties between equal times (`set_rank`, `schedule_ranked`; the id itself
+    /// until set): the engine's event generation and stable id, never where a particle
+    /// is stored.
+    rank: u64,
 }
 
 /// A heap entry: the time, the id and the id's rank (ties), kept together so that a
@@ -47,7 +48,7 @@ struct Node {
 struct HeapEntry {
     key: f64,
     id: u32,
-    rank: u32,
+    rank: u64,
 }
 
 #[derive(Clone, Debug)]
@@ -99,7 +100,7 @@ impl Calendar {
             stats: CalendarStats::default(),
         };
         for (k, node) in cal.nodes.iter_mut().enumerate() {
-            node.rank = k as u32;
+            node.rank = k as u64;
         }
         cal
     }
@@ -108,11 +109,38 @@ impl Calendar {
         self.len
     }
 
-    /// Break `id`'s ties by `rank` (its stable id) from now on. Only for an id that is
-    /// not scheduled (a rank never changes under a live entry).
-    pub fn set_rank(&mut self, id: u32, rank: u32) {
+    /// Make room for ids `0..n`: new ids are unscheduled and ranked by themselves.
+    pub fn grow(&mut self, n: usize) {
+        let old = self.nodes.len();
+        for k in old..n {
+            self.nodes.push(Node {
+                key: f64::INFINITY,
+                next: NIL,
+                prev: NIL,
+                loc: ABSENT,
+                heap_pos: NIL,
+                rank: k as u64,
+            });
+        }
+    }
+
+    /// Break `id`'s ties by `rank` from now on. Only for an id that is not scheduled (a
+    /// rank never changes under a live entry).
+    pub fn set_rank(&mut self, id: u32, rank: u64) {
         debug_assert_eq!(self.nodes[id as usize].loc, ABSENT);
         self.nodes[id as usize].rank = rank;
+    }
+
+    /// `id`'s rank (its entry's, if scheduled).
+    pub fn rank_of(&self, id: u32) -> u64 {
+        self.nodes[id as usize].rank
+    }
+
+    /// Schedule `id` at `t` with ties broken by `rank`, replacing its previous entry.
+    pub fn schedule_ranked(&mut self, id: u32, t: f64, rank: u64) {
+        self.remove(id);
+        self.nodes[id as usize].rank = rank;
+        self.insert(id, t);
     }
 
     pub fn is_empty(&self) -> bool {

@@ -15,25 +15,33 @@
 //! engine (the paper's footnote 17) runs the same loop but advances every particle at
 //! every event; it exists to check the lazy one and to measure what laziness buys.
 
-pub mod batch;
+pub mod border;
 pub mod calendar;
 pub mod cells;
 pub mod counters;
 pub mod error;
 pub mod event;
 pub mod flight;
+pub mod journal;
+pub mod layout;
 pub mod neighbourhood;
 pub mod neighbours;
 pub mod observer;
 pub mod pair_law;
+pub mod parallel;
 pub mod particles;
 pub mod prediction;
 pub mod queue;
+pub(crate) mod sector;
+pub(crate) mod sectored;
+pub(crate) mod shard;
 pub mod slots;
 pub mod store;
 pub mod tallies;
 pub mod trace;
 pub mod walls;
+
+use std::sync::Arc;
 
 use glam::DVec3;
 
@@ -53,7 +61,9 @@ pub use store::Store;
 pub use tallies::{Deepest, Tallies, WallTally};
 pub use walls::{NoWalls, RECHECK, WallEvent, WallHit, Walls};
 
-use prediction::{Kernels, prefetch_partners};
+use layout::Layout;
+use prediction::Kernels;
+use sector::Sector;
 
 /// Lazy (Lubachevsky) or reference (advance everybody at every event).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -105,11 +115,14 @@ pub struct EngineParams {
     /// TC model (Luding & McNamara 1998): a contact within this time of a participant's
     /// previous contact conserves energy (0: off). See [`Store::recent_contact`].
     pub contact_duration: f64,
-    /// The sector path: 0 or 1 runs the serial loop, k ≥ 2 the batched loop over at
-    /// least k sectors (`batch.rs`).
+    /// The sector engine: 0 or 1 runs the serial loop, k ≥ 2 the sector engine over at
+    /// least k sectors (`parallel.rs`); the run's rule for 0 is the driver's.
     pub sectors: usize,
-    /// Threads of the batched loop (0: all cores).
+    /// Threads of the sector engine (0: all cores).
     pub threads: usize,
+    /// Testing: a seed for a schedule that holds sector 0 back and delays messages, so
+    /// that the undo runs heavily (0: off). The results do not depend on it.
+    pub hold_back: u64,
 }
 
 impl Default for EngineParams {
@@ -121,6 +134,7 @@ impl Default for EngineParams {
             contact_duration: 0.0,
             sectors: 0,
             threads: 0,
+            hold_back: 0,
         }
     }
 }
@@ -129,7 +143,7 @@ impl Default for EngineParams {
 pub const DEFAULT_SHELL: f64 = 0.2;
 
 /// Particle tables larger than this get their partners prefetched in `predict`.
-const PREFETCH_ABOVE_BYTES: usize = 1 << 20;
+pub(crate) const PREFETCH_ABOVE_BYTES: usize = 1 << 20;
 
 /// Why `run_until` returned.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -148,14 +162,14 @@ pub(crate) const RUNAWAY_WINDOW: u64 = 1 << 22;
 /// A window whose event rate exceeds the run's earlier mean rate by this factor is a
 /// runaway. Healthy runs change their rate by far less (a settling pour, the onset of
 /// a gas: factors of 10–100); a collapse or a stopped clock diverges without bound.
-const RUNAWAY_FACTOR: f64 = 1e6;
+pub(crate) const RUNAWAY_FACTOR: f64 = 1e6;
 
 /// Where the runaway watch last looked: event count and time, and the run's start time.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-struct Watch {
-    events: u64,
-    time: f64,
-    start: f64,
+pub(crate) struct Watch {
+    pub(crate) events: u64,
+    pub(crate) time: f64,
+    pub(crate) start: f64,
 }
 
 /// What a checkpoint keeps of an engine: the synchronised states, the tallies and the
@@ -181,24 +195,11 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls, O: Observer = (), Q: Even
     pub law: P,
     pub walls: W,
     kind: EngineKind,
-    store: Store,
-    nbhd: Neighbourhood,
-    queue: Q,
-    queue_params: QueueParams,
-    /// Whether the loop prefetches partners' records (large systems only).
-    prefetch_partners: bool,
-    /// The rebuild plans' workspace.
-    scratch: RebuildScratch,
-    time: f64,
-    tallies: Tallies,
-    /// Runaway watch (see `runaway`).
-    watch: Watch,
-    /// The first broken invariant seen inside the loop (see [`Engine::fault`]).
-    fault: Option<Fault>,
     observer: O,
-    /// The pool and buffers of the batched loop (`batch.rs`), with two or more threads.
-    parallel: Option<Box<batch::Parallel>>,
-    stamps: Option<batch::Stamps>,
+    /// The parts of space that own the particles: one on the serial path.
+    sectors: Vec<Sector<Q>>,
+    /// The sector engine's shared parts, with two or more sectors.
+    parallel: Option<Box<parallel::Parallel>>,
 }
 
 impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, P, W, O, Q> {
@@ -213,112 +214,93 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         t0: f64,
         params: EngineParams,
     ) -> Result<Self, EngineError> {
+        let k = Kernels {
+            flight,
+            law,
+            walls: &walls,
+        };
         let n = states.len();
-        if n as u64 > neighbours::INDEX_MASK as u64 {
-            return Err(EngineError::TooManyParticles {
-                n,
-                limit: neighbours::INDEX_MASK as usize,
-            });
-        }
-        let d = law.max_contact();
-        // Cells hold the shell reach: CellGrid's own 1e-9 relative margin on the width
-        // covers neighbours::SHELL_MARGIN. Particles are stored in cell order so that
-        // neighbours sit close in memory.
-        let grid = Neighbourhood::grid(geometry, d, params.shell)?;
-        let mut ids: Vec<u32> = (0..n as u32).collect();
-        ids.sort_by_key(|&k| grid.cell_of(grid.wrap(states[k as usize].pos)));
-        let mut particles = Vec::with_capacity(n);
-        let mut centres = Vec::with_capacity(n);
-        let mut cell_of = Vec::with_capacity(n);
-        for s in ids.iter().map(|&k| &states[k as usize]) {
-            let pos = grid.wrap(s.pos);
-            let mut p = Particle::new(pos, s.vel, t0);
-            p.cell = grid.cell_of(pos);
-            cell_of.push(p.cell);
-            particles.push(p);
-            centres.push(pos);
-        }
-        let spins = if P::SPIN {
-            ids.iter().map(|&k| states[k as usize].spin).collect()
-        } else {
-            Vec::new()
-        };
-        let last_contact = if params.contact_duration > 0.0 {
-            vec![f64::NEG_INFINITY; n]
-        } else {
-            Vec::new()
-        };
-        // The input is no longer needed: free it before the big tables are allocated.
-        drop(states);
-        drop(grid);
-        let nbhd = Neighbourhood::build(geometry, d, params.shell, centres, &cell_of)?;
-        // Prefetching partners pays only when their records do not stay in L2 (2 MiB per
-        // core here, shared with the lists and the calendar): measured in perf/pan.md.
-        let prefetch_partners = n * std::mem::size_of::<Particle>() > PREFETCH_ABOVE_BYTES;
+        let whole = Sector::build(&k, geometry, states, t0, &params)?;
         let mut engine = Engine {
             flight,
             law,
             walls,
             kind: params.kind,
-            store: Store {
-                particles,
-                spins,
-                last_contact,
-                contact_duration: params.contact_duration,
-                events: vec![Event::NEVER; n],
-                ids,
-            },
-            nbhd,
-            // A placeholder without entries; rebuild_queue lays out the real one.
-            queue: Q::laid_out(0, params.queue, t0, 1.0),
-            queue_params: params.queue,
-            prefetch_partners,
-            scratch: RebuildScratch::new(n),
-            time: t0,
-            tallies: Tallies::default(),
-            watch: Watch {
-                events: 0,
-                time: t0,
-                start: t0,
-            },
-            fault: None,
             observer: O::default(),
+            sectors: Vec::new(),
             parallel: None,
-            stamps: None,
         };
-        engine.rebuild_queue();
-        if params.sectors >= 2 {
-            engine
-                .set_parallel(params.sectors, params.threads)
-                .map_err(EngineError::Grid)?;
+        let count = params.sectors.min(layout::MAX_SECTORS);
+        if count < 2 || params.kind == EngineKind::Reference || n < 2 {
+            engine.sectors.push(whole);
+            return Ok(engine);
         }
+        // Sectors of equal load, the load being particles (events follow them).
+        let grid = &whole.nbhd.cells;
+        let dims = grid.dims();
+        let mut load = vec![0.0; (dims[0] * dims[1] * dims[2]) as usize];
+        for p in &whole.store.particles {
+            load[p.cell as usize] += 1.0;
+        }
+        let lay = Arc::new(Layout::cut(dims, geometry.periodic, &load, count));
+        let want = [O::PAIRS, O::WALLS, O::LOGS];
+        let (sum, finite) = whole
+            .store
+            .events
+            .iter()
+            .map(|e| e.time - t0)
+            .filter(|d| d.is_finite())
+            .fold((0.0, 0usize), |(s, c), d| (s + d, c + 1));
+        let rate = if sum > 0.0 {
+            finite as f64 * finite as f64 / sum
+        } else {
+            1.0
+        };
+        // More threads than cores only adds lag: a descheduled thread's messages reach
+        // sectors that ran on meanwhile, and nearly every one is undone work (4 sectors
+        // of the paper's pan: 34 000 events undone on 2 threads, 832 000 on 4 threads
+        // over 2 cores, 9x slower; perf/parallel.md). The results do not depend on the
+        // count, so the threads run are at most the cores.
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads = if params.threads == 0 {
+            cores
+        } else {
+            params.threads.min(cores)
+        };
+        engine.sectors = shard::shard(&whole, lay.clone(), want);
+        engine.parallel = Some(Box::new(parallel::Parallel::new(
+            lay,
+            threads,
+            rate,
+            n,
+            whole.watch,
+            params.hold_back,
+        )));
         Ok(engine)
+    }
+
+    /// The scene's kernels as the sectors' rules read them, the sectors and the
+    /// observer, borrowed apart.
+    pub(crate) fn parts(&mut self) -> (Kernels<'_, F, P, W>, &mut [Sector<Q>], &mut O) {
+        let k = Kernels {
+            flight: self.flight,
+            law: self.law,
+            walls: &self.walls,
+        };
+        (k, &mut self.sectors, &mut self.observer)
+    }
+
+    /// The serial path's one sector.
+    fn serial(&self) -> &Sector<Q> {
+        &self.sectors[0]
     }
 
     /// Re-predict every event and lay out a fresh queue (after velocities were changed
     /// from outside, e.g. by a thermostat or a restart).
     pub fn rebuild_queue(&mut self) {
-        let n = self.store.len();
-        for i in 0..n as u32 {
-            let ev = self.predict(i);
-            self.store.events[i as usize] = ev;
-        }
-        let (sum, count) = self
-            .store
-            .events
-            .iter()
-            .map(|e| e.time - self.time)
-            .filter(|d| d.is_finite())
-            .fold((0.0, 0usize), |(s, c), d| (s + d, c + 1));
-        let mean = if count == 0 { 1.0 } else { sum / count as f64 };
-        // Free the old queue before the new one is allocated (peak memory at large N).
-        self.queue = Q::laid_out(0, self.queue_params, self.time, 1.0);
-        self.queue = Q::laid_out(n, self.queue_params, self.time, mean);
-        for i in 0..n as u32 {
-            self.queue.set_rank(i, self.store.ids[i as usize]);
-        }
-        for i in 0..n as u32 {
-            self.queue.schedule(i, self.store.events[i as usize].time);
+        let (k, sectors, _) = self.parts();
+        for s in sectors {
+            s.rebuild_queue(&k);
         }
     }
 
@@ -326,28 +308,37 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         self.kind
     }
     pub fn time(&self) -> f64 {
-        self.time
+        self.serial().time
     }
     pub fn len(&self) -> usize {
-        self.store.len()
+        match &self.parallel {
+            None => self.serial().store.len(),
+            Some(p) => p.n,
+        }
     }
     pub fn is_empty(&self) -> bool {
-        self.store.is_empty()
+        self.len() == 0
     }
     pub fn counters(&self) -> Counters {
-        self.tallies.counters
+        self.tallies().counters
     }
-    pub fn tallies(&self) -> &Tallies {
-        &self.tallies
+    pub fn tallies(&self) -> Tallies {
+        match &self.parallel {
+            None => self.serial().tallies,
+            Some(p) => {
+                let mut t = p.base;
+                for s in &self.sectors {
+                    if let Some(b) = s.border.as_deref() {
+                        t.merge(&b.committed);
+                    }
+                }
+                t
+            }
+        }
     }
+    /// The queue of the first sector (its layout and statistics).
     pub fn queue(&self) -> &Q {
-        &self.queue
-    }
-    pub fn store(&self) -> &Store {
-        &self.store
-    }
-    pub fn neighbourhood(&self) -> &Neighbourhood {
-        &self.nbhd
+        &self.serial().queue
     }
     pub fn observer(&self) -> &O {
         &self.observer
@@ -362,50 +353,63 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
 
     /// Heap bytes held by the engine's tables.
     pub fn bytes(&self) -> usize {
-        self.store.bytes()
-            + self.nbhd.bytes()
-            + self.scratch.bytes()
-            + self.queue.bytes()
-            + self.parallel.as_ref().map_or(0, |p| p.bytes())
-    }
-
-    #[inline(always)]
-    pub fn position_at(&self, i: ParticleId, t: f64) -> DVec3 {
-        self.store.position_at(&self.flight, i, t)
-    }
-    #[inline(always)]
-    pub fn velocity_at(&self, i: ParticleId, t: f64) -> DVec3 {
-        self.store.velocity_at(&self.flight, i, t)
-    }
-    pub fn spin(&self, i: ParticleId) -> DVec3 {
-        self.store.spin(i)
+        self.sectors.iter().map(|s| s.bytes()).sum()
     }
 
     /// Every particle's state at time `t ≥` each particle's own time, in external id
     /// order, without changing the engine (observers must not perturb the dynamics).
     pub fn states_at(&self, t: f64) -> Vec<State> {
-        self.store.states_at(&self.flight, t)
+        if self.parallel.is_none() {
+            return self.serial().store.states_at(&self.flight, t);
+        }
+        let zero = State {
+            pos: DVec3::ZERO,
+            vel: DVec3::ZERO,
+            spin: DVec3::ZERO,
+        };
+        let mut out = vec![zero; self.len()];
+        for s in &self.sectors {
+            s.states_into(&self.flight, t, &mut out);
+        }
+        out
+    }
+
+    /// Each particle's TC memory by stable id (empty without the TC model).
+    fn last_contacts(&self) -> Vec<f64> {
+        if self.serial().store.last_contact.is_empty() {
+            return Vec::new();
+        }
+        let mut out = vec![0.0; self.len()];
+        for s in &self.sectors {
+            for (i, (&t, &id)) in s.store.last_contact.iter().zip(&s.store.ids).enumerate() {
+                if s.is_own(i as u32) {
+                    out[id as usize] = t;
+                }
+            }
+        }
+        out
     }
 
     /// Bring every particle to the current time (changes the stored state, not the physics).
     pub fn sync_all(&mut self) {
-        let t = self.time;
-        self.store.advance_all(&self.flight, t);
+        let t = self.time();
+        for s in &mut self.sectors {
+            s.sync_to(&self.flight, t);
+        }
     }
 
     /// Bring every particle to the current time and take what a checkpoint keeps.
     pub fn snapshot(&mut self) -> Snapshot<O> {
         self.sync_all();
-        let mut last_contact = vec![0.0; self.store.last_contact.len()];
-        for (&t, &id) in self.store.last_contact.iter().zip(&self.store.ids) {
-            last_contact[id as usize] = t;
-        }
         Snapshot {
-            time: self.time,
-            states: self.states_at(self.time),
-            last_contact,
-            tallies: self.tallies,
-            watch: self.watch,
+            time: self.time(),
+            states: self.states_at(self.time()),
+            last_contact: self.last_contacts(),
+            tallies: self.tallies(),
+            watch: self
+                .parallel
+                .as_ref()
+                .map_or(self.serial().watch, |p| p.watch),
             observer: self.observer.clone(),
         }
     }
@@ -413,18 +417,36 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// Give an engine just built from `s.states` at `s.time` the snapshot's tallies, TC
     /// memory and observer. Refuses a snapshot of another size, time or TC setting.
     pub fn restore(&mut self, s: &Snapshot<O>) -> Result<(), EngineError> {
-        let tc = self.store.last_contact.len();
-        if s.states.len() != self.len() || s.time != self.time || s.last_contact.len() != tc {
+        let tc = if self.serial().store.last_contact.is_empty() {
+            0
+        } else {
+            self.len()
+        };
+        if s.states.len() != self.len() || s.time != self.time() || s.last_contact.len() != tc {
             return Err(EngineError::SnapshotMismatch {
                 snapshot: (s.states.len(), s.time, s.last_contact.len()),
-                engine: (self.len(), self.time, tc),
+                engine: (self.len(), self.time(), tc),
             });
         }
-        for (t, &id) in self.store.last_contact.iter_mut().zip(&self.store.ids) {
-            *t = s.last_contact[id as usize];
+        // Every slot of a particle, own or mirrored, by its id.
+        for sector in &mut self.sectors {
+            let store = &mut sector.store;
+            for (t, &id) in store.last_contact.iter_mut().zip(&store.ids) {
+                if let Some(&v) = s.last_contact.get(id as usize) {
+                    *t = v;
+                }
+            }
         }
-        self.tallies = s.tallies;
-        self.watch = s.watch;
+        match self.parallel.as_deref_mut() {
+            None => {
+                self.sectors[0].tallies = s.tallies;
+                self.sectors[0].watch = s.watch;
+            }
+            Some(p) => {
+                p.base = s.tallies;
+                p.watch = s.watch;
+            }
+        }
         self.observer = s.observer.clone();
         // The TC memory enters resolutions only, never predictions: the queue stands.
         Ok(())
@@ -434,14 +456,21 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// Velocities and spins are given in external id order.
     pub fn set_velocities(&mut self, vel: &[DVec3], spin: Option<&[DVec3]>) {
         self.sync_all();
-        let store = &mut self.store;
-        for (p, &id) in store.particles.iter_mut().zip(&store.ids) {
-            p.vel = vel[id as usize];
-            p.counter = p.counter.wrapping_add(1);
-        }
-        if let (true, Some(s)) = (P::SPIN, spin) {
-            for (w, &id) in store.spins.iter_mut().zip(&store.ids) {
-                *w = s[id as usize];
+        // Own particles and their mirrors alike (free slots carry no id).
+        for sector in &mut self.sectors {
+            let store = &mut sector.store;
+            for (p, &id) in store.particles.iter_mut().zip(&store.ids) {
+                if let Some(&v) = vel.get(id as usize) {
+                    p.vel = v;
+                    p.counter = p.counter.wrapping_add(1);
+                }
+            }
+            if let (true, Some(s)) = (P::SPIN, spin) {
+                for (w, &id) in store.spins.iter_mut().zip(&store.ids) {
+                    if let Some(&v) = s.get(id as usize) {
+                        *w = v;
+                    }
+                }
             }
         }
         self.rebuild_queue();
@@ -450,96 +479,56 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// Process events with time ≤ `t_end`, at most `max_events` of them. On a time stop
     /// the engine's clock is set to `t_end` (no event lies in between).
     pub fn run_until(&mut self, t_end: f64, max_events: u64) -> Stop {
-        match self.kind {
-            EngineKind::Lazy if self.parallel.is_some() => self.run_batched(t_end, max_events),
-            EngineKind::Lazy => self.run_loop::<false>(t_end, max_events),
-            EngineKind::Reference => self.run_loop::<true>(t_end, max_events),
+        let kind = self.kind;
+        if let Some(par) = self.parallel.as_deref_mut() {
+            let k = Kernels {
+                flight: self.flight,
+                law: self.law,
+                walls: &self.walls,
+            };
+            return parallel::run_until(
+                par,
+                &k,
+                &mut self.sectors,
+                &mut self.observer,
+                t_end,
+                max_events,
+            );
         }
-    }
-
-    fn run_loop<const REFERENCE: bool>(&mut self, t_end: f64, max_events: u64) -> Stop {
-        let mut done = 0u64;
-        loop {
-            if done >= max_events {
-                return Stop::Events;
-            }
-            let first = match self.queue.peek() {
-                None => {
-                    if t_end.is_finite() {
-                        self.time = self.time.max(t_end);
-                    }
-                    return Stop::Exhausted;
-                }
-                Some((_, t)) if t > t_end => {
-                    self.time = t_end;
-                    return Stop::Time;
-                }
-                Some((i, _)) => i,
-            };
-            // Software pipelining: start loading the following event's records while
-            // this one is processed. The first event's partner usually comes second, at
-            // the same time, and the collision reschedules it: large systems skip it
-            // (small ones need not wait for the load that names it).
-            let partner = if self.prefetch_partners {
-                self.store.events[first as usize].partner
-            } else {
-                NO_PARTNER
-            };
-            if let Some(k) = self.queue.peek_next_except(partner) {
-                self.prefetch_records_of(k);
-            }
-            self.step::<REFERENCE>();
-            // Large systems: the next event's records arrived during this one; ask for
-            // its listed partners, which its scan reads, for its partner's records,
-            // which a pair event reads first, and for its second-best partner's record,
-            // which a stale pop reads for its fallback.
-            if self.prefetch_partners
-                && let Some(k) = self.queue.peek_first()
-            {
-                prefetch_partners(&self.store.particles, self.nbhd.lists.of(k));
-                let ev = &self.store.events[k as usize];
-                let (j, alt) = (ev.partner, ev.alt.partner);
-                if j != NO_PARTNER {
-                    self.prefetch_records_of(j);
-                }
-                if alt != NO_PARTNER {
-                    prefetch(&self.store.particles[alt as usize]);
-                }
-            }
-            done += 1;
-            if self.tallies.counters.events & (RUNAWAY_WINDOW - 1) == 0 && self.runaway() {
-                return Stop::Runaway;
+        let (k, sectors, obs) = self.parts();
+        let sector = &mut sectors[0];
+        match kind {
+            EngineKind::Lazy => sector.run_loop::<F, P, W, O, false>(&k, obs, t_end, max_events),
+            EngineKind::Reference => {
+                sector.run_loop::<F, P, W, O, true>(&k, obs, t_end, max_events)
             }
         }
-    }
-
-    /// Whether the last window's event rate diverged: more than `RUNAWAY_FACTOR` times
-    /// the run's mean rate before it, or a clock that moved by no more than a few ulps.
-    pub(crate) fn runaway(&mut self) -> bool {
-        let last = self.watch;
-        let events = self.tallies.counters.events;
-        let window = events - last.events;
-        let span = self.time - last.time;
-        self.watch.events = events;
-        self.watch.time = self.time;
-        let stopped = span <= 64.0 * f64::EPSILON * self.time.abs().max(f64::MIN_POSITIVE);
-        let before = last.time - last.start;
-        let diverged = last.events > 0
-            && before > 0.0
-            && (window as f64) * before > RUNAWAY_FACTOR * (last.events as f64) * span;
-        stopped || diverged
     }
 
     /// A diagnosis after [`Stop::Runaway`]: the time, how far the next 10⁴ events move
     /// the clock, and the particles most involved in them (external ids, with their pair
     /// and wall events).
     pub fn runaway_report(&mut self) -> String {
-        let (t, events) = (self.time, self.tallies.counters.events);
+        if self.parallel.is_some() {
+            let (t, events) = (self.time(), self.counters().events);
+            self.run_until(f64::INFINITY, 10_000);
+            let span = self.time() - t;
+            return format!(
+                "runaway event rate at t = {t:.9} s after {events} events: the next 10^4 events \
+                 advanced the clock by {span:.3e} s (inelastic collapse, or a particle \
+                 chattering at rest; run with engine.sectors = 1 to name the particles). The TC \
+                 model (collisions.tc_time, collisions.wall_tc_time) bounds such contact rates."
+            );
+        }
+        let kind = self.kind;
+        let (k, sectors, obs) = self.parts();
+        let sector = &mut sectors[0];
+        let (t, events) = (sector.time, sector.tallies.counters.events);
         let mut count: std::collections::HashMap<u32, (u32, u32)> = Default::default();
         for _ in 0..10_000 {
-            let processed = match self.kind {
-                EngineKind::Lazy => self.step::<false>(),
-                EngineKind::Reference => self.step::<true>(),
+            let processed = match kind {
+                EngineKind::Lazy => sector.step::<F, P, W, O, false>(&k, obs),
+                EngineKind::Reference => sector.step::<F, P, W, O, true>(&k, obs),
             };
             match processed {
                 Some(Processed::Pair(a, b)) => {
@@ -551,13 +540,13 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
                 None => break,
             }
         }
-        let span = self.time - t;
+        let span = sector.time - t;
         let mut top: Vec<_> = count.into_iter().collect();
         top.sort_by_key(|&(id, (p, w))| (std::cmp::Reverse(p + w), id));
         let who: Vec<String> = top
             .iter()
             .take(5)
-            .map(|&(i, (p, w))| format!("id {} ({p} pair, {w} wall)", self.store.id(i)))
+            .map(|&(i, (p, w))| format!("id {} ({p} pair, {w} wall)", sector.store.id(i)))
             .collect();
         format!(
             "runaway event rate at t = {t:.9} s after {events} events: the next 10^4 events \
@@ -568,160 +557,18 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         )
     }
 
-    /// One event. Returns what it did. Always inlined into the run loop: with its cold
-    /// second caller (`runaway_report`) LLVM kept it out of line (+1.3% instructions).
-    #[inline(always)]
-    pub fn step<const REFERENCE: bool>(&mut self) -> Option<Processed> {
-        let (i, t) = self.queue.pop()?;
-        Some(self.process::<REFERENCE, false>(i, t))
-    }
-
-    /// The event of `i` at `t`, just popped from the queue. `STAMP`: mark everything it
-    /// writes for the batched loop's validation (`batch.rs`).
-    #[inline(always)]
-    pub(crate) fn process<const REFERENCE: bool, const STAMP: bool>(
-        &mut self,
-        i: ParticleId,
-        t: f64,
-    ) -> Processed {
-        if STAMP {
-            self.stamp(i);
+    /// One serial event. Returns what it did (`None` when nothing is left, and on the
+    /// sector engine, whose events are committed in rounds).
+    pub fn step(&mut self) -> Option<Processed> {
+        if self.parallel.is_some() {
+            return None;
         }
-        if t < self.time {
-            self.note_time_reversal(i, t);
-        }
-        self.time = t;
-        if REFERENCE {
-            self.store.advance_all(&self.flight, t);
-        }
-        let ev = self.store.events[i as usize];
-        self.tallies.counters.events += 1;
-        let what = match ev.cause {
-            Cause::Pair => {
-                let j = ev.partner;
-                if self.store.particles[j as usize].counter != ev.partner_counter {
-                    self.tallies.counters.stale += 1;
-                    self.store.advance(&self.flight, i, t);
-                    let alt = ev.alt.partner;
-                    let alt_counter =
-                        (alt != NO_PARTNER).then(|| self.store.particles[alt as usize].counter);
-                    match ev.fallback(alt_counter) {
-                        Some(next) => {
-                            self.tallies.counters.stale_fallbacks += 1;
-                            self.store.events[i as usize] = next;
-                            self.queue.schedule(i, next.time);
-                        }
-                        None => self.schedule(i),
-                    }
-                    Processed::Stale(i)
-                } else {
-                    if STAMP {
-                        self.stamp(j);
-                    }
-                    self.collide_pair(i, j, t);
-                    // Large systems: ask for both scans' partners before the first one,
-                    // so that `j`'s wait on memory overlaps `i`'s scan.
-                    if self.prefetch_partners {
-                        prefetch_partners(&self.store.particles, self.nbhd.lists.of(j));
-                    }
-                    self.schedule(i);
-                    self.schedule(j);
-                    Processed::Pair(i, j)
-                }
-            }
-            Cause::Shell => {
-                self.store.advance(&self.flight, i, t);
-                self.rebuild_shell::<STAMP>(i);
-                self.schedule(i);
-                Processed::Shell(i)
-            }
-            Cause::Wall => {
-                self.store.advance(&self.flight, i, t);
-                let recent = self.store.recent_contact(i, t);
-                let store = &mut self.store;
-                let p = &mut store.particles[i as usize];
-                let mut no_spin = DVec3::ZERO;
-                let spin = if P::SPIN {
-                    &mut store.spins[i as usize]
-                } else {
-                    &mut no_spin
-                };
-                let hit = self.walls.collide(p, spin, ev.aux, t, recent);
-                if let Some(h) = hit {
-                    p.counter = p.counter.wrapping_add(1);
-                    self.tallies.counters.wall += 1;
-                    if let Some(c) = self.tallies.walls.hits.get_mut(h.wall as usize) {
-                        *c += 1;
-                    }
-                    let event = WallEvent {
-                        time: t,
-                        id: store.ids[i as usize],
-                        pos: p.pos,
-                        vel: p.vel,
-                        hit: h,
-                    };
-                    if self.walls.in_tc_model(ev.aux) {
-                        self.store.touch(i, t);
-                    }
-                    self.observer.wall(&event);
-                } else {
-                    self.tallies.counters.wall_rechecks += 1;
-                }
-                self.schedule(i);
-                Processed::Wall(i, ev.aux)
-            }
-            Cause::None => unreachable!("a never-event was popped"),
-        };
-        if O::LOGS {
-            self.log(what, t);
-        }
-        what
-    }
-
-    /// Tell the observer what an event did, in external ids.
-    pub(crate) fn log(&mut self, what: Processed, t: f64) {
-        let id = |k: u32| self.store.ids[k as usize];
-        let external = match what {
-            Processed::Pair(a, b) => Processed::Pair(id(a), id(b)),
-            Processed::Shell(a) => Processed::Shell(id(a)),
-            Processed::Wall(a, w) => Processed::Wall(id(a), w),
-            Processed::Stale(a) => Processed::Stale(id(a)),
-        };
-        self.observer.processed(&LogEntry {
-            time: t,
-            what: external,
-        });
-    }
-
-    /// A popped event earlier than the clock: a broken queue or prediction. The run
-    /// goes on to the end of its stretch, where [`Engine::fault`] stops it.
-    #[cold]
-    #[inline(never)]
-    pub(crate) fn note_time_reversal(&mut self, i: ParticleId, t: f64) {
-        if self.fault.is_none() {
-            self.fault = Some(Fault::TimeReversal {
-                event: self.tallies.counters.events + 1,
-                particle: self.store.id(i),
-                time: t,
-                clock: self.time,
-            });
-        }
-    }
-
-    /// A pair found closer than contact when it collides (resolved at once, per the stable
-    /// rule); the deepest is remembered with its particles for the report.
-    #[cold]
-    #[inline(never)]
-    fn note_overlap(&mut self, i: ParticleId, j: ParticleId, depth: f64, t: f64) {
-        let c = &mut self.tallies.counters;
-        c.overlapped_collisions += 1;
-        if depth > c.overlap_max {
-            c.overlap_max = depth;
-            self.tallies.deepest = Deepest {
-                depth,
-                pair: (self.store.id(i), self.store.id(j)),
-                time: t,
-            };
+        let kind = self.kind;
+        let (k, sectors, obs) = self.parts();
+        let sector = &mut sectors[0];
+        match kind {
+            EngineKind::Lazy => sector.step::<F, P, W, O, false>(&k, obs),
+            EngineKind::Reference => sector.step::<F, P, W, O, true>(&k, obs),
         }
     }
 
@@ -729,19 +576,16 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// collision was found deeper than `overlap_tol` contact diameters. The first
     /// violation, named by particles (external ids), event and time.
     pub fn fault(&self, overlap_tol: f64) -> Option<Fault> {
-        if let Some(f) = &self.fault {
+        if let Some(f) = self.sectors.iter().find_map(|s| s.fault()) {
             return Some(f.clone());
         }
-        let c = self.tallies.counters;
-        (c.overlap_max > overlap_tol).then(|| {
-            let d = self.tallies.deepest;
-            Fault::OverlappedCollision {
-                pair: d.pair,
-                depth: c.overlap_max,
-                time: d.time,
-                tolerance: overlap_tol,
-                count: c.overlapped_collisions,
-            }
+        let t = self.tallies();
+        (t.counters.overlap_max > overlap_tol).then_some(Fault::OverlappedCollision {
+            pair: t.deepest.pair,
+            depth: t.counters.overlap_max,
+            time: t.deepest.time,
+            tolerance: overlap_tol,
+            count: t.counters.overlapped_collisions,
         })
     }
 
@@ -750,304 +594,64 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// event and not in the past; no pair closer than `1 − overlap_tol` contact distances.
     /// The first violation, named by particles (external ids) and time.
     pub fn check_invariants(&self, overlap_tol: f64) -> Result<(), Fault> {
-        let t = self.time;
-        let store = &self.store;
-        for (i, p) in store.particles.iter().enumerate() {
-            let id = store.ids[i];
-            let spin = store.spins.get(i).copied().unwrap_or_default();
-            if !(p.pos.is_finite() && p.vel.is_finite() && spin.is_finite() && p.time.is_finite()) {
-                return Err(Fault::NonFinite {
-                    particle: id,
-                    time: t,
-                    detail: format!(
-                        "position {}, velocity {}, spin {spin}, own time {}",
-                        p.pos, p.vel, p.time
-                    ),
-                });
-            }
-            if p.time > t {
-                return Err(Fault::AheadOfClock {
-                    particle: id,
-                    own: p.time,
-                    clock: t,
-                });
-            }
-            let (ev, queued) = (store.events[i].time, self.queue.time_of(i as u32));
-            if ev.to_bits() != queued.to_bits() {
-                return Err(Fault::QueueMismatch {
-                    particle: id,
-                    queued,
-                    event: ev,
-                });
-            }
-            if ev < t {
-                return Err(Fault::EventInPast {
-                    particle: id,
-                    event: ev,
-                    clock: t,
-                });
-            }
-        }
-        let (depth, i, j) = self.deepest_overlap();
-        if depth > overlap_tol {
-            return Err(Fault::Overlap {
-                pair: (store.id(i), store.id(j)),
-                depth,
-                time: t,
-                tolerance: overlap_tol,
-            });
+        for s in &self.sectors {
+            s.check_invariants(&self.flight, &self.law, overlap_tol)?;
         }
         Ok(())
     }
 
-    /// Re-center `i`'s shell on its current position and rebuild its list entries (and
-    /// its entries in its partners' lists) from the grid: planned, then applied.
-    fn rebuild_shell<const STAMP: bool>(&mut self, i: ParticleId) {
-        let iu = i as usize;
-        let was = self.store.particles[iu].cell;
-        let pos = self.store.particles[iu].pos;
-        let r = self
-            .nbhd
-            .plan_rebuild(i, pos, was, self.prefetch_partners, &mut self.scratch);
-        if STAMP {
-            self.stamp_rebuild(r);
-        }
-        self.nbhd.apply_rebuild(i, r, &self.scratch);
-        let p = &mut self.store.particles[iu];
-        p.pos = r.centre;
-        p.cell = r.to;
-        self.tallies.counters.shell += 1;
-    }
-
-    fn collide_pair(&mut self, i: ParticleId, j: ParticleId, t: f64) {
-        let r = pair_collision(
-            self.flight,
-            self.law,
-            &self.nbhd.cells,
-            &self.store,
-            i,
-            j,
-            t,
-        );
-        self.apply_pair(i, j, t, &r);
-    }
-
-    /// Write a pair collision's result: records, spins, TC memory, tallies, observer.
-    #[inline(always)]
-    pub(crate) fn apply_pair(&mut self, i: ParticleId, j: ParticleId, t: f64, r: &PairResult) {
-        let (iu, ju) = (i as usize, j as usize);
-        if r.depth > 0.0 {
-            self.note_overlap(i, j, r.depth, t);
-        }
-        self.store.particles[iu] = r.pi;
-        self.store.particles[ju] = r.pj;
-        if P::SPIN {
-            self.store.spins[iu] = r.wi;
-            self.store.spins[ju] = r.wj;
-        }
-        self.store.touch(i, t);
-        self.store.touch(j, t);
-        if r.roundoff {
-            self.tallies.counters.roundoff_separations += 1;
-        }
-        self.observer.pair(t, r.dist, r.jn);
-        self.tallies.counters.pair += 1;
-    }
-
-    #[inline(always)]
-    fn schedule(&mut self, i: ParticleId) {
-        let ev = self.predict(i);
-        self.store.events[i as usize] = ev;
-        self.queue.schedule(i, ev.time);
-    }
-
-    /// `i`'s earliest event from now (see `prediction::predict`).
-    #[inline]
-    fn predict(&mut self, i: ParticleId) -> Event {
-        let k = Kernels {
-            flight: self.flight,
-            law: self.law,
-            walls: &self.walls,
-        };
-        prediction::predict(
-            &k,
-            &self.store.particles[..],
-            &self.nbhd,
-            i,
-            self.nbhd.centres[i as usize],
-            self.nbhd.lists.of(i),
-            self.time,
-            self.prefetch_partners,
-            &mut self.tallies.walls,
-        )
-    }
-
-    /// Hint that `i`'s own records will be read soon: its particle, event and list, and
-    /// in large systems its shell centre and queue entry, which its re-prediction and
-    /// rescheduling read.
-    #[inline(always)]
-    fn prefetch_records_of(&self, i: ParticleId) {
-        let iu = i as usize;
-        prefetch(&self.store.particles[iu]);
-        prefetch(&self.store.events[iu]);
-        prefetch(self.nbhd.lists.of(i).as_ptr());
-        if self.prefetch_partners {
-            prefetch(&self.nbhd.centres[iu]);
-            self.queue.prefetch_entry(i);
-        }
-    }
-
     /// Largest overlap depth between any two particles now, in units of the contact
-    /// distance (a scan over the cell grid; for checks, not for the hot loop).
+    /// distance (a scan over the neighbour lists; for checks, not for the hot loop).
     pub fn overlap_scan(&self) -> f64 {
-        self.deepest_overlap().0
-    }
-
-    /// The deepest overlap now (in contact diameters, 0 if none) and its pair (internal).
-    fn deepest_overlap(&self) -> (f64, u32, u32) {
-        let t = self.time;
-        let d = self.law.contact(t);
-        let mut worst = (0.0, 0, 0);
-        // Any two particles closer than d have touching shells, so they are listed.
-        for i in 0..self.len() as u32 {
-            let ri = self.position_at(i, t);
-            for &e in self.nbhd.lists.of(i) {
-                let (j, image) = neighbours::unpack(e);
-                if j > i {
-                    let dist = (self.position_at(j, t) + self.nbhd.shifts[image] - ri).length();
-                    let depth = (d - dist) / d;
-                    // NaN compares false: a NaN distance is the finiteness check's to name.
-                    if depth > worst.0 {
-                        worst = (depth, i, j);
-                    }
-                }
-            }
-        }
-        worst
+        self.sectors
+            .iter()
+            .map(|s| s.deepest_overlap(&self.flight, &self.law).0)
+            .fold(0.0, f64::max)
     }
 
     /// Translational and rotational kinetic energy per unit mass at the current time:
     /// `(Σ v²/2, Σ (I/m) ω²/2)`.
     pub fn kinetic_energy(&self) -> (f64, f64) {
-        let t = self.time;
-        let tr: f64 = (0..self.len() as u32)
-            .map(|i| 0.5 * self.velocity_at(i, t).length_squared())
-            .sum();
+        let t = self.time();
+        let states = self.states_at(t);
+        let tr: f64 = states.iter().map(|s| 0.5 * s.vel.length_squared()).sum();
         let d = self.law.contact(t);
         let inertia = crate::collide::walton::INERTIA_SHAPE * d * d / 4.0;
         let rot: f64 = if P::SPIN {
-            self.store
-                .spins
+            states
                 .iter()
-                .map(|w| 0.5 * inertia * w.length_squared())
+                .map(|s| 0.5 * inertia * s.spin.length_squared())
                 .sum()
         } else {
             0.0
         };
         (tr, rot)
     }
-}
 
-/// A pair collision's result before it is written: both records advanced to the time and
-/// with their new velocities and counters, the spins, the centre distance and normal
-/// impulse (the virial's terms), the overlap depth found (0: none) and whether the
-/// round-off guard acted.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct PairResult {
-    pub pi: Particle,
-    pub pj: Particle,
-    pub wi: DVec3,
-    pub wj: DVec3,
-    pub dist: f64,
-    pub jn: f64,
-    pub depth: f64,
-    pub roundoff: bool,
-}
-
-/// The collision of `i` and `j` at `t`, computed from the store without writing it.
-#[inline(always)]
-pub(crate) fn pair_collision<F: FreeFlight, P: PairLaw>(
-    flight: F,
-    law: P,
-    cells: &CellGrid,
-    store: &Store,
-    i: ParticleId,
-    j: ParticleId,
-    t: f64,
-) -> PairResult {
-    let (iu, ju) = (i as usize, j as usize);
-    let advanced = |p: Particle| {
-        let dt = t - p.time;
-        Particle {
-            pos: flight.position(p.pos, p.vel, dt),
-            vel: flight.velocity(p.vel, dt),
-            time: t,
-            ..p
-        }
-    };
-    let (mut pi, mut pj) = (advanced(store.particles[iu]), advanced(store.particles[ju]));
-    let dr = cells.min_image(pj.pos - pi.pos);
-    let dist = dr.length();
-    let n = dr / dist;
-    let d = law.contact(t);
-    let depth = if dist < d * (1.0 - 1e-14) {
-        (d - dist) / d
-    } else {
-        0.0
-    };
-    let (wi, wj) = if P::SPIN {
-        (store.spins[iu], store.spins[ju])
-    } else {
-        (DVec3::ZERO, DVec3::ZERO)
-    };
-    let (vi, vj) = (pi.vel, pj.vel);
-    let imp = if store.recent_contact(i, t) || store.recent_contact(j, t) {
-        law.collide_conservative(n, vi, vj, wi, wj, t)
-    } else {
-        law.collide(n, vi, vj, wi, wj, t)
-    };
-    let (mut vi, mut vj) = (vi + imp.dv_i, vj - imp.dv_i);
-    let roundoff = dr.dot(vj - vi) < 0.0 && separate(&mut vi, &mut vj, dr, n);
-    pi.vel = vi;
-    pj.vel = vj;
-    pi.counter = pi.counter.wrapping_add(1);
-    pj.counter = pj.counter.wrapping_add(1);
-    PairResult {
-        pi,
-        pj,
-        wi: wi + imp.dw,
-        wj: wj + imp.dw,
-        dist,
-        jn: imp.jn,
-        depth,
-        roundoff,
+    /// Sectors the engine runs (1 on the serial path).
+    pub fn sectors(&self) -> usize {
+        self.sectors.len()
     }
-}
 
-/// Round-off guard after a pair collision. A pair that meets at a relative normal speed
-/// below the resolution of its own velocities (spheres touching at rest with identical
-/// velocities, or `e = 0`) can come out of the impulse still approaching in floating
-/// point, and would collide again at once, forever: a frozen clock. Such a pair leaves
-/// with the smallest equal and opposite normal kick, doubled from one ulp of its largest
-/// velocity component, that makes it separate as `predict` sees it (the same `dr`, the
-/// same subtraction). Momentum is kept to rounding; the energy change is of order
-/// ulp(|v|)·|v|. Returns whether it acted.
-#[cold]
-#[inline(never)]
-fn separate(vi: &mut DVec3, vj: &mut DVec3, dr: DVec3, n: DVec3) -> bool {
-    let (a0, b0) = (*vi, *vj);
-    let scale = a0.abs().max(b0.abs()).max_element().max(f64::MIN_POSITIVE);
-    let mut kick = scale * f64::EPSILON;
-    for _ in 0..64 {
-        let (a, b) = (a0 - n * kick, b0 + n * kick);
-        if dr.dot(b - a) >= 0.0 {
-            *vi = a;
-            *vj = b;
-            return true;
-        }
-        kick *= 2.0;
+    /// Threads the loop runs on: those asked for, at most the sectors and the cores.
+    pub fn threads(&self) -> usize {
+        self.parallel
+            .as_ref()
+            .map_or(1, |p| p.threads.min(self.sectors.len()))
     }
-    false
+
+    /// CPU seconds of the engine's own threads since it was built (0 on the serial path,
+    /// where the caller's thread does the work).
+    pub fn pool_cpu_seconds(&self) -> f64 {
+        self.parallel.as_ref().map_or(0.0, |p| p.cpu)
+    }
+
+    /// What the sector engine did (`None` on the serial path).
+    pub fn sector_stats(&self) -> Option<parallel::EngineStats> {
+        self.parallel
+            .as_deref()
+            .map(|p| parallel::stats(p, &self.sectors))
+    }
 }
 
 /// Hint that `p` will be read soon (a no-op where the target has no prefetch instruction).

@@ -60,6 +60,11 @@ impl RebuildScratch {
         self.marks.bytes() + 4 * (self.found.capacity() + self.old.capacity())
     }
 
+    /// Room for particles `0..n`.
+    pub fn grow(&mut self, n: usize) {
+        self.marks.grow(n);
+    }
+
     /// The planned list.
     pub fn list(&self) -> &[u32] {
         &self.found[..self.len]
@@ -172,6 +177,20 @@ impl Neighbourhood {
         &self.cells
     }
 
+    /// This neighbourhood's shell geometry over other cells, lists and centres (a
+    /// sector's part of the whole).
+    pub fn with_parts(&self, cells: CellGrid, lists: NeighbourLists, centres: Vec<DVec3>) -> Self {
+        Neighbourhood {
+            cells,
+            lists,
+            centres,
+            half_width: self.half_width,
+            shifts: self.shifts,
+            periodic: self.periodic,
+            contact: self.contact,
+        }
+    }
+
     #[inline(always)]
     pub fn list(&self, i: u32) -> &[u32] {
         self.lists.of(i)
@@ -243,28 +262,39 @@ impl Neighbourhood {
     }
 
     /// Apply a planned rebuild of `i`: move its centre (and cell), write its list, edit
-    /// its partners' lists.
-    pub fn apply_rebuild(&mut self, i: u32, r: Rebuild, s: &RebuildScratch) {
-        self.apply_planned(i, r, s.list(), &s.changes);
-    }
-
-    /// [`Neighbourhood::apply_rebuild`] from a plan's list and changes kept elsewhere.
-    pub fn apply_planned(&mut self, i: u32, r: Rebuild, list: &[u32], changes: &[ListChange]) {
+    /// its partners' lists. `STRICT`: a row or list that lacks what the plan removes is a
+    /// broken table and panics; the sector engine's speculative states can lack it (what
+    /// made them so is undone before anything is committed), so its rebuilds skip it.
+    pub fn apply_rebuild<const STRICT: bool>(&mut self, i: u32, r: Rebuild, s: &RebuildScratch) {
         self.centres[i as usize] = r.centre;
         if r.to != r.from {
-            self.cells.remove(r.from, i);
+            if STRICT {
+                self.cells.remove(r.from, i);
+            } else {
+                self.cells.try_remove(r.from, i);
+            }
             self.cells.insert(r.to, i, r.centre);
-        } else {
+        } else if STRICT {
             self.cells.recentre(r.to, i, r.centre);
+        } else if !self.cells.try_recentre(r.to, i, r.centre) {
+            self.cells.insert(r.to, i, r.centre);
         }
-        for &c in changes {
+        for &c in &s.changes {
             match c {
                 ListChange::Gained { partner, entry } => self.lists.push(partner, entry),
-                ListChange::Reimaged { partner, entry } => self.lists.replace(partner, i, entry),
-                ListChange::Lost { partner } => self.lists.remove(partner, i),
+                ListChange::Reimaged { partner, entry } if STRICT => {
+                    self.lists.replace(partner, i, entry)
+                }
+                ListChange::Reimaged { partner, entry } => {
+                    self.lists.try_replace(partner, i, entry);
+                }
+                ListChange::Lost { partner } if STRICT => self.lists.remove(partner, i),
+                ListChange::Lost { partner } => {
+                    self.lists.try_remove(partner, i);
+                }
             }
         }
-        self.lists.set(i, list);
+        self.lists.set(i, s.list());
     }
 
     /// The list entries of every particle other than `i` whose shell touches a shell

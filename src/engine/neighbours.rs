@@ -62,6 +62,11 @@ impl NeighbourLists {
         self.0.bytes()
     }
 
+    /// Add `k` empty rows.
+    pub fn add_rows(&mut self, k: usize) {
+        self.0.add_rows(k);
+    }
+
     #[inline(always)]
     pub fn of(&self, i: u32) -> &[u32] {
         self.0.row(i)
@@ -85,6 +90,21 @@ impl NeighbourLists {
             e,
             "neighbour lists are symmetric",
         );
+    }
+
+    /// Remove partner `j` from `i`'s list if it is there.
+    pub fn try_remove(&mut self, i: u32, j: u32) -> bool {
+        self.0.try_remove_where(i, |&e| e & INDEX_MASK == j)
+    }
+
+    /// Replace the entry for partner `j` in `i`'s list if it is there.
+    pub fn try_replace(&mut self, i: u32, j: u32, e: u32) -> bool {
+        self.0.try_replace_where(i, |&x| x & INDEX_MASK == j, e)
+    }
+
+    /// Whether `i` lists `j`.
+    pub fn contains(&self, i: u32, j: u32) -> bool {
+        self.0.row(i).iter().any(|&e| e & INDEX_MASK == j)
     }
 
     /// Replace `i`'s whole list.
@@ -113,6 +133,13 @@ impl PartnerMarks {
 
     pub fn bytes(&self) -> usize {
         self.marks.len() * 8
+    }
+
+    /// Room for particles `0..n`.
+    pub fn grow(&mut self, n: usize) {
+        if n > self.marks.len() {
+            self.marks.resize(n, [0; 2]);
+        }
     }
 
     /// Start a rebuild whose old list is `old`: every listed partner is marked.

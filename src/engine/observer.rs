@@ -23,6 +23,10 @@ pub trait Observer: Clone + Default + Send + Serialize + DeserializeOwned {
     fn processed(&mut self, _entry: &LogEntry) {}
     /// Whether `processed` is wanted (the loop skips building the entry otherwise).
     const LOGS: bool = false;
+    /// Whether `pair` and `wall` are wanted (the sector engine keeps their records until
+    /// it commits them in the serial order; otherwise it keeps none).
+    const PAIRS: bool = false;
+    const WALLS: bool = false;
 }
 
 impl Observer for () {}
@@ -38,6 +42,7 @@ impl Observer for Virial {
     fn pair(&mut self, _time: f64, distance: f64, impulse: f64) {
         self.sum += distance * impulse;
     }
+    const PAIRS: bool = true;
 }
 
 /// Resolved wall hits, kept from when a run switches it on (a momentum map, an impact
@@ -65,6 +70,7 @@ impl Observer for WallLog {
             self.hits.push(*hit);
         }
     }
+    const WALLS: bool = true;
 }
 
 /// Every processed event, in order (the engines' equality tests).

@@ -13,9 +13,7 @@ use super::particles::{Particle, ParticleId};
 use super::tallies::WallTally;
 use super::walls::Walls;
 
-/// Particle records as a prediction reads them: the store's, or the store's with a
-/// participant's new record laid over it (an event's outcome computed before it is
-/// written, `batch.rs`).
+/// Particle records as a prediction reads them (a sector's store).
 pub trait Records {
     fn record(&self, j: u32) -> &Particle;
     fn count(&self) -> usize;
@@ -35,34 +33,6 @@ impl Records for [Particle] {
     #[inline(always)]
     fn base(&self) -> &[Particle] {
         self
-    }
-}
-
-/// The store's records with up to two replaced (`b = NO_PARTNER`: one).
-pub struct Overlay<'a> {
-    pub base: &'a [Particle],
-    pub a: (u32, Particle),
-    pub b: (u32, Particle),
-}
-
-impl Records for Overlay<'_> {
-    #[inline(always)]
-    fn record(&self, j: u32) -> &Particle {
-        if j == self.a.0 {
-            &self.a.1
-        } else if j == self.b.0 {
-            &self.b.1
-        } else {
-            &self.base[j as usize]
-        }
-    }
-    #[inline(always)]
-    fn count(&self) -> usize {
-        self.base.len()
-    }
-    #[inline(always)]
-    fn base(&self) -> &[Particle] {
-        self.base
     }
 }
 

@@ -15,13 +15,21 @@ pub trait EventQueue: Send {
     fn laid_out(n: usize, params: QueueParams, now: f64, mean: f64) -> Self;
     /// Schedule `id` at `t`, replacing its previous entry.
     fn schedule(&mut self, id: u32, t: f64);
-    /// Break `id`'s ties by `rank` (its stable id, independent of storage); `id` must not
-    /// be scheduled. Until set, an id's rank is the id.
-    fn set_rank(&mut self, id: u32, rank: u32);
+    /// Break `id`'s ties by `rank` (independent of storage); `id` must not be scheduled.
+    /// Until set, an id's rank is the id.
+    fn set_rank(&mut self, id: u32, rank: u64);
+    /// Schedule `id` at `t` with ties broken by `rank`, replacing its previous entry.
+    fn schedule_ranked(&mut self, id: u32, t: f64, rank: u64);
+    /// `id`'s rank.
+    fn rank_of(&self, id: u32) -> u64;
     /// The earliest finite entry, without removing it.
     fn peek(&mut self) -> Option<(u32, f64)>;
     /// Remove and return the earliest finite entry.
     fn pop(&mut self) -> Option<(u32, f64)>;
+    /// Remove `id`'s entry, if it has one.
+    fn remove(&mut self, id: u32);
+    /// Make room for ids `0..n` (new ids are unscheduled, ranked by themselves).
+    fn grow(&mut self, n: usize);
     /// The scheduled time of `id` (∞ if absent).
     fn time_of(&self, id: u32) -> f64;
     /// Heap bytes of the queue's tables.
@@ -61,8 +69,16 @@ impl EventQueue for Calendar {
     fn schedule(&mut self, id: u32, t: f64) {
         Calendar::schedule(self, id, t)
     }
-    fn set_rank(&mut self, id: u32, rank: u32) {
+    fn set_rank(&mut self, id: u32, rank: u64) {
         Calendar::set_rank(self, id, rank)
+    }
+    #[inline(always)]
+    fn schedule_ranked(&mut self, id: u32, t: f64, rank: u64) {
+        Calendar::schedule_ranked(self, id, t, rank)
+    }
+    #[inline(always)]
+    fn rank_of(&self, id: u32) -> u64 {
+        Calendar::rank_of(self, id)
     }
     #[inline(always)]
     fn peek(&mut self) -> Option<(u32, f64)> {
@@ -74,6 +90,12 @@ impl EventQueue for Calendar {
     }
     fn time_of(&self, id: u32) -> f64 {
         Calendar::time_of(self, id)
+    }
+    fn remove(&mut self, id: u32) {
+        Calendar::remove(self, id)
+    }
+    fn grow(&mut self, n: usize) {
+        Calendar::grow(self, n)
     }
     fn bytes(&self) -> usize {
         Calendar::bytes(self)
@@ -115,9 +137,9 @@ impl Ord for Key {
 /// The exact reference queue: a sorted set of (time, rank, id), O(log n) everything.
 #[derive(Clone, Debug, Default)]
 pub struct ReferenceQueue {
-    set: BTreeSet<(Key, u32, u32)>,
+    set: BTreeSet<(Key, u64, u32)>,
     times: Vec<f64>,
-    ranks: Vec<u32>,
+    ranks: Vec<u64>,
 }
 
 impl EventQueue for ReferenceQueue {
@@ -125,7 +147,7 @@ impl EventQueue for ReferenceQueue {
         ReferenceQueue {
             set: BTreeSet::new(),
             times: vec![f64::NAN; n],
-            ranks: (0..n as u32).collect(),
+            ranks: (0..n as u64).collect(),
         }
     }
     fn schedule(&mut self, id: u32, t: f64) {
@@ -136,9 +158,17 @@ impl EventQueue for ReferenceQueue {
         self.times[id as usize] = t;
         self.set.insert((Key(t), rank, id));
     }
-    fn set_rank(&mut self, id: u32, rank: u32) {
+    fn set_rank(&mut self, id: u32, rank: u64) {
         debug_assert!(self.times[id as usize].is_nan());
         self.ranks[id as usize] = rank;
+    }
+    fn schedule_ranked(&mut self, id: u32, t: f64, rank: u64) {
+        self.remove(id);
+        self.ranks[id as usize] = rank;
+        self.schedule(id, t);
+    }
+    fn rank_of(&self, id: u32) -> u64 {
+        self.ranks[id as usize]
     }
     fn peek(&mut self) -> Option<(u32, f64)> {
         self.set
@@ -155,6 +185,20 @@ impl EventQueue for ReferenceQueue {
     fn time_of(&self, id: u32) -> f64 {
         let t = self.times[id as usize];
         if t.is_nan() { f64::INFINITY } else { t }
+    }
+    fn remove(&mut self, id: u32) {
+        let (t, rank) = (self.times[id as usize], self.ranks[id as usize]);
+        if !t.is_nan() {
+            self.set.remove(&(Key(t), rank, id));
+            self.times[id as usize] = f64::NAN;
+        }
+    }
+    fn grow(&mut self, n: usize) {
+        let old = self.times.len();
+        if n > old {
+            self.times.resize(n, f64::NAN);
+            self.ranks.extend(old as u64..n as u64);
+        }
     }
     fn bytes(&self) -> usize {
         self.times.len() * 12 + self.set.len() * 32

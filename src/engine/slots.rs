@@ -42,6 +42,13 @@ impl<T: Copy + Default> SlotTable<T> {
         self.len[r as usize] += 1;
     }
 
+    /// Add `k` empty rows at the end.
+    pub fn add_rows(&mut self, k: usize) {
+        self.entries
+            .resize((self.len.len() + k) * self.cap, T::default());
+        self.len.resize(self.len.len() + k, 0);
+    }
+
     /// Index in row `r` of the first entry matching `pred`; panics if none: callers keep
     /// their tables consistent, and an inconsistency must not pass silently.
     fn find(&self, r: u32, pred: impl Fn(&T) -> bool, what: &str) -> usize {
@@ -58,6 +65,28 @@ impl<T: Copy + Default> SlotTable<T> {
         let n = self.len[r as usize] as usize;
         self.entries[base + k] = self.entries[base + n - 1];
         self.len[r as usize] -= 1;
+    }
+
+    /// Remove the first entry matching `pred`, if there is one (the sector engine's
+    /// speculative messages may name entries that are not there; their undo follows).
+    pub fn try_remove_where(&mut self, r: u32, pred: impl Fn(&T) -> bool) -> bool {
+        let Some(k) = self.row(r).iter().position(pred) else {
+            return false;
+        };
+        let base = r as usize * self.cap;
+        let n = self.len[r as usize] as usize;
+        self.entries[base + k] = self.entries[base + n - 1];
+        self.len[r as usize] -= 1;
+        true
+    }
+
+    /// Overwrite the first entry matching `pred`, if there is one.
+    pub fn try_replace_where(&mut self, r: u32, pred: impl Fn(&T) -> bool, e: T) -> bool {
+        let Some(k) = self.row(r).iter().position(pred) else {
+            return false;
+        };
+        self.entries[r as usize * self.cap + k] = e;
+        true
     }
 
     /// Overwrite the first entry of row `r` matching `pred`.

@@ -62,6 +62,25 @@ pub struct Tallies {
 }
 
 impl Tallies {
+    /// Zero, field by field (a whole-struct default is a memset call per event).
+    #[inline(always)]
+    pub fn reset(&mut self) {
+        let c = &mut self.counters;
+        c.events = 0;
+        c.pair = 0;
+        c.shell = 0;
+        c.wall = 0;
+        c.wall_rechecks = 0;
+        c.stale = 0;
+        c.stale_fallbacks = 0;
+        c.overlapped_collisions = 0;
+        c.overlap_max = 0.0;
+        c.roundoff_separations = 0;
+        self.walls.searches = 0;
+        self.walls.iterations = 0;
+        self.walls.hits = [0; 3];
+    }
+
     /// Add `o` into `self`. The deepest overlap is the deeper one; of equal depths the
     /// earlier, then the smaller pair, so a merge gives the same answer in any order.
     pub fn merge(&mut self, o: &Tallies) {
@@ -84,6 +103,121 @@ impl Tallies {
         {
             self.deepest = e;
         }
+    }
+}
+
+/// What one event counted, small enough to keep per journal entry: the counts by kind
+/// (an event adds at most two to any), the wall searches, and an overlap if there was one.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TallyDelta {
+    counts: [u8; 12],
+    searches: u32,
+    iterations: u32,
+    deepest: Option<Deepest>,
+}
+
+impl TallyDelta {
+    /// The delta of a tally that started from zero.
+    pub fn of(t: &Tallies) -> TallyDelta {
+        let c = &t.counters;
+        let n = |x: u64| x as u8;
+        TallyDelta {
+            counts: [
+                n(c.events),
+                n(c.pair),
+                n(c.shell),
+                n(c.wall),
+                n(c.wall_rechecks),
+                n(c.stale),
+                n(c.stale_fallbacks),
+                n(c.overlapped_collisions),
+                n(c.roundoff_separations),
+                n(t.walls.hits[0]),
+                n(t.walls.hits[1]),
+                n(t.walls.hits[2]),
+            ],
+            searches: t.walls.searches as u32,
+            iterations: t.walls.iterations as u32,
+            deepest: (c.overlapped_collisions > 0).then_some(t.deepest),
+        }
+    }
+
+    /// Add this delta into `t`.
+    pub fn add_to(&self, t: &mut Tallies) {
+        let [e, p, sh, w, r, st, f, o, ro, h0, h1, h2] = self.counts.map(u64::from);
+        let c = &mut t.counters;
+        c.events += e;
+        c.pair += p;
+        c.shell += sh;
+        c.wall += w;
+        c.wall_rechecks += r;
+        c.stale += st;
+        c.stale_fallbacks += f;
+        c.overlapped_collisions += o;
+        c.roundoff_separations += ro;
+        t.walls.hits[0] += h0;
+        t.walls.hits[1] += h1;
+        t.walls.hits[2] += h2;
+        t.walls.searches += self.searches as u64;
+        t.walls.iterations += self.iterations as u64;
+    }
+
+    /// Fold an overlap this delta found into `t`'s deepest.
+    pub fn add_overlap_to(&self, t: &mut Tallies) {
+        if let Some(d) = self.deepest {
+            let mut one = Tallies::default();
+            one.counters.overlap_max = d.depth;
+            one.deepest = d;
+            let mut merged = *t;
+            merged.merge(&one);
+            // `merge` added the counts of `one`, which are zero but for the overlap.
+            t.counters.overlap_max = merged.counters.overlap_max;
+            t.deepest = merged.deepest;
+        }
+    }
+
+    /// Whether this delta found an overlap.
+    pub fn overlapped(&self) -> bool {
+        self.deepest.is_some()
+    }
+
+    /// Take this delta's counts back out of `t` (an undone entry; an overlap it found
+    /// stays in `t`'s deepest, so overlaps are taken from the entries at commit).
+    pub fn take_from(&self, t: &mut Tallies) {
+        let [e, p, sh, w, r, st, f, o, ro, h0, h1, h2] = self.counts.map(u64::from);
+        let c = &mut t.counters;
+        c.events -= e;
+        c.pair -= p;
+        c.shell -= sh;
+        c.wall -= w;
+        c.wall_rechecks -= r;
+        c.stale -= st;
+        c.stale_fallbacks -= f;
+        c.overlapped_collisions -= o;
+        c.roundoff_separations -= ro;
+        t.walls.hits[0] -= h0;
+        t.walls.hits[1] -= h1;
+        t.walls.hits[2] -= h2;
+        t.walls.searches -= self.searches as u64;
+        t.walls.iterations -= self.iterations as u64;
+    }
+
+    /// Events counted (0 or 1).
+    pub fn events(&self) -> u64 {
+        self.counts[0] as u64
+    }
+}
+
+impl Tallies {
+    /// Add these live counts into `t` (the counts only; see `TallyDelta::add_overlap_to`).
+    pub fn fold_into(&self, t: &mut Tallies) {
+        let mut counts = *self;
+        counts.deepest = Deepest::default();
+        counts.counters.overlap_max = 0.0;
+        let (max, deepest) = (t.counters.overlap_max, t.deepest);
+        t.merge(&counts);
+        t.counters.overlap_max = max;
+        t.deepest = deepest;
     }
 }
 

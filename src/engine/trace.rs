@@ -11,7 +11,9 @@ use super::flight::FreeFlight;
 use super::neighbours;
 use super::observer::Observer;
 use super::pair_law::PairLaw;
+use super::prediction::Kernels;
 use super::queue::EventQueue;
+use super::sector::Sector;
 use super::walls::Walls;
 
 /// An item an event touches: kind in the top bits, an external id or a cell below.
@@ -41,6 +43,18 @@ pub struct Traced {
 impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, P, W, O, Q> {
     /// One serial event, traced into `out`. False when nothing is left.
     pub fn step_traced(&mut self, out: &mut Traced) -> bool {
+        let (k, sectors, obs) = self.parts();
+        sectors[0].step_traced(&k, obs, out)
+    }
+}
+
+impl<Q: EventQueue> Sector<Q> {
+    fn step_traced<F: FreeFlight, P: PairLaw, W: Walls, O: Observer>(
+        &mut self,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        out: &mut Traced,
+    ) -> bool {
         let Some((i, t)) = self.queue.pop() else {
             return false;
         };
@@ -58,7 +72,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             .iter()
             .map(|&e| neighbours::unpack(e).0)
             .collect();
-        let what = self.process::<false, false>(i, t);
+        let what = self.process::<F, P, W, O, false, false>(k, obs, i, t);
         let id = |k: u32| self.store.ids[k as usize];
         let rec = |k: u32| item(RECORD, id(k));
         let predicted = |k: u32, reads: &mut Vec<Item>| {
@@ -154,8 +168,9 @@ mod model {
     ) -> Trace {
         e.run_until(f64::INFINITY, skip);
         let mut cells0 = vec![0; e.len()];
-        for (k, p) in e.store.particles.iter().enumerate() {
-            cells0[e.store.ids[k] as usize] = p.cell;
+        let store = &e.sectors[0].store;
+        for (k, p) in store.particles.iter().enumerate() {
+            cells0[store.ids[k] as usize] = p.cell;
         }
         let mut events = Vec::with_capacity(m);
         let mut t = Traced::default();
@@ -171,7 +186,7 @@ mod model {
             events.len(),
             t0.elapsed().as_secs_f64()
         );
-        let g = &e.nbhd.cells;
+        let g = &e.sectors[0].nbhd.cells;
         Trace {
             events,
             dims: g.dims(),

@@ -1,6 +1,5 @@
 //! Temperatures, collision virial pressure and collision rate of a box of spheres.
 
-use crate::collide::walton::INERTIA_SHAPE;
 use crate::engine::{Engine, EventQueue, FreeFlight, Observer, PairLaw, Virial, Walls};
 
 /// Translational `kT = m Σ v² / (3(N−1))` (total momentum is conserved and zero, so
@@ -9,18 +8,10 @@ pub fn temperatures<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQu
     e: &Engine<F, P, W, O, Q>,
 ) -> (f64, f64) {
     let n = e.len() as f64;
-    let (tr, _) = e.kinetic_energy();
+    let (tr, rot) = e.kinetic_energy();
     let kt = 2.0 * tr / (3.0 * (n - 1.0).max(1.0));
-    let kt_rot = if P::SPIN {
-        let d = e.law.contact(e.time());
-        let inertia = INERTIA_SHAPE * d * d / 4.0;
-        (0..e.len() as u32)
-            .map(|i| inertia * e.spin(i).length_squared())
-            .sum::<f64>()
-            / (3.0 * n)
-    } else {
-        0.0
-    };
+    // `rot` is Σ (I/m) ω²/2 (zero without spin).
+    let kt_rot = 2.0 * rot / (3.0 * n);
     (kt, kt_rot)
 }
 

@@ -271,6 +271,7 @@ pub(crate) fn drive<R: Protocol>(
     let mut summary = common_summary(R::SCENE, &e, wall, cpu, &hash, &final_path, overlap_max);
     summary.insert("start_time".into(), c.start.into());
     summary.insert("engine_path_choice".into(), path_choice(cfg).into());
+    summary.insert("threads_requested".into(), cfg.engine.threads.into());
     summary.insert("truncated_by_max_events".into(), c.budget_out.into());
     summary.insert("trajectory_frames".into(), frames.into());
     summary.append(&mut fields);
@@ -283,14 +284,18 @@ pub(crate) fn drive<R: Protocol>(
 }
 
 /// Why the run took the path it took (`engine.sectors`).
-fn path_choice(cfg: &Config) -> &'static str {
+pub fn path_choice(cfg: &Config) -> &'static str {
     match cfg.engine.sectors {
+        // The measured rule (perf/parallel.md): on every workload measured, the sector
+        // engine on 2 threads ran slower than the serial loop on one (box N = 256 000:
+        // 0.5-0.7x; the pans less), so the rule picks the serial loop for every N, scene
+        // and core count until a measurement says otherwise.
         0 => {
-            "chosen: the serial path (the sector path ran slower than the serial loop on \
-             every workload measured, perf/parallel.md)"
+            "chosen: the serial loop (the sector engine ran slower than the serial loop \
+             on every workload measured, up to 0.7x on 2 threads, perf/parallel.md)"
         }
-        1 => "set: the serial path (engine.sectors = 1)",
-        _ => "set: the sector path (engine.sectors >= 2)",
+        1 => "set: the serial loop (engine.sectors = 1)",
+        _ => "set: the sector engine (engine.sectors >= 2)",
     }
 }
 

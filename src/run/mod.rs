@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 mod driver;
+pub use driver::path_choice;
 mod floor;
 mod pan;
 mod periodic_box;
@@ -216,7 +217,7 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
         "engine_path": if e.sectors() > 1 { "sectors" } else { "serial" },
         "threads": e.threads(),
         "sectors": e.sectors(),
-        "sector_path": e.batch_stats(),
+        "sector_engine": e.sector_stats(),
         "final_state_hash": hash,
         "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
         "peak_rss_bytes": resources::peak_rss_bytes(),
@@ -242,16 +243,18 @@ pub fn human_summary(s: &Value) -> String {
         f("overlap_max"),
     );
     if s["engine_path"] == "sectors" {
-        let p = &s["sector_path"];
+        let p = &s["sector_engine"];
         out += &format!(
-            "\n  sector path: {} sectors on {} threads, {:.2} M events/wall-s; {} of {} outcomes \
-             written as computed, {} events across sector borders",
+            "\n  sector engine: {} sectors ({}) on {} threads, {:.2} M events/wall-s; {} \
+             border events, {} undone in {} episodes, load imbalance {:.2}",
             s["sectors"],
+            p["layout"].as_str().unwrap_or("?"),
             s["threads"],
             f("events_per_wall_second") / 1e6,
-            p["committed"],
-            p["speculated"],
-            p["cross_sector"],
+            p["border_events"],
+            p["events_undone"],
+            p["undo_episodes"],
+            p["load_imbalance"].as_f64().unwrap_or(f64::NAN),
         );
     } else if let Some(why) = s["engine_path_choice"].as_str() {
         out += &format!("\n  engine path: {why}");

@@ -248,8 +248,8 @@ fn a_damaged_or_missing_checkpoint_is_refused_by_name() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A checkpoint written on the sector path with 2 threads resumes with 3 threads, or on
-/// the serial path's thread, to the hash of the uninterrupted run (issue 16): the thread
+/// A checkpoint written on the sector engine with 2 threads resumes with 3 threads, or on
+/// the serial loop, to the hash of the uninterrupted run (issues 16, 21): the thread
 /// count decides nothing the checkpoint or the events depend on.
 #[test]
 fn checkpoints_resume_with_any_thread_count() {

@@ -1,8 +1,11 @@
-//! The sector path (issue 16): one run on any number of threads gives the serial run's
-//! events, bit for bit. Each case runs the serial path and the sector path (at least
-//! four sectors) on 1, 2, 3, 4 and 8 threads through the real pipeline, and asserts from
-//! `summary.json` that the sector path ran, that events crossed sector borders, and that
-//! `final_state_hash` and the collision count are the serial run's.
+//! The sector engine (issue 21): sectors that own their particles run ahead of each
+//! other on their threads and undo what a border proves wrong, and give the serial loop's
+//! events, bit for bit, on any sector and thread count. Each system runs the serial loop
+//! and the sector engine on 2, 3, 4 and 8 sectors over 1, 2, 3, 4 and 8 threads through
+//! the real pipeline, plus one schedule that holds a sector back on purpose, and asserts
+//! from `summary.json` that the sector engine ran, that events crossed borders, that the
+//! held-back schedule undid work, and that the hash, events and collisions are the serial
+//! loop's.
 
 use panflow::config::Config;
 use serde_json::Value;
@@ -18,9 +21,30 @@ fn run(name: &str, config: Option<&str>, sets: &[String]) -> Value {
     s
 }
 
-/// The serial run's hash and collisions, then the same on the sector path at each
-/// thread count.
-fn same_on_every_thread_count(name: &str, config: Option<&str>, sets: &[&str]) {
+/// What must not depend on the schedule.
+fn key(s: &Value) -> (String, u64, u64) {
+    (
+        s["final_state_hash"].as_str().unwrap().to_string(),
+        s["collisions"].as_u64().unwrap(),
+        s["events"].as_u64().unwrap(),
+    )
+}
+
+/// Sector count, threads asked for, held-back seed (0: a free schedule). Threads beyond
+/// the cores run as the cores (`Engine::threads`), so on a small machine 3, 4 and 8
+/// threads check that the count asked for changes nothing.
+const CASES: [(usize, usize, u64); 7] = [
+    (2, 2, 0),
+    (3, 3, 0),
+    (4, 1, 0),
+    (4, 4, 0),
+    (8, 8, 0),
+    (8, 2, 0),
+    (3, 1, 7),
+];
+
+/// The serial loop's hash, events and collisions, then the same from each case.
+fn same_on_every_count(name: &str, config: Option<&str>, sets: &[&str]) -> Vec<Value> {
     let base: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let with = |extra: &[String]| {
         let mut v = base.clone();
@@ -33,46 +57,73 @@ fn same_on_every_thread_count(name: &str, config: Option<&str>, sets: &[&str]) {
         &with(&["engine.sectors=1".into()]),
     );
     assert_eq!(serial["engine_path"], "serial");
-    let key = |s: &Value| {
-        (
-            s["final_state_hash"].as_str().unwrap().to_string(),
-            s["collisions"].as_u64().unwrap(),
-            s["events"].as_u64().unwrap(),
-        )
-    };
+    assert!(serial["sector_engine"].is_null());
     let want = key(&serial);
-    for threads in [1, 2, 3, 4, 8] {
+    let mut out = Vec::new();
+    for (sectors, threads, hold) in CASES {
+        let label = format!("{name}: {sectors} sectors, {threads} threads, held back {hold}");
         let s = run(
-            &format!("{name}-{threads}"),
+            &format!("{name}-{sectors}-{threads}-{hold}"),
             config,
             &with(&[
-                "engine.sectors=4".into(),
+                format!("engine.sectors={sectors}"),
                 format!("engine.threads={threads}"),
+                format!("engine.hold_back={hold}"),
             ]),
         );
         assert_eq!(
             s["engine_path"], "sectors",
-            "{name}: the sector path did not run"
+            "{label}: not the sector engine"
         );
-        assert_eq!(s["threads"], threads);
-        assert!(s["sectors"].as_u64().unwrap() >= 4);
-        let p = &s["sector_path"];
-        assert!(p["batches"].as_u64().unwrap() > 0, "{name}: no batch");
+        assert_eq!(s["threads_requested"], threads, "{label}");
+        let ran = s["threads"].as_u64().unwrap() as usize;
+        assert!((1..=threads).contains(&ran), "{label}: {ran} threads");
+        let e = &s["sector_engine"];
         assert!(
-            p["cross_sector"].as_u64().unwrap() > 0,
-            "{name}: no event crossed a sector border"
+            e["sectors"].as_u64().unwrap() as usize >= sectors,
+            "{label}"
         );
-        assert_eq!(key(&s), want, "{name} on {threads} threads");
+        let per: Vec<u64> = e["events_per_sector"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .collect();
+        assert_eq!(per.len() as u64, e["sectors"].as_u64().unwrap(), "{label}");
+        assert_eq!(
+            per.iter().sum::<u64>(),
+            want.2,
+            "{label}: events per sector do not add up to the run's"
+        );
+        assert!(e["load_imbalance"].as_f64().unwrap() >= 1.0, "{label}");
+        assert!(
+            e["border_events"].as_u64().unwrap() > 0 && e["messages"].as_u64().unwrap() > 0,
+            "{label}: nothing crossed a border"
+        );
+        if hold != 0 {
+            assert!(
+                e["events_undone"].as_u64().unwrap() > 0
+                    && e["undo_episodes"].as_u64().unwrap() > 0,
+                "{label}: the held-back schedule undid nothing"
+            );
+        }
+        assert_eq!(key(&s), want, "{label}");
         eprintln!(
-            "{name}, {threads} threads: {} events, {} written as computed, {} across borders",
-            s["events"], p["committed"], p["cross_sector"]
+            "{label}: {} events, {} on borders, {} undone in {} episodes, imbalance {:.2}",
+            s["events"],
+            e["border_events"],
+            e["events_undone"],
+            e["undo_episodes"],
+            e["load_imbalance"].as_f64().unwrap()
         );
+        out.push(s);
     }
+    out
 }
 
 #[test]
-fn the_dense_box_is_the_same_on_every_thread_count() {
-    same_on_every_thread_count(
+fn the_dense_box_is_the_same_on_every_count() {
+    same_on_every_count(
         "box-32000",
         Some("box.toml"),
         &[
@@ -86,8 +137,8 @@ fn the_dense_box_is_the_same_on_every_thread_count() {
 }
 
 #[test]
-fn the_rough_inelastic_box_is_the_same_on_every_thread_count() {
-    same_on_every_thread_count(
+fn the_rough_inelastic_box_is_the_same_on_every_count() {
+    same_on_every_count(
         "box-rough",
         Some("box.toml"),
         &[
@@ -104,15 +155,70 @@ fn the_rough_inelastic_box_is_the_same_on_every_thread_count() {
 }
 
 #[test]
-fn the_paper_pan_is_the_same_on_every_thread_count() {
-    same_on_every_thread_count("pan", None, &["run.equilibrate=0.2", "run.duration=0.1"]);
+fn the_paper_pan_is_the_same_on_every_count() {
+    same_on_every_count("pan", None, &["run.equilibrate=0.2", "run.duration=0.1"]);
 }
 
 #[test]
-fn the_large_pan_is_the_same_on_every_thread_count() {
-    same_on_every_thread_count(
+fn the_large_pan_is_the_same_on_every_count() {
+    same_on_every_count(
         "pan-large",
         Some("large.toml"),
         &["run.equilibrate=0.02", "run.duration=0.01"],
     );
+}
+
+/// The laboratory pan (N = 33 300) from its pour: the bed falls into the pan, so spheres
+/// cross wedge borders and migrate from the first events on.
+#[test]
+fn the_laboratory_pan_is_the_same_on_every_count() {
+    let runs = same_on_every_count(
+        "pan-experiment",
+        Some("experiment.toml"),
+        &["run.equilibrate=0.05", "run.duration=0.01"],
+    );
+    assert!(
+        runs.iter()
+            .any(|s| s["sector_engine"]["migrations"].as_u64().unwrap() > 0),
+        "no sphere crossed a wedge border"
+    );
+}
+
+/// Heavy undo on purpose: sector 0 is held back and messages wait in their inboxes, on
+/// one thread and on two, so that most border messages arrive after their receiver ran
+/// past them. Every undo must give back exactly the serial loop's events.
+#[test]
+fn a_held_back_sector_undoes_much_and_changes_nothing() {
+    let sets = |extra: &[&str]| -> Vec<String> {
+        ["run.equilibrate=0.2", "run.duration=0.1"]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let serial = run("held-serial", None, &sets(&["engine.sectors=1"]));
+    for (threads, seed) in [(1, 3), (2, 5)] {
+        let t = format!("engine.threads={threads}");
+        let h = format!("engine.hold_back={seed}");
+        let s = run(
+            &format!("held-{threads}"),
+            None,
+            &sets(&["engine.sectors=8", &t, &h]),
+        );
+        let e = &s["sector_engine"];
+        let (undone, events) = (
+            e["events_undone"].as_u64().unwrap(),
+            s["events"].as_u64().unwrap(),
+        );
+        eprintln!(
+            "held back on {threads} threads: {undone} of {events} events undone, {} late messages of {}",
+            e["late_messages"], e["messages"]
+        );
+        assert!(
+            undone * 100 > events,
+            "{threads} threads: only {undone} of {events} events undone"
+        );
+        assert!(e["late_messages"].as_u64().unwrap() * 4 > e["messages"].as_u64().unwrap());
+        assert_eq!(key(&s), key(&serial), "held back on {threads} threads");
+    }
 }

@@ -73,19 +73,20 @@ fn extreme_but_legal_parameters() {
     scene("fast-1kHz", &["forcing.frequency_hz=1000"]);
 }
 
-/// The pan scenes on the sector path (issue 16), under the same full check, and with the
-/// serial path's hash: on 2 threads here, on 2 and 4 threads in the long suite.
+/// The pan scenes on the sector engine (issue 21), under the same full check, with the
+/// serial loop's hash, on 2 and 4 threads (4 sectors).
 fn on_threads(threads: &[usize], scenes: &[(&str, &[&str])]) {
-    for &t in threads {
-        for &(name, sets) in scenes {
-            let serial = scene(&format!("{name}-serial"), sets);
+    for &(name, sets) in scenes {
+        let serial = scene(&format!("{name}-serial"), sets);
+        for &t in threads {
             let mut with: Vec<&str> = sets.to_vec();
             let threads = format!("engine.threads={t}");
             with.extend(["engine.sectors=4", threads.as_str()]);
             let v = scene(&format!("{name}-{t}-threads"), &with);
             assert_eq!(v["engine_path"], "sectors", "{name}");
             assert_eq!(
-                v["final_state_hash"], serial["final_state_hash"],
+                (&v["final_state_hash"], &v["events"]),
+                (&serial["final_state_hash"], &serial["events"]),
                 "{name} on {t} threads"
             );
         }
@@ -93,18 +94,6 @@ fn on_threads(threads: &[usize], scenes: &[(&str, &[&str])]) {
 }
 
 #[test]
-fn gas_under_a_lid_on_two_threads() {
-    on_threads(
-        &[2],
-        &[(
-            "gas-55Hz-lid",
-            &["forcing.frequency_hz=55", "pan.lid_height=0.115"],
-        )],
-    );
-}
-
-#[test]
-#[ignore = "long: cargo test --profile ci --test suite -- --ignored"]
 fn stress_scenes_on_two_and_four_threads() {
     on_threads(
         &[2, 4],
@@ -242,8 +231,9 @@ fn grazing_the_side_wall_and_the_bottom() {
 
 /// Ten spheres on a line through the periodic box, converging on their middle with no net
 /// momentum, e = 0.3: beyond the 1-d collapse threshold (1 − e ≈ π/N), the cluster comes
-/// to rest only after infinitely many collisions in finite time.
-fn ring(tc_time: f64) -> (Stop, String) {
+/// to rest only after infinitely many collisions in finite time. Returns how the run
+/// stopped, the runaway report, and the kinetic energy left over the initial.
+fn ring(tc_time: f64) -> (Stop, String, f64) {
     let length = 30.0;
     let states: Vec<State> = (0..10)
         .map(|k| State {
@@ -252,6 +242,8 @@ fn ring(tc_time: f64) -> (Stop, String) {
             spin: DVec3::ZERO,
         })
         .collect();
+    let kinetic = |s: &[State]| s.iter().map(|s| s.vel.length_squared()).sum::<f64>();
+    let k0 = kinetic(&states);
     let law = Smooth {
         sigma: 1.0,
         restitution: Constant(0.3),
@@ -262,29 +254,46 @@ fn ring(tc_time: f64) -> (Stop, String) {
     };
     let mut e = periodic_box::engine::<_, ()>(law, states, length, params, 0.0).unwrap();
     let stop = e.run_until(1e3, 100_000_000);
+    let left = kinetic(&e.states_at(e.time())) / k0;
     let report = if stop == Stop::Runaway {
         e.runaway_report()
     } else {
         String::new()
     };
     assert!(e.fault(1e-10).is_none(), "{:?}", e.fault(1e-10));
-    (stop, report)
+    eprintln!(
+        "ring, TC {tc_time}: {stop:?} at t = {}, {} events, kinetic energy left {left:.1e}",
+        e.time(),
+        e.counters().events
+    );
+    (stop, report, left)
 }
 
+/// The collapse, without the TC model, ends one of two ways, both at the collapse time:
+/// the clock stops and the runaway watch names it, or the collisions at one instant are
+/// resolved to rest (every event at the time of the one that made it comes one
+/// generation later, so such a cascade runs breadth-first and converges: the cluster
+/// keeps less than 10⁻²⁴ of its energy). With TC the ring does neither.
 #[test]
 fn inelastic_collapse_is_detected_and_tc_prevents_it() {
-    let (stop, report) = ring(0.0);
-    assert_eq!(stop, Stop::Runaway);
-    assert!(
-        report.contains("runaway") && report.contains("id "),
-        "{report}"
-    );
-    eprintln!("{report}");
-    let (stop, _) = ring(1e-3);
+    let (stop, report, left) = ring(0.0);
+    match stop {
+        Stop::Runaway => assert!(
+            report.contains("runaway") && report.contains("id "),
+            "{report}"
+        ),
+        Stop::Time => assert!(left < 1e-24, "no collapse: {left:e} of the energy left"),
+        other => panic!("the ring stopped by {other:?}"),
+    }
+    let (stop, _, tc_left) = ring(1e-3);
     assert_eq!(
         stop,
         Stop::Time,
         "the TC model keeps the ring from collapsing"
+    );
+    assert!(
+        tc_left > 1e6 * left.max(1e-300),
+        "with TC the ring keeps {tc_left:e} of its energy, without {left:e}"
     );
 }
 

@@ -1,0 +1,335 @@
+//! How space is cut into sectors: which sector owns each cell of the global grid, which
+//! sectors mirror it, and the window of cells each sector holds.
+//!
+//! A sector owns the particles whose shell centre lies in its cells. It mirrors (holds a
+//! *ghost* of) every particle whose centre lies within [`HALO`] cells of its own: one cell
+//! is what a neighbour list can reach (shells touch only across adjacent cells), and the
+//! second lets a sector rebuild the shell of a particle that moves into a neighbour's
+//! cell, whose 27 cells are then all within two of the sector's own (a centre moves by
+//! less than a cell between rebuilds). So every event is computed by the sector that owns
+//! its particle, from what that sector holds.
+//!
+//! The cut depends on the system (its grid and its particles) and the number of sectors,
+//! never on the thread count. Periodic scenes are cut by recursive bisection along their
+//! longest periodic axis, at the load's median (Miller & Luding's sectors are ranges of
+//! Morton-ordered cells; bisection gives the same boxes with fewer border cells). The
+//! pan is cut into wedges about its axis, at quantiles of the load, because its flow
+//! turns about that axis and its bed is uneven (equal angles are 1.5× out of balance in
+//! the laboratory pan, `perf/sectors.md`).
+
+/// Cells of halo around a sector's own cells.
+pub const HALO: u32 = 2;
+
+/// The most sectors a layout can have (a cell's holders are a 64-bit mask).
+pub const MAX_SECTORS: usize = 64;
+
+/// The cut of a grid into sectors.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layout {
+    pub dims: [u32; 3],
+    pub periodic: [bool; 3],
+    /// The owning sector of each global cell.
+    pub owner: Vec<u16>,
+    /// Per global cell, the sectors other than its owner that mirror it.
+    pub holders: Vec<u64>,
+    /// Of those, the sectors with an own cell next to it: they read its particles'
+    /// records (their lists reach it); the others read only its row of centres.
+    pub near: Vec<u64>,
+    /// Per sector, its window of the grid: global coordinates of its first cell and the
+    /// cells along each axis.
+    pub windows: Vec<([u32; 3], [u32; 3])>,
+    /// How the cut was made (`summary.json`).
+    pub how: &'static str,
+}
+
+impl Layout {
+    /// Cut a grid of `dims` cells into `count` sectors of equal load, `load` per global
+    /// cell (particles, or events): bisection along periodic axes if there are any, else
+    /// wedges about the vertical axis through the grid's middle.
+    pub fn cut(dims: [u32; 3], periodic: [bool; 3], load: &[f64], count: usize) -> Layout {
+        assert!((1..=MAX_SECTORS).contains(&count), "{count} sectors");
+        let owner = if periodic.iter().any(|&p| p) {
+            bisect(dims, periodic, load, count)
+        } else {
+            wedges(dims, load, count)
+        };
+        let how = if periodic.iter().any(|&p| p) {
+            "bisection of the periodic axes by load"
+        } else {
+            "wedges about the vertical axis by load"
+        };
+        Layout::from_owner(dims, periodic, owner, count, how)
+    }
+
+    /// The layout of a given ownership: the halos and windows that follow from it.
+    pub fn from_owner(
+        dims: [u32; 3],
+        periodic: [bool; 3],
+        owner: Vec<u16>,
+        count: usize,
+        how: &'static str,
+    ) -> Layout {
+        let n = owner.len();
+        let mut holders = vec![0u64; n];
+        let mut near = vec![0u64; n];
+        let mut windows = Vec::with_capacity(count);
+        let mut mask = vec![false; n];
+        for s in 0..count as u16 {
+            for (m, &o) in mask.iter_mut().zip(&owner) {
+                *m = o == s;
+            }
+            let reach = dilate(&mask, dims, periodic, HALO);
+            let touch = dilate(&mask, dims, periodic, 1);
+            for c in 0..n {
+                if reach[c] && owner[c] != s {
+                    holders[c] |= 1 << s;
+                }
+                if touch[c] && owner[c] != s {
+                    near[c] |= 1 << s;
+                }
+            }
+            windows.push(window(&reach, dims, periodic));
+        }
+        Layout {
+            dims,
+            periodic,
+            owner,
+            holders,
+            near,
+            windows,
+            how,
+        }
+    }
+
+    pub fn count(&self) -> usize {
+        self.windows.len()
+    }
+
+    /// The cells' coordinates from a global cell number.
+    pub fn coords(&self, c: u32) -> [u32; 3] {
+        let (nx, ny) = (self.dims[0], self.dims[1]);
+        [c % nx, (c / nx) % ny, c / (nx * ny)]
+    }
+}
+
+/// Global cell number of coordinates `k`.
+fn linear(dims: [u32; 3], k: [u32; 3]) -> usize {
+    (k[0] + dims[0] * (k[1] + dims[1] * k[2])) as usize
+}
+
+/// The cells within `r` cells (in each axis) of a marked cell.
+fn dilate(mask: &[bool], dims: [u32; 3], periodic: [bool; 3], r: u32) -> Vec<bool> {
+    let mut cur = mask.to_vec();
+    for a in 0..3 {
+        let n = dims[a] as i64;
+        let mut next = cur.clone();
+        for (c, _) in cur.iter().enumerate().filter(|(_, on)| **on) {
+            let k = [
+                c as u32 % dims[0],
+                (c as u32 / dims[0]) % dims[1],
+                c as u32 / (dims[0] * dims[1]),
+            ];
+            for d in -(r as i64)..=r as i64 {
+                let j = k[a] as i64 + d;
+                let j = if periodic[a] {
+                    j.rem_euclid(n)
+                } else if (0..n).contains(&j) {
+                    j
+                } else {
+                    continue;
+                };
+                let mut kk = k;
+                kk[a] = j as u32;
+                next[linear(dims, kk)] = true;
+            }
+        }
+        cur = next;
+    }
+    cur
+}
+
+/// The smallest box of cells (cyclic on periodic axes) that holds every marked cell.
+fn window(mask: &[bool], dims: [u32; 3], periodic: [bool; 3]) -> ([u32; 3], [u32; 3]) {
+    let mut lo = [0u32; 3];
+    let mut len = [0u32; 3];
+    for a in 0..3 {
+        let n = dims[a] as usize;
+        let mut used = vec![false; n];
+        for (c, _) in mask.iter().enumerate().filter(|&(_, &m)| m) {
+            let k = [
+                c as u32 % dims[0],
+                (c as u32 / dims[0]) % dims[1],
+                c as u32 / (dims[0] * dims[1]),
+            ];
+            used[k[a] as usize] = true;
+        }
+        if used.iter().all(|&u| u) {
+            (lo[a], len[a]) = (0, dims[a]);
+            continue;
+        }
+        if !periodic[a] {
+            let first = used.iter().position(|&u| u).unwrap_or(0);
+            let last = used.iter().rposition(|&u| u).unwrap_or(0);
+            (lo[a], len[a]) = (first as u32, (last - first + 1) as u32);
+            continue;
+        }
+        // The longest cyclic run of unused coordinates: the window is the rest.
+        let (mut best, mut best_end, mut run) = (0usize, 0usize, 0usize);
+        for k in 0..2 * n {
+            if used[k % n] {
+                run = 0;
+            } else {
+                run += 1;
+                if run > best && run <= n {
+                    (best, best_end) = (run, k % n);
+                }
+            }
+        }
+        lo[a] = ((best_end + 1) % n) as u32;
+        len[a] = (n - best) as u32;
+    }
+    (lo, len)
+}
+
+/// Recursive bisection of the periodic axes: each box of cells is cut across its
+/// longest periodic axis where the load splits in the ratio of the sectors on each side.
+fn bisect(dims: [u32; 3], periodic: [bool; 3], load: &[f64], count: usize) -> Vec<u16> {
+    let mut owner = vec![0u16; load.len()];
+    let mut next = 0u16;
+    cut_box(
+        dims, periodic, load, [0; 3], dims, count, &mut next, &mut owner,
+    );
+    owner
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cut_box(
+    dims: [u32; 3],
+    periodic: [bool; 3],
+    load: &[f64],
+    lo: [u32; 3],
+    hi: [u32; 3],
+    count: usize,
+    next: &mut u16,
+    owner: &mut [u16],
+) {
+    let cells = |lo: [u32; 3], hi: [u32; 3]| {
+        (lo[2]..hi[2]).flat_map(move |z| {
+            (lo[1]..hi[1]).flat_map(move |y| (lo[0]..hi[0]).map(move |x| [x, y, z]))
+        })
+    };
+    // The longest periodic axis that can still be cut.
+    let axis = (0..3)
+        .filter(|&a| periodic[a] && hi[a] - lo[a] >= 2)
+        .max_by_key(|&a| (hi[a] - lo[a], std::cmp::Reverse(a)));
+    let Some(a) = axis.filter(|_| count > 1) else {
+        let s = *next;
+        *next += 1;
+        for k in cells(lo, hi) {
+            owner[linear(dims, k)] = s;
+        }
+        return;
+    };
+    let low = count / 2;
+    let mut slabs = vec![0.0f64; (hi[a] - lo[a]) as usize];
+    for k in cells(lo, hi) {
+        // A little load in every cell, so that empty regions are cut by volume.
+        slabs[(k[a] - lo[a]) as usize] += load[linear(dims, k)] + 1e-3;
+    }
+    let total: f64 = slabs.iter().sum();
+    let want = total * low as f64 / count as f64;
+    let (mut acc, mut cut) = (0.0, 1usize);
+    for (k, w) in slabs.iter().enumerate() {
+        if acc + 0.5 * w >= want {
+            cut = k.max(1);
+            break;
+        }
+        acc += w;
+        cut = k + 1;
+    }
+    let cut = lo[a] + (cut.min(slabs.len() - 1)) as u32;
+    let (mut hi_low, mut lo_high) = (hi, lo);
+    hi_low[a] = cut;
+    lo_high[a] = cut;
+    cut_box(dims, periodic, load, lo, hi_low, low, next, owner);
+    cut_box(dims, periodic, load, lo_high, hi, count - low, next, owner);
+}
+
+/// Wedges about the vertical axis through the grid's middle, each a range of angles that
+/// holds an equal share of the load.
+fn wedges(dims: [u32; 3], load: &[f64], count: usize) -> Vec<u16> {
+    let (nx, ny) = (dims[0], dims[1]);
+    let angle = |x: u32, y: u32| {
+        let cx = x as f64 + 0.5 - 0.5 * nx as f64;
+        let cy = y as f64 + 0.5 - 0.5 * ny as f64;
+        cy.atan2(cx)
+    };
+    let mut columns: Vec<(f64, u32, u32, f64)> = Vec::with_capacity((nx * ny) as usize);
+    for y in 0..ny {
+        for x in 0..nx {
+            let w: f64 = (0..dims[2])
+                .map(|z| load[linear(dims, [x, y, z])] + 1e-3)
+                .sum();
+            columns.push((angle(x, y), x, y, w));
+        }
+    }
+    columns.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.2, a.1).cmp(&(b.2, b.1))));
+    let total: f64 = columns.iter().map(|c| c.3).sum();
+    let mut owner = vec![0u16; load.len()];
+    let mut acc = 0.0;
+    for &(_, x, y, w) in &columns {
+        let s = (((acc + 0.5 * w) / total * count as f64) as usize).min(count - 1) as u16;
+        acc += w;
+        for z in 0..dims[2] {
+            owner[linear(dims, [x, y, z])] = s;
+        }
+    }
+    owner
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bisection_balances_and_halos_are_two_cells_deep() {
+        let dims = [12, 12, 12];
+        let load = vec![1.0; 12 * 12 * 12];
+        let l = Layout::cut(dims, [true; 3], &load, 2);
+        let share = l.owner.iter().filter(|&&o| o == 0).count();
+        assert_eq!(share, 6 * 12 * 12, "two slabs of six");
+        // Slab 0 is x in 0..6: its halo is x in 6..8 and, across the seam, 10..12.
+        for x in 0..12u32 {
+            let c = linear(dims, [x, 3, 4]);
+            let held = l.holders[c] & 1 != 0;
+            assert_eq!(
+                held,
+                (6..8).contains(&x) || (10..12).contains(&x),
+                "x = {x}"
+            );
+        }
+        // The window of slab 0 wraps over the seam: x from 10, ten cells long.
+        assert_eq!(l.windows[0], ([10, 0, 0], [10, 12, 12]));
+    }
+
+    #[test]
+    fn wedges_split_the_load_not_the_angle() {
+        let dims = [20, 20, 4];
+        // All the load in the half x < 10: two wedges must both lie there.
+        let load: Vec<f64> = (0..20 * 20 * 4)
+            .map(|c| if c % 20 < 10 { 1.0 } else { 0.0 })
+            .collect();
+        let l = Layout::cut(dims, [false; 3], &load, 2);
+        let mut per = [0.0; 2];
+        for (c, &o) in l.owner.iter().enumerate() {
+            per[o as usize] += load[c];
+        }
+        assert!((per[0] - per[1]).abs() <= 0.1 * per[0], "{per:?}");
+        // Bounded axes: windows never wrap.
+        for (lo, len) in &l.windows {
+            for a in 0..3 {
+                assert!(lo[a] + len[a] <= dims[a]);
+            }
+        }
+    }
+}

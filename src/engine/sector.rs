@@ -1,0 +1,847 @@
+//! A sector: a part of space that owns its particles' records, its cells' rows and its
+//! particles' neighbour lists, its calendar and its tallies, and runs its events. The
+//! serial engine is one sector that owns everything; the sector engine (`parallel.rs`)
+//! runs several, each of which also mirrors the particles of its neighbours near its
+//! border (*ghosts*, `border.rs`).
+//!
+//! The rules of the four kinds of event (pair, stale, shell, wall) are written here once,
+//! in [`Sector::process`], and every path uses them: the serial loop directly, the sector
+//! engine with its journal and border hooks switched on (`SECTORED`), which save what an
+//! event is about to write and forward what its border neighbours must see.
+
+use glam::DVec3;
+
+use super::error::{EngineError, Fault};
+use super::event::{Cause, Event, LogEntry, NO_PARTNER, Processed};
+use super::flight::FreeFlight;
+use super::neighbourhood::{Neighbourhood, Rebuild, RebuildScratch};
+use super::neighbours;
+use super::observer::Observer;
+use super::pair_law::PairLaw;
+use super::particles::{Particle, ParticleId, State};
+use super::prediction::{self, Kernels, prefetch_partners};
+use super::queue::EventQueue;
+use super::store::Store;
+use super::tallies::{Deepest, Tallies};
+use super::walls::{WallEvent, Walls};
+use super::{
+    EngineParams, Geometry, PREFETCH_ABOVE_BYTES, QueueParams, RUNAWAY_FACTOR, RUNAWAY_WINDOW,
+    Stop, Watch, prefetch,
+};
+
+/// One part of the system with its own records, cells, lists, calendar and clock.
+pub(crate) struct Sector<Q: EventQueue> {
+    pub(crate) store: Store,
+    pub(crate) nbhd: Neighbourhood,
+    pub(crate) queue: Q,
+    pub(crate) queue_params: QueueParams,
+    /// Whether the loop prefetches partners' records (large systems only).
+    pub(crate) prefetch_partners: bool,
+    /// The rebuild plans' workspace.
+    pub(crate) scratch: RebuildScratch,
+    pub(crate) time: f64,
+    pub(crate) tallies: Tallies,
+    /// Runaway watch (see `runaway`).
+    pub(crate) watch: Watch,
+    /// The first broken invariant seen inside the loop (see [`Sector::fault`]).
+    pub(crate) fault: Option<Fault>,
+    /// The generation of the event being processed (see [`Sector::rank_for`]).
+    pub(crate) generation: u32,
+    /// The sector engine's state (ghosts, journal, messages); none on the serial path.
+    pub(crate) border: Option<Box<super::sectored::Border>>,
+}
+
+impl<Q: EventQueue> Sector<Q> {
+    /// The whole system as one sector at time `t0`: every particle gets its shell, its
+    /// neighbour list and its first event. Spins are dropped when the law has none.
+    pub(crate) fn build<F: FreeFlight, P: PairLaw, W: Walls>(
+        k: &Kernels<F, P, W>,
+        geometry: Geometry,
+        states: Vec<State>,
+        t0: f64,
+        params: &EngineParams,
+    ) -> Result<Self, EngineError> {
+        let n = states.len();
+        if n as u64 > neighbours::INDEX_MASK as u64 {
+            return Err(EngineError::TooManyParticles {
+                n,
+                limit: neighbours::INDEX_MASK as usize,
+            });
+        }
+        let d = k.law.max_contact();
+        // Cells hold the shell reach: CellGrid's own 1e-9 relative margin on the width
+        // covers neighbours::SHELL_MARGIN. Particles are stored in cell order so that
+        // neighbours sit close in memory.
+        let grid = Neighbourhood::grid(geometry, d, params.shell)?;
+        let mut ids: Vec<u32> = (0..n as u32).collect();
+        ids.sort_by_key(|&k| grid.cell_of(grid.wrap(states[k as usize].pos)));
+        let mut particles = Vec::with_capacity(n);
+        let mut centres = Vec::with_capacity(n);
+        let mut cell_of = Vec::with_capacity(n);
+        for s in ids.iter().map(|&k| &states[k as usize]) {
+            let pos = grid.wrap(s.pos);
+            let mut p = Particle::new(pos, s.vel, t0);
+            p.cell = grid.cell_of(pos);
+            cell_of.push(p.cell);
+            particles.push(p);
+            centres.push(pos);
+        }
+        let spins = if P::SPIN {
+            ids.iter().map(|&k| states[k as usize].spin).collect()
+        } else {
+            Vec::new()
+        };
+        let last_contact = if params.contact_duration > 0.0 {
+            vec![f64::NEG_INFINITY; n]
+        } else {
+            Vec::new()
+        };
+        // The input is no longer needed: free it before the big tables are allocated.
+        drop(states);
+        drop(grid);
+        let nbhd = Neighbourhood::build(geometry, d, params.shell, centres, &cell_of)?;
+        let mut sector = Sector::assemble(
+            Store {
+                particles,
+                spins,
+                last_contact,
+                contact_duration: params.contact_duration,
+                events: vec![Event::NEVER; n],
+                ids,
+            },
+            nbhd,
+            params.queue,
+            t0,
+        );
+        sector.rebuild_queue(k);
+        Ok(sector)
+    }
+
+    /// A sector from its parts, with an empty queue (`rebuild_queue` or the caller
+    /// schedules) and fresh tallies.
+    pub(crate) fn assemble(store: Store, nbhd: Neighbourhood, queue: QueueParams, t0: f64) -> Self {
+        let n = store.len();
+        // Prefetching partners pays only when their records do not stay in L2 (2 MiB per
+        // core here, shared with the lists and the calendar): measured in perf/pan.md.
+        let prefetch_partners = n * std::mem::size_of::<Particle>() > PREFETCH_ABOVE_BYTES;
+        Sector {
+            store,
+            nbhd,
+            // A placeholder without entries; rebuild_queue lays out the real one.
+            queue: Q::laid_out(0, queue, t0, 1.0),
+            queue_params: queue,
+            prefetch_partners,
+            scratch: RebuildScratch::new(n),
+            time: t0,
+            tallies: Tallies::default(),
+            watch: Watch {
+                events: 0,
+                time: t0,
+                start: t0,
+            },
+            fault: None,
+            generation: 0,
+            border: None,
+        }
+    }
+
+    /// Re-predict every event and lay out a fresh queue (after velocities were changed
+    /// from outside, e.g. by a thermostat or a restart).
+    pub(crate) fn rebuild_queue<F: FreeFlight, P: PairLaw, W: Walls>(
+        &mut self,
+        k: &Kernels<F, P, W>,
+    ) {
+        let n = self.store.len();
+        for i in 0..n as u32 {
+            if self.is_own(i) {
+                let ev = self.predict(k, i);
+                self.store.events[i as usize] = ev;
+            }
+        }
+        let (sum, count) = (0..n as u32)
+            .filter(|&i| self.is_own(i))
+            .map(|i| self.store.events[i as usize].time - self.time)
+            .filter(|d| d.is_finite())
+            .fold((0.0, 0usize), |(s, c), d| (s + d, c + 1));
+        let mean = if count == 0 { 1.0 } else { sum / count as f64 };
+        // Free the old queue before the new one is allocated (peak memory at large N).
+        self.queue = Q::laid_out(0, self.queue_params, self.time, 1.0);
+        self.queue = Q::laid_out(n, self.queue_params, self.time, mean);
+        for i in 0..n as u32 {
+            let id = self.store.ids[i as usize];
+            self.queue
+                .set_rank(i, if id == u32::MAX { i as u64 } else { id as u64 });
+        }
+        for i in 0..n as u32 {
+            if self.is_own(i) {
+                self.queue.schedule(i, self.store.events[i as usize].time);
+            }
+        }
+    }
+
+    /// Whether slot `i` holds a particle of this sector (every slot, on the serial path).
+    #[inline(always)]
+    pub(crate) fn is_own(&self, i: u32) -> bool {
+        self.border
+            .as_deref()
+            .is_none_or(|b| b.kinds[i as usize] == super::border::OWN)
+    }
+
+    /// Live own events in the journal (0 on the serial path).
+    pub(crate) fn count_own_entries(&self) -> u64 {
+        self.border.as_deref().map_or(0, |b| b.journal.own_live)
+    }
+
+    /// Each own particle's state at `t`, by stable id, into `out`.
+    pub(crate) fn states_into<F: FreeFlight>(&self, flight: &F, t: f64, out: &mut [State]) {
+        for i in 0..self.store.len() as u32 {
+            if self.is_own(i) {
+                out[self.store.ids[i as usize] as usize] = State {
+                    pos: self.store.position_at(flight, i, t),
+                    vel: self.store.velocity_at(flight, i, t),
+                    spin: self.store.spin(i),
+                };
+            }
+        }
+    }
+
+    /// Heap bytes held by the sector's tables.
+    pub(crate) fn bytes(&self) -> usize {
+        self.store.bytes() + self.nbhd.bytes() + self.scratch.bytes() + self.queue.bytes()
+    }
+
+    /// Bring every particle to time `t` (changes the stored state, not the physics).
+    pub(crate) fn sync_to<F: FreeFlight>(&mut self, flight: &F, t: f64) {
+        self.store.advance_all(flight, t);
+    }
+
+    /// The serial loop: events with time ≤ `t_end`, at most `max_events` of them. On a
+    /// time stop the clock is set to `t_end` (no event lies in between).
+    pub(crate) fn run_loop<F, P, W, O, const REFERENCE: bool>(
+        &mut self,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        t_end: f64,
+        max_events: u64,
+    ) -> Stop
+    where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let mut done = 0u64;
+        loop {
+            if done >= max_events {
+                return Stop::Events;
+            }
+            let first = match self.queue.peek() {
+                None => {
+                    if t_end.is_finite() {
+                        self.time = self.time.max(t_end);
+                    }
+                    return Stop::Exhausted;
+                }
+                Some((_, t)) if t > t_end => {
+                    self.time = t_end;
+                    return Stop::Time;
+                }
+                Some((i, _)) => i,
+            };
+            // Software pipelining: start loading the following event's records while
+            // this one is processed. The first event's partner usually comes second, at
+            // the same time, and the collision reschedules it: large systems skip it
+            // (small ones need not wait for the load that names it).
+            let partner = if self.prefetch_partners {
+                self.store.events[first as usize].partner
+            } else {
+                NO_PARTNER
+            };
+            if let Some(n) = self.queue.peek_next_except(partner) {
+                self.prefetch_records_of(n);
+            }
+            self.step::<F, P, W, O, REFERENCE>(k, obs);
+            // Large systems: the next event's records arrived during this one; ask for
+            // its listed partners, which its scan reads, for its partner's records,
+            // which a pair event reads first, and for its second-best partner's record,
+            // which a stale pop reads for its fallback.
+            if self.prefetch_partners
+                && let Some(n) = self.queue.peek_first()
+            {
+                prefetch_partners(&self.store.particles, self.nbhd.lists.of(n));
+                let ev = &self.store.events[n as usize];
+                let (j, alt) = (ev.partner, ev.alt.partner);
+                if j != NO_PARTNER {
+                    self.prefetch_records_of(j);
+                }
+                if alt != NO_PARTNER {
+                    prefetch(&self.store.particles[alt as usize]);
+                }
+            }
+            done += 1;
+            if self.tallies.counters.events & (RUNAWAY_WINDOW - 1) == 0 && self.runaway() {
+                return Stop::Runaway;
+            }
+        }
+    }
+
+    /// Whether the last window's event rate diverged: more than `RUNAWAY_FACTOR` times
+    /// the run's mean rate before it, or a clock that moved by no more than a few ulps.
+    pub(crate) fn runaway(&mut self) -> bool {
+        let last = self.watch;
+        let events = self.tallies.counters.events;
+        let window = events - last.events;
+        let span = self.time - last.time;
+        self.watch.events = events;
+        self.watch.time = self.time;
+        let stopped = span <= 64.0 * f64::EPSILON * self.time.abs().max(f64::MIN_POSITIVE);
+        let before = last.time - last.start;
+        let diverged = last.events > 0
+            && before > 0.0
+            && (window as f64) * before > RUNAWAY_FACTOR * (last.events as f64) * span;
+        stopped || diverged
+    }
+
+    /// One event. Returns what it did. Always inlined into the run loop: with its cold
+    /// second caller (`runaway_report`) LLVM kept it out of line (+1.3% instructions).
+    #[inline(always)]
+    pub(crate) fn step<F, P, W, O, const REFERENCE: bool>(
+        &mut self,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+    ) -> Option<Processed>
+    where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let (i, t) = self.queue.pop()?;
+        self.generation = (self.queue.rank_of(i) >> 32) as u32;
+        Some(self.process::<F, P, W, O, REFERENCE, false>(k, obs, i, t))
+    }
+
+    /// The event of `i` at `t`, just popped from the queue: the rules of the four kinds.
+    /// `SECTORED`: the sector engine's hooks (`sectored.rs`): a ghost partner's event is
+    /// its owner's to reschedule, and a rebuild saves what it writes and tells the
+    /// neighbours; the journal entry around the event is the caller's.
+    #[inline(always)]
+    pub(crate) fn process<F, P, W, O, const REFERENCE: bool, const SECTORED: bool>(
+        &mut self,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        i: ParticleId,
+        t: f64,
+    ) -> Processed
+    where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        // The sector engine orders its items by stamp and redoes undone ones out of order.
+        if !SECTORED && t < self.time {
+            self.note_time_reversal(i, t);
+        }
+        self.time = t;
+        if REFERENCE {
+            self.store.advance_all(&k.flight, t);
+        }
+        let ev = self.store.events[i as usize];
+        self.tallies.counters.events += 1;
+        let what = match ev.cause {
+            Cause::Pair => {
+                let j = ev.partner;
+                if self.store.particles[j as usize].counter != ev.partner_counter {
+                    self.tallies.counters.stale += 1;
+                    self.store.advance(&k.flight, i, t);
+                    let alt = ev.alt.partner;
+                    let alt_counter =
+                        (alt != NO_PARTNER).then(|| self.store.particles[alt as usize].counter);
+                    match ev.fallback(alt_counter) {
+                        Some(next) => {
+                            self.tallies.counters.stale_fallbacks += 1;
+                            self.store.events[i as usize] = next;
+                            let rank = self.rank_for(i, next.time);
+                            self.queue.schedule_ranked(i, next.time, rank);
+                        }
+                        None => self.schedule(k, i),
+                    }
+                    Processed::Stale(i)
+                } else {
+                    self.collide_pair(k, obs, i, j, t);
+                    // Large systems: ask for both scans' partners before the first one,
+                    // so that `j`'s wait on memory overlaps `i`'s scan.
+                    if self.prefetch_partners {
+                        prefetch_partners(&self.store.particles, self.nbhd.lists.of(j));
+                    }
+                    self.schedule(k, i);
+                    if !(SECTORED && self.is_ghost(j)) {
+                        self.schedule(k, j);
+                    }
+                    Processed::Pair(i, j)
+                }
+            }
+            Cause::Shell => {
+                self.store.advance(&k.flight, i, t);
+                let plan = self.rebuild_shell::<SECTORED>(i);
+                // A shell that moves into another sector's cell hands its particle over;
+                // the new owner predicts it.
+                if !(SECTORED && self.migrates(plan)) {
+                    self.schedule(k, i);
+                }
+                if SECTORED {
+                    self.after_rebuild(i, plan);
+                }
+                Processed::Shell(i)
+            }
+            Cause::Wall => {
+                self.store.advance(&k.flight, i, t);
+                self.collide_wall(k, obs, i, ev.aux, t);
+                self.schedule(k, i);
+                Processed::Wall(i, ev.aux)
+            }
+            Cause::None => unreachable!("a never-event was popped"),
+        };
+        if O::LOGS {
+            self.log(obs, what, t);
+        }
+        what
+    }
+
+    /// A wall event of `i` (already at `t`) against wall `wall`: the scene's law, or a
+    /// re-check of an unfinished root search.
+    #[inline(always)]
+    fn collide_wall<F, P, W, O>(
+        &mut self,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        i: ParticleId,
+        wall: u8,
+        t: f64,
+    ) where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let recent = self.store.recent_contact(i, t);
+        let store = &mut self.store;
+        let p = &mut store.particles[i as usize];
+        let mut no_spin = DVec3::ZERO;
+        let spin = if P::SPIN {
+            &mut store.spins[i as usize]
+        } else {
+            &mut no_spin
+        };
+        match k.walls.collide(p, spin, wall, t, recent) {
+            Some(h) => {
+                p.counter = p.counter.wrapping_add(1);
+                self.tallies.counters.wall += 1;
+                if let Some(c) = self.tallies.walls.hits.get_mut(h.wall as usize) {
+                    *c += 1;
+                }
+                let event = WallEvent {
+                    time: t,
+                    id: store.ids[i as usize],
+                    pos: p.pos,
+                    vel: p.vel,
+                    hit: h,
+                };
+                if k.walls.in_tc_model(wall) {
+                    self.store.touch(i, t);
+                }
+                obs.wall(&event);
+            }
+            None => self.tallies.counters.wall_rechecks += 1,
+        }
+    }
+
+    /// Tell the observer what an event did, in external ids.
+    pub(crate) fn log<O: Observer>(&self, obs: &mut O, what: Processed, t: f64) {
+        let id = |k: u32| self.store.ids[k as usize];
+        let external = match what {
+            Processed::Pair(a, b) => Processed::Pair(id(a), id(b)),
+            Processed::Shell(a) => Processed::Shell(id(a)),
+            Processed::Wall(a, w) => Processed::Wall(id(a), w),
+            Processed::Stale(a) => Processed::Stale(id(a)),
+        };
+        obs.processed(&LogEntry {
+            time: t,
+            what: external,
+        });
+    }
+
+    /// A popped event earlier than the clock: a broken queue or prediction. The run
+    /// goes on to the end of its stretch, where [`Sector::fault`] stops it.
+    #[cold]
+    #[inline(never)]
+    pub(crate) fn note_time_reversal(&mut self, i: ParticleId, t: f64) {
+        if self.fault.is_none() {
+            self.fault = Some(Fault::TimeReversal {
+                event: self.tallies.counters.events + 1,
+                particle: self.store.id(i),
+                time: t,
+                clock: self.time,
+            });
+        }
+    }
+
+    /// A pair found closer than contact when it collides (resolved at once, per the stable
+    /// rule); the deepest is remembered with its particles for the report.
+    #[cold]
+    #[inline(never)]
+    fn note_overlap(&mut self, i: ParticleId, j: ParticleId, depth: f64, t: f64) {
+        let c = &mut self.tallies.counters;
+        c.overlapped_collisions += 1;
+        if depth > c.overlap_max {
+            c.overlap_max = depth;
+            self.tallies.deepest = Deepest {
+                depth,
+                pair: (self.store.id(i), self.store.id(j)),
+                time: t,
+            };
+        }
+    }
+
+    /// The time reversal noted inside the loop, if any.
+    pub(crate) fn fault(&self) -> Option<&Fault> {
+        self.fault.as_ref()
+    }
+
+    /// Re-center `i`'s shell on its current position and rebuild its list entries (and
+    /// its entries in its partners' lists) from the grid: planned, then applied.
+    /// `SECTORED`: what the plan will write is saved first.
+    fn rebuild_shell<const SECTORED: bool>(&mut self, i: ParticleId) -> Rebuild {
+        let iu = i as usize;
+        let was = self.store.particles[iu].cell;
+        let pos = self.store.particles[iu].pos;
+        let r = self
+            .nbhd
+            .plan_rebuild(i, pos, was, self.prefetch_partners, &mut self.scratch);
+        if SECTORED {
+            self.save_rebuild(i, r);
+        }
+        if SECTORED {
+            self.nbhd.apply_rebuild::<false>(i, r, &self.scratch);
+        } else {
+            self.nbhd.apply_rebuild::<true>(i, r, &self.scratch);
+        }
+        let p = &mut self.store.particles[iu];
+        p.pos = r.centre;
+        p.cell = r.to;
+        self.tallies.counters.shell += 1;
+        r
+    }
+
+    fn collide_pair<F, P, W, O>(
+        &mut self,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        i: ParticleId,
+        j: ParticleId,
+        t: f64,
+    ) where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let r = pair_collision(k.flight, k.law, &self.nbhd, &self.store, i, j, t);
+        self.apply_pair::<P, O>(obs, i, j, t, &r);
+    }
+
+    /// Write a pair collision's result: records, spins, TC memory, tallies, observer.
+    #[inline(always)]
+    pub(crate) fn apply_pair<P: PairLaw, O: Observer>(
+        &mut self,
+        obs: &mut O,
+        i: ParticleId,
+        j: ParticleId,
+        t: f64,
+        r: &PairResult,
+    ) {
+        let (iu, ju) = (i as usize, j as usize);
+        if r.depth > 0.0 {
+            self.note_overlap(i, j, r.depth, t);
+        }
+        self.store.particles[iu] = r.pi;
+        self.store.particles[ju] = r.pj;
+        if P::SPIN {
+            self.store.spins[iu] = r.wi;
+            self.store.spins[ju] = r.wj;
+        }
+        self.store.touch(i, t);
+        self.store.touch(j, t);
+        if r.roundoff {
+            self.tallies.counters.roundoff_separations += 1;
+        }
+        obs.pair(t, r.dist, r.jn);
+        self.tallies.counters.pair += 1;
+    }
+
+    #[inline(always)]
+    pub(crate) fn schedule<F: FreeFlight, P: PairLaw, W: Walls>(
+        &mut self,
+        k: &Kernels<F, P, W>,
+        i: ParticleId,
+    ) {
+        let ev = self.predict(k, i);
+        self.store.events[i as usize] = ev;
+        let rank = self.rank_for(i, ev.time);
+        self.queue.schedule_ranked(i, ev.time, rank);
+    }
+
+    /// The rank of `i`'s event at `t`, scheduled by the event being processed: ties at
+    /// one time go by generation, then stable id. An event at the very time of the one
+    /// that schedules it is one generation later, so it comes after it whatever its id,
+    /// and the order of events is a fixed function of their times and ranks, which a
+    /// sector can test against without knowing the others' order of work.
+    #[inline(always)]
+    pub(crate) fn rank_for(&self, i: ParticleId, t: f64) -> u64 {
+        let generation = if t == self.time {
+            self.generation + 1
+        } else {
+            0
+        };
+        (generation as u64) << 32 | self.store.ids[i as usize] as u64
+    }
+
+    /// `i`'s earliest event from now (see `prediction::predict`).
+    #[inline]
+    pub(crate) fn predict<F: FreeFlight, P: PairLaw, W: Walls>(
+        &mut self,
+        k: &Kernels<F, P, W>,
+        i: ParticleId,
+    ) -> Event {
+        prediction::predict(
+            k,
+            &self.store.particles[..],
+            &self.nbhd,
+            i,
+            self.nbhd.centres[i as usize],
+            self.nbhd.lists.of(i),
+            self.time,
+            self.prefetch_partners,
+            &mut self.tallies.walls,
+        )
+    }
+
+    /// Hint that `i`'s own records will be read soon: its particle, event and list, and
+    /// in large systems its shell centre and queue entry, which its re-prediction and
+    /// rescheduling read.
+    #[inline(always)]
+    fn prefetch_records_of(&self, i: ParticleId) {
+        let iu = i as usize;
+        prefetch(&self.store.particles[iu]);
+        prefetch(&self.store.events[iu]);
+        prefetch(self.nbhd.lists.of(i).as_ptr());
+        if self.prefetch_partners {
+            prefetch(&self.nbhd.centres[iu]);
+            self.queue.prefetch_entry(i);
+        }
+    }
+
+    /// The full check (`run.invariants = "full"`), O(N): every state finite and no
+    /// particle ahead of the clock; each queue entry equal to its particle's stored
+    /// event and not in the past; no pair closer than `1 − overlap_tol` contact distances.
+    /// The first violation, named by particles (external ids) and time.
+    pub(crate) fn check_invariants<F: FreeFlight, P: PairLaw>(
+        &self,
+        flight: &F,
+        law: &P,
+        overlap_tol: f64,
+    ) -> Result<(), Fault> {
+        let t = self.time;
+        let store = &self.store;
+        for (i, p) in store.particles.iter().enumerate() {
+            if !self.is_own(i as u32) {
+                continue;
+            }
+            let id = store.ids[i];
+            let spin = store.spins.get(i).copied().unwrap_or_default();
+            if !(p.pos.is_finite() && p.vel.is_finite() && spin.is_finite() && p.time.is_finite()) {
+                return Err(Fault::NonFinite {
+                    particle: id,
+                    time: t,
+                    detail: format!(
+                        "position {}, velocity {}, spin {spin}, own time {}",
+                        p.pos, p.vel, p.time
+                    ),
+                });
+            }
+            if p.time > t {
+                return Err(Fault::AheadOfClock {
+                    particle: id,
+                    own: p.time,
+                    clock: t,
+                });
+            }
+            let (ev, queued) = (store.events[i].time, self.queue.time_of(i as u32));
+            if ev.to_bits() != queued.to_bits() {
+                return Err(Fault::QueueMismatch {
+                    particle: id,
+                    queued,
+                    event: ev,
+                });
+            }
+            if ev < t {
+                return Err(Fault::EventInPast {
+                    particle: id,
+                    event: ev,
+                    clock: t,
+                });
+            }
+        }
+        let (depth, i, j) = self.deepest_overlap(flight, law);
+        if depth > overlap_tol {
+            return Err(Fault::Overlap {
+                pair: (store.id(i), store.id(j)),
+                depth,
+                time: t,
+                tolerance: overlap_tol,
+            });
+        }
+        Ok(())
+    }
+
+    /// The deepest overlap now (in contact diameters, 0 if none) and its pair (internal).
+    pub(crate) fn deepest_overlap<F: FreeFlight, P: PairLaw>(
+        &self,
+        flight: &F,
+        law: &P,
+    ) -> (f64, u32, u32) {
+        let t = self.time;
+        let d = law.contact(t);
+        let mut worst = (0.0, 0, 0);
+        // Any two particles closer than d have touching shells, so they are listed.
+        for i in 0..self.store.len() as u32 {
+            if !self.is_own(i) {
+                continue;
+            }
+            let ri = self.store.position_at(flight, i, t);
+            for &e in self.nbhd.lists.of(i) {
+                let (j, image) = neighbours::unpack(e);
+                // Each pair once: by slot within the sector, by id across its border.
+                let first = if self.is_own(j) {
+                    j > i
+                } else {
+                    self.store.ids[j as usize] > self.store.ids[i as usize]
+                };
+                if first {
+                    let dist = (self.store.position_at(flight, j, t) + self.nbhd.shifts[image]
+                        - ri)
+                        .length();
+                    let depth = (d - dist) / d;
+                    // NaN compares false: a NaN distance is the finiteness check's to name.
+                    if depth > worst.0 {
+                        worst = (depth, i, j);
+                    }
+                }
+            }
+        }
+        worst
+    }
+}
+
+/// A pair collision's result before it is written: both records advanced to the time and
+/// with their new velocities and counters, the spins, the centre distance and normal
+/// impulse (the virial's terms), the overlap depth found (0: none) and whether the
+/// round-off guard acted.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PairResult {
+    pub pi: Particle,
+    pub pj: Particle,
+    pub wi: DVec3,
+    pub wj: DVec3,
+    pub dist: f64,
+    pub jn: f64,
+    pub depth: f64,
+    pub roundoff: bool,
+}
+
+/// The collision of `i` and `j` at `t`, computed from the store without writing it.
+#[inline(always)]
+pub(crate) fn pair_collision<F: FreeFlight, P: PairLaw>(
+    flight: F,
+    law: P,
+    nbhd: &Neighbourhood,
+    store: &Store,
+    i: ParticleId,
+    j: ParticleId,
+    t: f64,
+) -> PairResult {
+    let (iu, ju) = (i as usize, j as usize);
+    let advanced = |p: Particle| {
+        let dt = t - p.time;
+        Particle {
+            pos: flight.position(p.pos, p.vel, dt),
+            vel: flight.velocity(p.vel, dt),
+            time: t,
+            ..p
+        }
+    };
+    let (mut pi, mut pj) = (advanced(store.particles[iu]), advanced(store.particles[ju]));
+    let dr = nbhd.cells.min_image(pj.pos - pi.pos);
+    let dist = dr.length();
+    let n = dr / dist;
+    let d = law.contact(t);
+    let depth = if dist < d * (1.0 - 1e-14) {
+        (d - dist) / d
+    } else {
+        0.0
+    };
+    let (wi, wj) = if P::SPIN {
+        (store.spins[iu], store.spins[ju])
+    } else {
+        (DVec3::ZERO, DVec3::ZERO)
+    };
+    let (vi, vj) = (pi.vel, pj.vel);
+    let imp = if store.recent_contact(i, t) || store.recent_contact(j, t) {
+        law.collide_conservative(n, vi, vj, wi, wj, t)
+    } else {
+        law.collide(n, vi, vj, wi, wj, t)
+    };
+    let (mut vi, mut vj) = (vi + imp.dv_i, vj - imp.dv_i);
+    let roundoff = dr.dot(vj - vi) < 0.0 && separate(&mut vi, &mut vj, dr, n);
+    pi.vel = vi;
+    pj.vel = vj;
+    pi.counter = pi.counter.wrapping_add(1);
+    pj.counter = pj.counter.wrapping_add(1);
+    PairResult {
+        pi,
+        pj,
+        wi: wi + imp.dw,
+        wj: wj + imp.dw,
+        dist,
+        jn: imp.jn,
+        depth,
+        roundoff,
+    }
+}
+
+/// Round-off guard after a pair collision. A pair that meets at a relative normal speed
+/// below the resolution of its own velocities (spheres touching at rest with identical
+/// velocities, or `e = 0`) can come out of the impulse still approaching in floating
+/// point, and would collide again at once, forever: a frozen clock. Such a pair leaves
+/// with the smallest equal and opposite normal kick, doubled from one ulp of its largest
+/// velocity component, that makes it separate as `predict` sees it (the same `dr`, the
+/// same subtraction). Momentum is kept to rounding; the energy change is of order
+/// ulp(|v|)·|v|. Returns whether it acted.
+#[cold]
+#[inline(never)]
+fn separate(vi: &mut DVec3, vj: &mut DVec3, dr: DVec3, n: DVec3) -> bool {
+    let (a0, b0) = (*vi, *vj);
+    let scale = a0.abs().max(b0.abs()).max_element().max(f64::MIN_POSITIVE);
+    let mut kick = scale * f64::EPSILON;
+    for _ in 0..64 {
+        let (a, b) = (a0 - n * kick, b0 + n * kick);
+        if dr.dot(b - a) >= 0.0 {
+            *vi = a;
+            *vj = b;
+            return true;
+        }
+        kick *= 2.0;
+    }
+    false
+}
