@@ -26,6 +26,8 @@ struct Span {
     unit: &'static str,
     last: Option<(Instant, u64)>,
     rate: f64,
+    /// What the engine adds to the line (the sector engine's undo and border counts).
+    detail: String,
 }
 
 impl Progress {
@@ -52,6 +54,7 @@ impl Progress {
                 unit: "s",
                 last: None,
                 rate: f64::NAN,
+                detail: String::new(),
             })),
         }
     }
@@ -107,8 +110,15 @@ impl Progress {
             (_, true) => format!(", {:.2} M events/s", s.rate / 1e6),
             (_, false) => ", … events/s".to_string(),
         };
-        self.bar
-            .set_message(format!("t = {t:.3} / {:.3} {}{rate}", s.to, s.unit));
+        self.bar.set_message(format!(
+            "t = {t:.3} / {:.3} {}{rate}{}",
+            s.to, s.unit, s.detail
+        ));
+    }
+
+    /// Text appended to the line from now on (empty: none).
+    pub fn detail(&self, text: String) {
+        self.span.lock().expect("no panic holds it").detail = text;
     }
 
     /// A line above the bar (or nothing when hidden: the caller prints its own log).

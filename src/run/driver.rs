@@ -231,6 +231,14 @@ pub(crate) fn drive<R: Protocol>(
                 c.budget_out = true;
                 break 'run;
             }
+            if !progress.is_hidden()
+                && let Some(p) = e.sector_stats()
+            {
+                progress.detail(format!(
+                    "; {} undone in {} episodes, {} border events, imbalance {:.2}",
+                    p.events_undone, p.undo_episodes, p.border_events, p.load_imbalance
+                ));
+            }
             progress.at(e.time(), e.counters().events);
             if let Some(tr) = traj.as_mut()
                 && e.time() >= c.next_frame
@@ -287,12 +295,12 @@ pub(crate) fn drive<R: Protocol>(
 pub fn path_choice(cfg: &Config) -> &'static str {
     match cfg.engine.sectors {
         // The measured rule (perf/parallel.md): on every workload measured, the sector
-        // engine on 2 threads ran slower than the serial loop on one (box N = 256 000:
-        // 0.5-0.7x; the pans less), so the rule picks the serial loop for every N, scene
-        // and core count until a measurement says otherwise.
+        // engine on 2 threads ran slower than the serial loop on one (0.22-0.52x: box
+        // N = 256 000 best, the pans 0.38-0.50), so the rule picks the serial loop for
+        // every N, scene and core count until a measurement says otherwise.
         0 => {
             "chosen: the serial loop (the sector engine ran slower than the serial loop \
-             on every workload measured, up to 0.7x on 2 threads, perf/parallel.md)"
+             on every workload measured, 0.52x at best on 2 threads, perf/parallel.md)"
         }
         1 => "set: the serial loop (engine.sectors = 1)",
         _ => "set: the sector engine (engine.sectors >= 2)",

@@ -245,7 +245,7 @@ pub fn human_summary(s: &Value) -> String {
     if s["engine_path"] == "sectors" {
         let p = &s["sector_engine"];
         out += &format!(
-            "\n  sector engine: {} sectors ({}) on {} threads, {:.2} M events/wall-s; {} \
+            "\n  sector engine: {} sectors ({}) on {} thread(s), {:.2} M events/wall-s; {} \
              border events, {} undone in {} episodes, load imbalance {:.2}",
             s["sectors"],
             p["layout"].as_str().unwrap_or("?"),
