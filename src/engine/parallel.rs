@@ -390,6 +390,12 @@ fn worker<F, P, W, Q>(
     // A held-back schedule sends even to this thread's sectors through their inboxes,
     // so that messages arrive late.
     let direct = shuffle.is_none();
+    let mail = Mail {
+        first,
+        inboxes,
+        state,
+        direct,
+    };
     if let Some(seed) = shuffle {
         HELD.with(|h| h.set(0x9E37_79B9_7F4A_7C15 ^ seed.wrapping_mul(0x2545_F491_4F6C_DD1D)));
     }
@@ -417,7 +423,7 @@ fn worker<F, P, W, Q>(
         if got > 0 {
             // Cancellations taken on receipt may have undone entries: their own
             // cancellations go out now; every sector's next item may have moved.
-            settle(mine, first, inboxes, state, direct);
+            settle(mine, &mail);
             for (n, s) in mine.iter_mut().enumerate() {
                 next[n] = s.next_stamp();
                 window.publish(first + n, next[n].map_or(f64::INFINITY, |st| st.time));
@@ -465,7 +471,7 @@ fn worker<F, P, W, Q>(
                 }
             }
             mine[n].step_sectored(k);
-            let touched = settle_from(mine, n, first, inboxes, state, direct);
+            let touched = settle_from(mine, n, &mail);
             for m in (0..mine.len()).filter(|&m| m == n || touched >> m & 1 == 1) {
                 next[m] = mine[m].next_stamp();
                 window.publish(first + m, next[m].map_or(f64::INFINITY, |st| st.time));
@@ -511,15 +517,19 @@ fn wait(idle: &mut u32) {
     }
 }
 
+/// Where a thread's messages go: its sectors (the first's index), every sector's inbox,
+/// the termination word, and whether its own sectors receive directly.
+#[derive(Clone, Copy)]
+struct Mail<'a> {
+    first: usize,
+    inboxes: &'a [SegQueue<Message>],
+    state: &'a AtomicU64,
+    direct: bool,
+}
+
 /// Send everything this thread's sectors have to send, until nothing is left (a message
 /// to a sector of this thread can make it undo, and send cancellations in turn).
-fn settle<Q: EventQueue>(
-    mine: &mut [Sector<Q>],
-    first: usize,
-    inboxes: &[SegQueue<Message>],
-    state: &AtomicU64,
-    direct: bool,
-) -> u64 {
+fn settle<Q: EventQueue>(mine: &mut [Sector<Q>], mail: &Mail) -> u64 {
     let mut touched = 0;
     loop {
         let mut sent = false;
@@ -529,7 +539,7 @@ fn settle<Q: EventQueue>(
                 .as_deref()
                 .is_some_and(|b| !b.outbox.is_empty())
             {
-                touched |= deliver(mine, n, first, inboxes, state, direct);
+                touched |= deliver(mine, n, mail);
                 sent = true;
             }
         }
@@ -540,33 +550,25 @@ fn settle<Q: EventQueue>(
 }
 
 /// [`settle`] after sector `n` stepped.
-fn settle_from<Q: EventQueue>(
-    mine: &mut [Sector<Q>],
-    n: usize,
-    first: usize,
-    inboxes: &[SegQueue<Message>],
-    state: &AtomicU64,
-    direct: bool,
-) -> u64 {
-    let touched = deliver(mine, n, first, inboxes, state, direct);
+fn settle_from<Q: EventQueue>(mine: &mut [Sector<Q>], n: usize, mail: &Mail) -> u64 {
+    let touched = deliver(mine, n, mail);
     if touched == 0 {
         return 0;
     }
-    touched | settle(mine, first, inboxes, state, direct)
+    touched | settle(mine, mail)
 }
 
 /// Send what sector `n` of this thread's (`mine[n]`) last step produced: to a sector of
 /// this thread straight into its pending messages (in time: this thread runs its sectors
 /// in stamp order), to another thread's through its inbox. Returns the sectors of this
 /// thread that received something, as a mask.
-fn deliver<Q: EventQueue>(
-    mine: &mut [Sector<Q>],
-    n: usize,
-    first: usize,
-    inboxes: &[SegQueue<Message>],
-    state: &AtomicU64,
-    direct: bool,
-) -> u64 {
+fn deliver<Q: EventQueue>(mine: &mut [Sector<Q>], n: usize, mail: &Mail) -> u64 {
+    let Mail {
+        first,
+        inboxes,
+        state,
+        direct,
+    } = *mail;
     let Some(b) = mine[n].border.as_deref_mut() else {
         return 0;
     };

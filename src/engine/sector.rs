@@ -561,10 +561,27 @@ impl<Q: EventQueue> Sector<Q> {
         t: f64,
         r: &PairResult,
     ) {
-        let (iu, ju) = (i as usize, j as usize);
         if r.depth > 0.0 {
             self.note_overlap(i, j, r.depth, t);
         }
+        self.write_pair::<P>(i, j, t, r);
+        if r.roundoff {
+            self.tallies.counters.roundoff_separations += 1;
+        }
+        obs.pair(t, r.dist, r.jn);
+        self.tallies.counters.pair += 1;
+    }
+
+    /// The pair's new records, spins and TC memory (the state; the counts are the caller's).
+    #[inline(always)]
+    pub(crate) fn write_pair<P: PairLaw>(
+        &mut self,
+        i: ParticleId,
+        j: ParticleId,
+        t: f64,
+        r: &PairResult,
+    ) {
+        let (iu, ju) = (i as usize, j as usize);
         self.store.particles[iu] = r.pi;
         self.store.particles[ju] = r.pj;
         if P::SPIN {
@@ -573,11 +590,6 @@ impl<Q: EventQueue> Sector<Q> {
         }
         self.store.touch(i, t);
         self.store.touch(j, t);
-        if r.roundoff {
-            self.tallies.counters.roundoff_separations += 1;
-        }
-        obs.pair(t, r.dist, r.jn);
-        self.tallies.counters.pair += 1;
     }
 
     #[inline(always)]

@@ -1089,15 +1089,7 @@ impl<Q: EventQueue> Sector<Q> {
         let qj = self.queue.time_of(j);
         self.save_slot(j, qj);
         let r = pair_collision(k.flight, k.law, &self.nbhd, &self.store, i, j, t);
-        let (iu, ju) = (i as usize, j as usize);
-        self.store.particles[iu] = r.pi;
-        self.store.particles[ju] = r.pj;
-        if P::SPIN {
-            self.store.spins[iu] = r.wi;
-            self.store.spins[ju] = r.wj;
-        }
-        self.store.touch(i, t);
-        self.store.touch(j, t);
+        self.write_pair::<P>(i, j, t, &r);
         self.schedule(k, j);
         self.read_list(j);
         self.notify_state(j, 1 << from);

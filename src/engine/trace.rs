@@ -357,7 +357,7 @@ mod model {
     }
 
     #[test]
-    #[ignore = "a measurement (perf/sectors.md), minutes"]
+    #[ignore = "a measurement for perf/sectors.md, minutes: PANFLOW_TRACE=\"CONFIG|SKIP|EVENTS|sets\" cargo test --profile ci --lib trace_model -- --ignored --nocapture"]
     fn trace_model() {
         let spec = std::env::var("PANFLOW_TRACE").unwrap_or_else(|_| {
             "box.toml|2000000|400000|particles.n=256000;box.packing_fraction=0.45;init.kind=fcc"

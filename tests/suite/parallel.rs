@@ -14,11 +14,9 @@ fn run(name: &str, config: Option<&str>, sets: &[String]) -> Value {
     let path = config.map(|c| format!("{}/configs/{c}", env!("CARGO_MANIFEST_DIR")));
     let cfg = Config::load(path.as_deref().map(std::path::Path::new), sets).unwrap();
     let dir = std::env::temp_dir().join(format!("panflow-par-{name}-{}", std::process::id()));
-    let s = panflow::run::run(&cfg, &dir)
-        .unwrap_or_else(|e| panic!("{name}: {e:#}"))
-        .summary;
+    let out = panflow::run::run(&cfg, &dir);
     let _ = std::fs::remove_dir_all(&dir);
-    s
+    out.unwrap_or_else(|e| panic!("{name}: {e:#}")).summary
 }
 
 /// What must not depend on the schedule.

@@ -39,8 +39,9 @@ fn scene(name: &str, sets: &[&str]) -> Value {
     all.extend(sets.iter().map(|x| x.to_string()));
     let cfg = config(&all);
     let dir = std::env::temp_dir().join(format!("panflow-stress-{name}-{}", std::process::id()));
-    let out = panflow::run::run(&cfg, &dir).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+    let out = panflow::run::run(&cfg, &dir);
     let _ = std::fs::remove_dir_all(&dir);
+    let out = out.unwrap_or_else(|e| panic!("{name}: {e:#}"));
     let v = out.summary;
     assert_eq!(v["escapes"], 0, "{name}");
     let overlap = v["overlap_max"].as_f64().unwrap();
