@@ -21,7 +21,12 @@ fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
         ],
     )
     .unwrap();
-    periodic_box::initial_state(&cfg, &panflow::io::progress::Progress::hidden()).unwrap()
+    periodic_box::initial_state(
+        &cfg,
+        panflow::run::engine_params(&cfg),
+        &panflow::io::progress::Progress::hidden(),
+    )
+    .unwrap()
 }
 
 fn events<P: PairLaw>(law: P, states: &[State], l: f64, count: u64) -> u64 {

@@ -4,7 +4,8 @@
 # alternated over ROUNDS rounds), and the machine's limit: two serial runs side by side
 # against one alone. Each row also carries the sector engine's own counts (2 threads):
 # border events, messages, undone events, undo episodes, late messages and their lag,
-# the load imbalance, and whether the hash is the serial loop's. Writes perf/parallel.csv.
+# the load imbalance, and whether the hash is the serial loop's. Writes
+# target/parallel/parallel.csv; copying it over perf/parallel.csv is a deliberate step.
 #   usage: perf/parallel.sh [BINARY] [ROUNDS] [ONLY]   (from the repository root)
 set -euo pipefail
 bin=$(realpath "${1:-target/ci/panflow}")
@@ -12,7 +13,7 @@ rounds=${2:-3}
 only=${3:-}
 work=target/parallel
 mkdir -p "$work"
-csv=perf/parallel.csv
+csv=$work/parallel.csv
 [ -n "$only" ] || echo "workload,n,events,sectors,round,serial_wall,sectors1_wall,sectors2_wall,alone_wall,pair_wall_a,pair_wall_b,same_hash,border_events,messages,events_undone,undo_episodes,late_messages,gvt_lag_entries,load_imbalance" > "$csv"
 field() { python3 -c "import json,sys;d=json.load(open(sys.argv[1]));print(eval(sys.argv[2]))" "$1" "$2"; }
 run() { # out, args...

@@ -3,15 +3,16 @@
 # (starts: an FCC lattice melted for 2 τ) and pans of growing radius at the paper's depth
 # (N ∝ R²), lazy and reference engines from the same start. Lazy: a steady run of 20
 # events per particle; reference: the same start for a fixed number of events (its cost
-# per event is N times an advance). Writes perf/scaling.csv; `panflow figures perf` draws
-# perf/scaling.{png,svg}.
+# per event is N times an advance). Writes $WORK/scaling.csv (target/panflow-scaling) and
+# draws $WORK/figures/scaling.{png,svg}; copying them over perf/scaling.* is a deliberate
+# step (`panflow figures perf --out target/perf-figures` redraws the tracked table).
 #   usage: perf/scaling.sh [BINARY]   (from the repository root; about 5 minutes)
 set -euo pipefail
 bin=${1:-target/release/panflow}
 work=${WORK:-target/panflow-scaling}
 mkdir -p "$work"
 [ -x "$bin" ] || cargo build --release
-out=perf/scaling.csv
+out=$work/scaling.csv
 echo "system,n,engine,events,cpu_seconds,ns_per_event,engine_bytes,bytes_per_particle" > "$out"
 row() { # system n engine dir
   python3 - "$@" >> "$out" <<'PY'
@@ -50,3 +51,4 @@ for r in 12.5 25 50 100; do
   row pan $n reference "$d/reference"
 done
 column -s, -t "$out"
+"$bin" figures "$work" --out "$work/figures"

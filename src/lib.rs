@@ -15,6 +15,8 @@ pub mod figures;
 pub mod io;
 pub mod observe;
 pub mod predict;
+pub mod resources;
 pub mod run;
 pub mod scene;
+pub mod state;
 pub mod sweep;

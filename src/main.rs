@@ -48,9 +48,13 @@ enum Command {
     },
     /// Run a grid of state points (f, α) in parallel; resumable and shardable.
     Sweep(Box<SweepArgs>),
-    /// Draw the paper's figures from a sweep or run folder into DIR/figures (PNG and SVG).
+    /// Draw the paper's figures from a sweep or run folder into DIR/figures or --out (PNG and SVG).
     Figures {
         dir: PathBuf,
+        /// Where the images go (default DIR/figures). Drawing from a tracked table
+        /// (`perf/`, `docs/data`) into `target/` leaves the tracked files alone.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
         /// A bisection search's boundary.csv (or its folder) to draw over a grid's Figs.
         /// 4 and 7, with Eq. 16 fitted to its onsets.
         #[arg(long, value_name = "CSV")]
@@ -374,7 +378,7 @@ fn main() -> Result<()> {
             println!("wrote {}", r.out_dir.join("summary.json").display());
         }
         Command::Sweep(a) => sweep(*a, cli.quiet)?,
-        Command::Figures { dir, boundary } => {
+        Command::Figures { dir, out, boundary } => {
             let boundary = boundary.map(|b| {
                 if b.is_dir() {
                     b.join("boundary.csv")
@@ -382,7 +386,7 @@ fn main() -> Result<()> {
                     b
                 }
             });
-            for p in panflow::figures::draw(&dir, boundary.as_deref())? {
+            for p in panflow::figures::draw(&dir, boundary.as_deref(), out.as_deref())? {
                 println!("wrote {}", p.display());
             }
         }

@@ -13,11 +13,30 @@ use serde::{Deserialize, Serialize};
 
 pub use validate::validate;
 
-use crate::engine::EngineKind;
-
 /// The paper's toroidal state point (f = 25.5 Hz, α = 144°), compiled into the binary:
 /// what `panflow run` runs without a config.
 pub const DEFAULT_CONFIG: &str = include_str!("../../configs/paper.toml");
+
+/// `engine.kind`: the lazy engine, or the reference engine that advances every particle
+/// at every event (the check of the lazy one). `run::params` translates it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EngineKind {
+    Lazy,
+    Reference,
+}
+
+/// `output.trajectory_format`: the trajectory's file format. `run::params` translates it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrajectoryFormat {
+    /// `trajectory.xyz`, all frames in one extended XYZ file.
+    Xyz,
+    /// `trajectory/frame_NNNNNN.vtp` and `trajectory.pvd`.
+    Vtk,
+    /// `trajectory.lammpstrj`.
+    Lammps,
+}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -106,14 +125,14 @@ pub struct Config {
 pub struct OutputConfig {
     /// A trajectory frame every this many simulated time units (0: none).
     pub trajectory_every: f64,
-    pub trajectory_format: crate::io::trajectory::Format,
+    pub trajectory_format: TrajectoryFormat,
 }
 
 impl Default for OutputConfig {
     fn default() -> Self {
         OutputConfig {
             trajectory_every: 0.0,
-            trajectory_format: crate::io::trajectory::Format::Xyz,
+            trajectory_format: TrajectoryFormat::Xyz,
         }
     }
 }
@@ -406,10 +425,12 @@ impl Default for EngineConfig {
     fn default() -> Self {
         EngineConfig {
             kind: EngineKind::Lazy,
-            shell: crate::engine::DEFAULT_SHELL,
+            // The engine's DEFAULT_SHELL and DEFAULT_EVENTS_PER_BUCKET (a test of
+            // run::params keeps them equal).
+            shell: 0.2,
             n_buckets: 0,
             bucket_width: 0.0,
-            events_per_bucket: crate::engine::DEFAULT_EVENTS_PER_BUCKET,
+            events_per_bucket: 2.0,
             root_tolerance: 1e-12,
             threads: 0,
             sectors: 0,
@@ -456,23 +477,6 @@ impl Config {
 
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("config serialises")
-    }
-
-    /// What the engine is told of this config besides the physics.
-    pub fn engine_params(&self) -> crate::engine::EngineParams {
-        crate::engine::EngineParams {
-            kind: self.engine.kind,
-            queue: crate::engine::QueueParams {
-                n_buckets: self.engine.n_buckets,
-                bucket_width: self.engine.bucket_width,
-                events_per_bucket: self.engine.events_per_bucket,
-            },
-            shell: self.engine.shell,
-            contact_duration: self.collisions.tc_time,
-            sectors: self.engine.sectors,
-            threads: self.engine.threads,
-            hold_back: self.engine.hold_back,
-        }
     }
 }
 

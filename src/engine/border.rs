@@ -26,7 +26,7 @@ use std::collections::HashMap;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
-use super::particles::Particle;
+use super::store::Particle;
 
 /// When an event happens: its time and its rank, which breaks ties as the serial loop's
 /// queue does: the event's generation at that time (an event scheduled for the very time

@@ -1,6 +1,6 @@
 //! The one live event each particle carries, and what the loop reports having done.
 
-use super::particles::ParticleId;
+use super::store::ParticleId;
 
 pub const NO_PARTNER: u32 = u32::MAX;
 

@@ -24,7 +24,7 @@ use glam::DVec3;
 use super::border::{Message, Stamp};
 use super::cells::Member;
 use super::event::Event;
-use super::particles::Particle;
+use super::store::Particle;
 use super::tallies::TallyDelta;
 
 /// An item an entry reads or writes: a slot's record (its particle, spin, TC memory,

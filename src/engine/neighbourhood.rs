@@ -10,7 +10,7 @@ use glam::DVec3;
 use super::Geometry;
 use super::cells::CellGrid;
 use super::error::EngineError;
-use super::neighbours::{self, NeighbourLists, PartnerMarks};
+use super::shell_lists::{self, NeighbourLists, PartnerMarks};
 
 /// What a rebuild of particle `i` does to a partner's list.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -154,9 +154,9 @@ impl Neighbourhood {
             let xi = centres[i as usize];
             cells.for_each_neighbour(cell_of[i as usize], |m, shift, code| {
                 if m.id != i
-                    && neighbours::shells_touch(m.centre + shift - xi, 2.0 * half_width, contact)
+                    && shell_lists::shells_touch(m.centre + shift - xi, 2.0 * half_width, contact)
                 {
-                    lists.push(i, neighbours::pack(m.id, code));
+                    lists.push(i, shell_lists::pack(m.id, code));
                 }
             });
         }
@@ -239,8 +239,8 @@ impl Neighbourhood {
         s.marks.mark(&s.old);
         s.changes.clear();
         for &e in &s.found[..s.len] {
-            let (j, image) = neighbours::unpack(e);
-            let entry = neighbours::pack(i, neighbours::mirror(image as u8));
+            let (j, image) = shell_lists::unpack(e);
+            let entry = shell_lists::pack(i, shell_lists::mirror(image as u8));
             match s.marks.take(j) {
                 Some(o) if o == e => {}
                 Some(_) => s.changes.push(ListChange::Reimaged { partner: j, entry }),
@@ -249,7 +249,7 @@ impl Neighbourhood {
         }
         // Partners whose shells no longer touch ours.
         for &o in &s.old {
-            let j = neighbours::unpack(o).0;
+            let j = shell_lists::unpack(o).0;
             if s.marks.is_marked(j) {
                 s.changes.push(ListChange::Lost { partner: j });
             }
@@ -324,10 +324,10 @@ impl Neighbourhood {
             let (dx, code) = if PERIODIC {
                 (m.centre + shift - pos, code)
             } else {
-                (m.centre - pos, neighbours::SAME_IMAGE)
+                (m.centre - pos, shell_lists::SAME_IMAGE)
             };
-            found[k] = neighbours::pack(m.id, code);
-            let touch = neighbours::shells_touch(dx, two_h, d);
+            found[k] = shell_lists::pack(m.id, code);
+            let touch = shell_lists::shells_touch(dx, two_h, d);
             k += ((m.id != i) & touch) as usize;
         };
         if was == c {

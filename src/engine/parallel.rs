@@ -318,7 +318,7 @@ where
             let (state, window) = (&state, &window);
             let start = first;
             handles.push(sc.spawn(move || {
-                let c0 = crate::io::resources::thread_cpu_seconds();
+                let c0 = crate::resources::thread_cpu_seconds();
                 // A panicking thread stops the round everywhere (the others would wait
                 // for it forever), then the panic goes on to the caller.
                 let run = std::panic::AssertUnwindSafe(|| {
@@ -328,7 +328,7 @@ where
                     state.fetch_or(ABORT, SeqCst);
                     std::panic::resume_unwind(p);
                 }
-                crate::io::resources::thread_cpu_seconds() - c0
+                crate::resources::thread_cpu_seconds() - c0
             }));
             first += take;
         }

@@ -7,9 +7,9 @@ use glam::DVec3;
 use super::event::{Candidate, Cause, Event, NO_PARTNER};
 use super::flight::FreeFlight;
 use super::neighbourhood::Neighbourhood;
-use super::neighbours;
 use super::pair_law::PairLaw;
-use super::particles::{Particle, ParticleId};
+use super::shell_lists;
+use super::store::{Particle, ParticleId};
 use super::tallies::WallTally;
 use super::walls::Walls;
 
@@ -146,7 +146,7 @@ pub fn prefetch_partners(particles: &[Particle], list: &[u32]) {
     // faults), and the list entries are valid indices anyway.
     let base = particles.as_ptr();
     for &e in list {
-        super::prefetch(base.wrapping_add(neighbours::unpack(e).0 as usize));
+        super::prefetch(base.wrapping_add(shell_lists::unpack(e).0 as usize));
     }
 }
 
@@ -177,7 +177,7 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
         // The two best partners live in locals so they stay in registers.
         let (mut t1, mut j1, mut t2, mut j2) = (horizon, NO_PARTNER, horizon, NO_PARTNER);
         for &e in list {
-            let (j, image) = neighbours::unpack(e);
+            let (j, image) = shell_lists::unpack(e);
             let pj = self.records.record(j);
             let dtj = now - pj.time;
             let at = self.flight.position(pj.pos, pj.vel, dtj);

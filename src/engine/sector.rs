@@ -15,19 +15,20 @@ use super::error::{EngineError, Fault};
 use super::event::{Cause, Event, LogEntry, NO_PARTNER, Processed};
 use super::flight::FreeFlight;
 use super::neighbourhood::{Neighbourhood, Rebuild, RebuildScratch};
-use super::neighbours;
 use super::observer::Observer;
 use super::pair_law::PairLaw;
-use super::particles::{Particle, ParticleId, State};
 use super::prediction::{self, Kernels, prefetch_partners};
 use super::queue::EventQueue;
+use super::shell_lists;
 use super::store::Store;
+use super::store::{Particle, ParticleId};
 use super::tallies::{Deepest, Tallies};
 use super::walls::{WallEvent, Walls};
 use super::{
     EngineParams, Geometry, PREFETCH_ABOVE_BYTES, QueueParams, RUNAWAY_FACTOR, RUNAWAY_WINDOW,
     Stop, Watch, prefetch,
 };
+use crate::state::State;
 
 /// One part of the system with its own records, cells, lists, calendar and clock.
 pub(crate) struct Sector<Q: EventQueue> {
@@ -62,15 +63,15 @@ impl<Q: EventQueue> Sector<Q> {
         params: &EngineParams,
     ) -> Result<Self, EngineError> {
         let n = states.len();
-        if n as u64 > neighbours::INDEX_MASK as u64 {
+        if n as u64 > shell_lists::INDEX_MASK as u64 {
             return Err(EngineError::TooManyParticles {
                 n,
-                limit: neighbours::INDEX_MASK as usize,
+                limit: shell_lists::INDEX_MASK as usize,
             });
         }
         let d = k.law.max_contact();
         // Cells hold the shell reach: CellGrid's own 1e-9 relative margin on the width
-        // covers neighbours::SHELL_MARGIN. Particles are stored in cell order so that
+        // covers shell_lists::SHELL_MARGIN. Particles are stored in cell order so that
         // neighbours sit close in memory.
         let grid = Neighbourhood::grid(geometry, d, params.shell)?;
         let mut ids: Vec<u32> = (0..n as u32).collect();
@@ -733,7 +734,7 @@ impl<Q: EventQueue> Sector<Q> {
             }
             let ri = self.store.position_at(flight, i, t);
             for &e in self.nbhd.lists.of(i) {
-                let (j, image) = neighbours::unpack(e);
+                let (j, image) = shell_lists::unpack(e);
                 // Each pair once: by slot within the sector, by id across its border.
                 let first = if self.is_own(j) {
                     j > i

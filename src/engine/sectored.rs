@@ -26,12 +26,12 @@ use super::flight::FreeFlight;
 use super::journal::{self, Item, Journal, Origin, Undo};
 use super::layout::Layout;
 use super::neighbourhood::{ListChange, Rebuild};
-use super::neighbours::{self, INDEX_BITS, INDEX_MASK};
 use super::observer::Observer;
 use super::pair_law::PairLaw;
 use super::prediction::Kernels;
 use super::queue::EventQueue;
 use super::sector::{Sector, pair_collision};
+use super::shell_lists::{self, INDEX_BITS, INDEX_MASK};
 use super::tallies::{Tallies, TallyDelta};
 use super::walls::{WallEvent, Walls};
 
@@ -195,7 +195,7 @@ impl Border {
 
 /// A list entry with the partner given by stable id.
 fn with_id(ids: &[u32], e: u32) -> u32 {
-    let (j, image) = neighbours::unpack(e);
+    let (j, image) = shell_lists::unpack(e);
     ids[j as usize] | (image as u32) << INDEX_BITS
 }
 
@@ -444,10 +444,10 @@ impl<Q: EventQueue> Sector<Q> {
             }
             let change = match ch {
                 ListChange::Gained { entry, .. } => {
-                    Change::Gained(neighbours::unpack(entry).1 as u8)
+                    Change::Gained(shell_lists::unpack(entry).1 as u8)
                 }
                 ListChange::Reimaged { entry, .. } => {
-                    Change::Reimaged(neighbours::unpack(entry).1 as u8)
+                    Change::Reimaged(shell_lists::unpack(entry).1 as u8)
                 }
                 ListChange::Lost { .. } => Change::Lost,
             };
@@ -906,13 +906,13 @@ impl<Q: EventQueue> Sector<Q> {
     // have made it apply, so that a correction of those re-applies it. Its sender's undo
     // cancels it in any case.
 
-    fn apply_state(&mut self, id: u32, rec: super::particles::Particle, spin: DVec3, lc: f64) {
+    fn apply_state(&mut self, id: u32, rec: super::store::Particle, spin: DVec3, lc: f64) {
         let Some(g) = self.slot_as(id, GHOST) else {
             return;
         };
         self.save_slot(g, f64::INFINITY);
         let cell = self.store.particles[g as usize].cell;
-        self.store.particles[g as usize] = super::particles::Particle { cell, ..rec };
+        self.store.particles[g as usize] = super::store::Particle { cell, ..rec };
         self.set_extras(g, spin, lc);
     }
 
@@ -952,7 +952,7 @@ impl<Q: EventQueue> Sector<Q> {
         let st = &mut self.store;
         st.particles.resize(
             n,
-            super::particles::Particle::new(DVec3::ZERO, DVec3::ZERO, 0.0),
+            super::store::Particle::new(DVec3::ZERO, DVec3::ZERO, 0.0),
         );
         if !st.spins.is_empty() {
             st.spins.resize(n, DVec3::ZERO);
@@ -981,7 +981,7 @@ impl<Q: EventQueue> Sector<Q> {
         from: u32,
         to: u32,
         centre: DVec3,
-        rec: super::particles::Particle,
+        rec: super::store::Particle,
         spin: DVec3,
         lc: f64,
     ) {
@@ -1020,7 +1020,7 @@ impl<Q: EventQueue> Sector<Q> {
             }
         }
         let cell = lt.unwrap_or(self.store.particles[g as usize].cell);
-        self.store.particles[g as usize] = super::particles::Particle { cell, ..rec };
+        self.store.particles[g as usize] = super::store::Particle { cell, ..rec };
         self.set_extras(g, spin, lc);
         self.nbhd.centres[g as usize] = centre;
         self.b().kinds[g as usize] = if lt.is_some() { GHOST } else { DEAD };
@@ -1044,16 +1044,16 @@ impl<Q: EventQueue> Sector<Q> {
         match change {
             Change::Gained(code) => {
                 if !l.contains(p, g) {
-                    l.push(p, neighbours::pack(g, code));
+                    l.push(p, shell_lists::pack(g, code));
                 }
                 if mirror_too && !l.contains(g, p) {
-                    l.push(g, neighbours::pack(p, neighbours::mirror(code)));
+                    l.push(g, shell_lists::pack(p, shell_lists::mirror(code)));
                 }
             }
             Change::Reimaged(code) => {
-                l.try_replace(p, g, neighbours::pack(g, code));
+                l.try_replace(p, g, shell_lists::pack(g, code));
                 if mirror_too {
-                    l.try_replace(g, p, neighbours::pack(p, neighbours::mirror(code)));
+                    l.try_replace(g, p, shell_lists::pack(p, shell_lists::mirror(code)));
                 }
             }
             Change::Lost => {
@@ -1134,24 +1134,24 @@ impl<Q: EventQueue> Sector<Q> {
             self.nbhd.cells.insert(lt, g, mg.centre);
         }
         self.b().kinds[g as usize] = OWN;
-        self.store.particles[g as usize] = super::particles::Particle { cell: lt, ..mg.rec };
+        self.store.particles[g as usize] = super::store::Particle { cell: lt, ..mg.rec };
         self.set_extras(g, mg.spin, mg.lc);
         self.nbhd.centres[g as usize] = mg.centre;
         let list: Vec<u32> = mg
             .list
             .iter()
             .map(|&e| {
-                let (id, image) = neighbours::unpack(e);
-                neighbours::pack(self.slot(id).expect("checked"), image as u8)
+                let (id, image) = shell_lists::unpack(e);
+                shell_lists::pack(self.slot(id).expect("checked"), image as u8)
             })
             .collect();
         for &e in &list {
-            let (q, image) = neighbours::unpack(e);
+            let (q, image) = shell_lists::unpack(e);
             if self.bref().kinds[q as usize] != OWN && !self.nbhd.lists.contains(q, g) {
                 self.save_list(q);
                 self.nbhd
                     .lists
-                    .push(q, neighbours::pack(g, neighbours::mirror(image as u8)));
+                    .push(q, shell_lists::pack(g, shell_lists::mirror(image as u8)));
             }
         }
         self.nbhd.lists.set(g, &list);

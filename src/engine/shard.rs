@@ -9,10 +9,10 @@ use std::sync::Arc;
 use super::border::{GHOST, IdMap, OWN};
 use super::event::{Event, NO_PARTNER};
 use super::layout::Layout;
-use super::neighbours::{self, NeighbourLists};
 use super::queue::EventQueue;
 use super::sector::Sector;
 use super::sectored::{Border, FREE};
+use super::shell_lists::{self, NeighbourLists};
 use super::store::Store;
 
 const NONE: u32 = u32::MAX;
@@ -103,7 +103,7 @@ fn part<Q: EventQueue>(
     let pad = cap - used;
     store.particles.resize(
         cap,
-        super::particles::Particle::new(glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0),
+        super::store::Particle::new(glam::DVec3::ZERO, glam::DVec3::ZERO, 0.0),
     );
     if !store.spins.is_empty() {
         store.spins.resize(cap, glam::DVec3::ZERO);
@@ -140,13 +140,13 @@ fn part<Q: EventQueue>(
     for (k, &x) in slots.iter().enumerate() {
         row.clear();
         for &e in whole.nbhd.lists.of(x) {
-            let (j, image) = neighbours::unpack(e);
+            let (j, image) = shell_lists::unpack(e);
             let lj = local[j as usize];
             if k < own {
                 assert_ne!(lj, NONE, "a listed partner is held by its sector");
-                row.push(neighbours::pack(lj, image as u8));
+                row.push(shell_lists::pack(lj, image as u8));
             } else if lj != NONE && (lj as usize) < own {
-                row.push(neighbours::pack(lj, image as u8));
+                row.push(shell_lists::pack(lj, image as u8));
             }
         }
         lists.set(k as u32, &row);

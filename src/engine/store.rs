@@ -1,14 +1,47 @@
 //! The particle store: every particle's lazy record (position and velocity at its own
 //! time, its cell and counter), its spin, its TC memory, its next event and its
 //! external id. Records are indexed by the engine's internal index; every input and
-//! output speaks external ids.
+//! output speaks external ids. A record's time is its own (Lubachevsky 1991).
 
 use glam::DVec3;
 
 use super::event::Event;
 use super::flight::FreeFlight;
-use super::particles::{Particle, ParticleId, State};
+use crate::state::State;
 
+/// Index of a particle in its engine.
+pub type ParticleId = u32;
+
+/// One sphere: position and velocity *at its own time* `time`, its cell and its counter.
+///
+/// The state is exact only at `time`; anybody reading it at another time must extrapolate
+/// with the scene's free flight (`Engine::position_at`). `counter` changes whenever the
+/// trajectory changes (a collision), so an event predicted against an older counter is
+/// known to be stale without being searched for. Spins live apart (`Engine::spins`) so that
+/// scenes without rotation carry none. 64 bytes, aligned: one cache line per particle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct Particle {
+    pub pos: DVec3,
+    pub vel: DVec3,
+    pub time: f64,
+    pub cell: u32,
+    pub counter: u32,
+}
+
+impl Particle {
+    pub fn new(pos: DVec3, vel: DVec3, time: f64) -> Self {
+        Particle {
+            pos,
+            vel,
+            time,
+            cell: 0,
+            counter: 0,
+        }
+    }
+}
+
+/// Every particle's record, spin, TC memory, event and id.
 #[derive(Clone, Debug)]
 pub struct Store {
     pub(crate) particles: Vec<Particle>,

@@ -1,10 +1,37 @@
-//! What an engine (and later each of its sectors) counts as it runs, with a `merge` that
-//! adds two tallies into the tally of both: event counts by kind, the wall searches and
-//! hits, and the deepest overlapped collision.
+//! What a sector counts as it runs (the serial loop is one sector), with a `merge` that
+//! adds two tallies into the tally of both: event counts by kind (`Counters`, what every
+//! run reports), the wall searches and hits, and the deepest overlapped collision.
 
 use serde::{Deserialize, Serialize};
 
-use super::counters::Counters;
+/// What every run reports: events by kind, stale pops, overlaps, clamps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counters {
+    pub events: u64,
+    pub pair: u64,
+    /// Neighbour-shell rebuilds (the particle left its shell).
+    pub shell: u64,
+    pub wall: u64,
+    /// Wall events that only re-started an unfinished root search.
+    pub wall_rechecks: u64,
+    pub stale: u64,
+    /// Stale events settled from the stored fallbacks, without a new scan.
+    pub stale_fallbacks: u64,
+    /// Collisions found at a centre distance below contact (resolved at once, per the
+    /// stable rule) and the deepest such overlap, in units of the contact distance.
+    pub overlapped_collisions: u64,
+    pub overlap_max: f64,
+    /// Pair collisions whose impulse was lost to rounding and that were made to separate
+    /// by the smallest kick instead (see `Engine::separate`).
+    pub roundoff_separations: u64,
+}
+
+impl Counters {
+    /// Collisions of any kind (pair and wall).
+    pub fn collisions(&self) -> u64 {
+        self.pair + self.wall
+    }
+}
 
 /// Root searches and resolved hits of a wall set (walls are numbered by the scene: the
 /// pan's bottom, side wall and lid; the plate).

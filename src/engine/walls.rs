@@ -2,7 +2,7 @@
 
 use glam::DVec3;
 
-use super::particles::Particle;
+use super::store::Particle;
 use super::tallies::WallTally;
 
 /// Wall number of a *re-check*: the root search ran out of iterations and proved only that

@@ -1,6 +1,6 @@
 //! A hash of the exact bits of a state: equal hashes mean bit-identical runs.
 
-use crate::engine::State;
+use crate::state::State;
 
 /// FNV-1a (64 bit) offset basis: the hash of no bytes.
 pub const FNV_START: u64 = 0xcbf2_9ce4_8422_2325;

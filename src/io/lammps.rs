@@ -5,8 +5,8 @@ use std::fmt::Write as _;
 
 use glam::DVec3;
 
-use super::trajectory::FrameCell;
-use crate::engine::State;
+use super::xyz::FrameCell;
+use crate::state::State;
 
 /// One frame: `step` is the frame's number, ids count from 1 as in LAMMPS, every sphere
 /// has type 1. The box is the scene's cell (`pp` on its periodic axes), and on the axes

@@ -1,12 +1,11 @@
 //! Files in and out: extended XYZ states and trajectories, VTK and LAMMPS frames, state
-//! hashes, process resource readings, huge pages for the large tables, the progress line.
+//! hashes, huge pages for the large tables, the progress line.
 
 pub mod append;
 pub mod hash;
 pub mod hugepages;
 pub mod lammps;
 pub mod progress;
-pub mod resources;
 pub mod trajectory;
 pub mod vtk;
 pub mod xyz;

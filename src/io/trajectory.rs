@@ -6,44 +6,12 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::append::Appender;
+use super::xyz::FrameCell;
 use super::{lammps, vtk, xyz};
-use crate::engine::State;
-
-/// What every frame of a run shares: the spheres' radius and the periodic cell (the box's
-/// cube, the plate's periodic sides; none for the pan).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FrameCell {
-    pub radius: f64,
-    /// Orthorhombic cell edges from the origin, if the scene has a cell.
-    pub lattice: Option<DVec3>,
-    pub pbc: [bool; 3],
-}
-
-impl FrameCell {
-    /// A container without a cell (the pan, the ball).
-    pub fn open(radius: f64) -> FrameCell {
-        FrameCell {
-            radius,
-            lattice: None,
-            pbc: [false; 3],
-        }
-    }
-
-    /// The extended XYZ frame of `states` at `time` in this cell.
-    pub fn frame(&self, states: Vec<State>, time: f64) -> xyz::Frame {
-        xyz::Frame {
-            states,
-            radius: self.radius,
-            time,
-            lattice: self.lattice,
-            pbc: self.pbc,
-        }
-    }
-}
+use crate::state::State;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

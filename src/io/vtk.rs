@@ -9,7 +9,7 @@ use std::path::Path;
 use anyhow::Result;
 use glam::DVec3;
 
-use crate::engine::State;
+use crate::state::State;
 
 const HEAD: &str = "<?xml version=\"1.0\"?>\n";
 

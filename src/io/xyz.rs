@@ -9,7 +9,7 @@ use std::path::Path;
 use anyhow::{Context, Result, anyhow, bail};
 use glam::DVec3;
 
-use crate::engine::State;
+use crate::state::State;
 
 /// A frame read from or written to a file.
 #[derive(Clone, Debug, PartialEq)]
@@ -20,6 +20,38 @@ pub struct Frame {
     /// Orthorhombic cell edges, if the file has a `Lattice`.
     pub lattice: Option<DVec3>,
     pub pbc: [bool; 3],
+}
+
+/// What every frame of a run shares: the spheres' radius and the periodic cell (the box's
+/// cube, the plate's periodic sides; none for the pan).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrameCell {
+    pub radius: f64,
+    /// Orthorhombic cell edges from the origin, if the scene has a cell.
+    pub lattice: Option<DVec3>,
+    pub pbc: [bool; 3],
+}
+
+impl FrameCell {
+    /// A container without a cell (the pan, the ball).
+    pub fn open(radius: f64) -> FrameCell {
+        FrameCell {
+            radius,
+            lattice: None,
+            pbc: [false; 3],
+        }
+    }
+
+    /// The extended XYZ frame of `states` at `time` in this cell.
+    pub fn frame(&self, states: Vec<State>, time: f64) -> Frame {
+        Frame {
+            states,
+            radius: self.radius,
+            time,
+            lattice: self.lattice,
+            pbc: self.pbc,
+        }
+    }
 }
 
 /// Write a frame to any writer, line by line (large states never sit in memory twice).

@@ -14,8 +14,8 @@
 use glam::{DVec2, DVec3};
 use serde_json::{Value, json};
 
-use crate::engine::State;
 use crate::io::vtk::Image;
+use crate::state::State;
 
 /// Sums of velocity components and counts on a regular 2-d grid.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]

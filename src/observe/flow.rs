@@ -2,9 +2,9 @@
 
 use glam::DVec3;
 
-use crate::engine::State;
 use crate::predict::motion::WallMotion;
 use crate::scene::pan::Pan;
+use crate::state::State;
 
 /// One sample of the bed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -65,7 +65,7 @@ pub fn exit_linear(pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit {
 /// `s = √(v² + 2g(z − lo))`. Near the apex `v² − 2g(hi − z)` is a difference of nearly
 /// equal terms, so a grazing top crossing may be found or missed by a round-off: the
 /// error is of the order of ulps of the apex height, which neighbour shells absorb (a
-/// shell exit only re-centres the shell; see `engine::neighbours::SHELL_MARGIN`).
+/// shell exit only re-centres the shell; see `engine::shell_lists::SHELL_MARGIN`).
 #[inline(always)]
 pub fn exit_vertical(z: f64, v: f64, g: f64, lo: f64, hi: f64) -> (f64, bool) {
     let up = hi - z;

@@ -91,18 +91,21 @@ mod tests {
 
     #[test]
     fn round_trip_is_exact_and_damage_is_refused() {
-        let dir = std::env::temp_dir().join(format!("panflow-ckpt-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let tmp = tempfile::Builder::new()
+            .prefix("panflow-ckpt-")
+            .tempdir()
+            .unwrap();
+        let dir = tmp.path();
         let v = (
             vec![0.1f64, f64::NEG_INFINITY, -0.0, f64::MIN_POSITIVE],
             7u64,
         );
-        write(&dir, &v).unwrap();
-        let back: (Vec<f64>, u64) = read(&dir).unwrap();
+        write(dir, &v).unwrap();
+        let back: (Vec<f64>, u64) = read(dir).unwrap();
         let bits = |x: &[f64]| x.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&back.0), bits(&v.0));
         assert_eq!(back.1, 7);
-        let mut bytes = std::fs::read(path(&dir)).unwrap();
+        let mut bytes = std::fs::read(path(dir)).unwrap();
         // Every cut and every flipped byte is refused.
         for cut in 0..bytes.len() {
             assert!(
@@ -115,6 +118,5 @@ mod tests {
             assert!(decode::<(Vec<f64>, u64)>(&bytes).is_err(), "flip at {k}");
             bytes[k] ^= 0x40;
         }
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -26,8 +26,9 @@ use super::{checkpoint, common_summary, write_final_state};
 use crate::config::{Config, Invariants};
 use crate::engine::{Engine, FreeFlight, Observer, PairLaw, Snapshot, State, Stop, Walls};
 use crate::io::progress::Progress;
-use crate::io::resources;
-use crate::io::trajectory::{FrameCell, Mark, Trajectory};
+use crate::io::trajectory::{Mark, Trajectory};
+use crate::io::xyz::FrameCell;
+use crate::resources;
 
 /// The engine a protocol drives.
 pub(crate) type EngineOf<R> = Engine<
@@ -202,7 +203,7 @@ pub(crate) fn drive<R: Protocol>(
         .then(|| {
             Trajectory::open(
                 out,
-                cfg.output.trajectory_format,
+                super::params::trajectory_format(cfg.output.trajectory_format),
                 r.cell(),
                 c.trajectory.clone(),
             )

@@ -14,7 +14,7 @@ use crate::config::Config;
 use crate::engine::{Elastic, Engine, EngineParams, Gravity, PairLaw, Smooth, State, WallLog};
 use crate::io::append::Appender;
 use crate::io::progress::Progress;
-use crate::io::trajectory::FrameCell;
+use crate::io::xyz::FrameCell;
 use crate::predict::motion::WallMotion;
 use crate::scene::ball::{self, Ball};
 use crate::scene::init;
@@ -114,7 +114,7 @@ fn plate_scene(cfg: &Config) -> PlateScene {
     PlateScene {
         plate: Plate::from_config(cfg),
         cfg: cfg.clone(),
-        params: cfg.engine_params(),
+        params: super::engine_params(cfg),
     }
 }
 

@@ -6,7 +6,12 @@ mod driver;
 pub use driver::path_choice;
 mod floor;
 mod pan;
+pub mod params;
 mod periodic_box;
+#[cfg(test)]
+mod trace_model;
+
+pub use params::engine_params;
 
 use std::path::{Path, PathBuf};
 
@@ -16,8 +21,9 @@ use serde_json::{Value, json};
 use crate::config::{Config, SceneKind};
 use crate::engine::{Engine, EventQueue, FreeFlight, Observer, PairLaw, Walls};
 use crate::io::progress::Progress;
-use crate::io::trajectory::FrameCell;
-use crate::io::{hash::state_hash, resources, xyz};
+use crate::io::xyz::FrameCell;
+use crate::io::{hash::state_hash, xyz};
+use crate::resources;
 
 /// What a finished run reports (also written as `summary.json`).
 pub struct RunOutput {

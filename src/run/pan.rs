@@ -12,7 +12,7 @@ use crate::analysis::state::{classify, tangential};
 use crate::config::Config;
 use crate::engine::{EngineParams, Gravity, State, WallLog};
 use crate::io::progress::Progress;
-use crate::io::trajectory::FrameCell;
+use crate::io::xyz::FrameCell;
 use crate::observe::BlockStats;
 use crate::observe::fields::{BottomMap, VelocityField};
 use crate::observe::flow::{self, FlowSample};
@@ -65,7 +65,7 @@ impl PanRun {
         PanRun {
             pan: Pan::from_config(cfg),
             cfg: cfg.clone(),
-            params: cfg.engine_params(),
+            params: super::engine_params(cfg),
         }
     }
 

@@ -17,7 +17,7 @@ use crate::engine::{
     Elastic, EngineParams, NoWalls, PairLaw, Rough, Smooth, State, Straight, Virial,
 };
 use crate::io::progress::Progress;
-use crate::io::trajectory::FrameCell;
+use crate::io::xyz::FrameCell;
 use crate::observe::BlockStats;
 use crate::observe::thermo::{Mark, collision_rate, compressibility, temperatures};
 use crate::scene::periodic_box::{self, SIGMA};
@@ -34,7 +34,7 @@ enum Start<'a> {
 
 pub fn run_box(cfg: &Config, out: &Path, progress: &Progress) -> Result<Value> {
     progress.phase("start");
-    let (states, length) = periodic_box::initial_state(cfg, progress)?;
+    let (states, length) = periodic_box::initial_state(cfg, super::engine_params(cfg), progress)?;
     with_law(cfg, out, length, Start::Fresh(states), progress)
 }
 
@@ -106,7 +106,7 @@ fn box_with<P: PairLaw>(
     let run = BoxRun {
         law,
         length,
-        params: cfg.engine_params(),
+        params: super::engine_params(cfg),
         start: cfg.run.start_time,
         equilibrate: cfg.run.equilibrate,
         duration: cfg.run.duration,

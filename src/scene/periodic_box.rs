@@ -32,6 +32,7 @@ fn cube_side(cfg: &Config, lattice: Option<DVec3>) -> Result<f64> {
 /// Initial positions, velocities and spins, and the box side.
 pub fn initial_state(
     cfg: &Config,
+    params: EngineParams,
     progress: &crate::io::progress::Progress,
 ) -> Result<(Vec<State>, f64)> {
     let mut r = init::rng(cfg.run.seed);
@@ -60,7 +61,7 @@ pub fn initial_state(
                 l,
                 SIGMA,
                 cfg.init.compress_rate,
-                cfg.engine_params(),
+                params,
                 &mut r,
                 progress,
             )?;

@@ -236,7 +236,7 @@ fn a_ball_leaving_the_plate_matches_the_reference_map_for_20_impacts() {
         // The config's phase went through degrees: the reference follows it.
         let phase_cfg = cfg.plate.phase_deg.to_radians();
         let reference = reference_impacts(plate.amplitude, phase_cfg, u, e, 20);
-        let dir = std::env::temp_dir().join(format!("panflow-ball-map-{e}-{}", std::process::id()));
+        let dir = super::common::scratch(&format!("ball-map-{e}"));
         panflow::run::run(&cfg, &dir).unwrap();
         let csv = std::fs::read_to_string(dir.join("impacts.csv")).unwrap();
         let rows: Vec<Vec<f64>> = csv
@@ -268,7 +268,6 @@ fn a_ball_leaving_the_plate_matches_the_reference_map_for_20_impacts() {
                 );
             }
         }
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
 

@@ -53,8 +53,7 @@ fn state_at(out: &Path, alpha: f64, f: f64) -> String {
 
 #[test]
 fn a_coarse_search_brackets_both_boundaries_and_resumes() {
-    let out = std::env::temp_dir().join(format!("panflow-boundary-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    let out = super::common::scratch("boundary");
     let table = search(&out);
     let rows = panflow::boundary::read_csv(&out.join("boundary.csv")).unwrap();
     assert_eq!(rows.len(), 2);
@@ -103,7 +102,6 @@ fn a_coarse_search_brackets_both_boundaries_and_resumes() {
     let before = probes(&out);
     assert_eq!(search(&out), table);
     assert_eq!(probes(&out), before, "the second search reran probes");
-    std::fs::remove_dir_all(&out).unwrap();
 }
 
 fn walk(dir: &Path) -> Vec<std::path::PathBuf> {

@@ -3,7 +3,9 @@
 //! events, `final_state_hash`, maps, trajectory and logs as the run that was never
 //! interrupted.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+use super::common::Scratch;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -31,31 +33,7 @@ const ARGS: &[&str] = &[
 ];
 
 fn scratch(name: &str) -> Scratch {
-    let d = std::env::temp_dir().join(format!("panflow-ckpt-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    Scratch(d)
-}
-
-/// A test's folder, removed when the test ends, also when it fails.
-struct Scratch(PathBuf);
-
-impl std::ops::Deref for Scratch {
-    type Target = Path;
-    fn deref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl AsRef<Path> for Scratch {
-    fn as_ref(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
+    super::common::scratch(&format!("ckpt-{name}"))
 }
 
 fn finish(args: &[String]) {
@@ -157,13 +135,11 @@ fn kill_and_resume<T: PartialEq + std::fmt::Debug>(
         }
         assert_eq!(outcome(&dir), expected, "{name}: kill {k}");
         resumed += 1;
-        std::fs::remove_dir_all(&dir).unwrap();
     }
     assert!(
         resumed >= min_resumed,
         "{name}: only {resumed} kills landed after a checkpoint"
     );
-    std::fs::remove_dir_all(&whole).unwrap();
 }
 
 /// A file's text, hashed (a resumed file must hold every line once).
@@ -267,7 +243,6 @@ fn a_damaged_or_missing_checkpoint_is_refused_by_name() {
     std::fs::write(checkpoint::path(&dir), b"PFCKPT03 truncated").unwrap();
     let e = resume(&dir);
     assert!(e.contains("checkpoint.bin") && e.contains("hash"), "{e}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// A checkpoint written on the sector engine with 2 threads resumes with 3 threads, or on

@@ -1,7 +1,36 @@
 //! Shared helpers for the integration tests: run a config through the real pipeline.
 
+use std::path::Path;
+
 use panflow::config::Config;
 use serde_json::Value;
+
+/// A test's folder under the system's temporary folder, removed when the test ends, also
+/// when it fails (the panic unwinds through the guard's drop).
+pub struct Scratch(tempfile::TempDir);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+/// A fresh, empty folder named `panflow-NAME-…`.
+pub fn scratch(name: &str) -> Scratch {
+    Scratch(
+        tempfile::Builder::new()
+            .prefix(&format!("panflow-{name}-"))
+            .tempdir()
+            .expect("a temporary folder"),
+    )
+}
 
 /// Run `configs/box.toml` with overrides into a fresh temporary folder; return summary.json.
 pub fn run_box(name: &str, overrides: &[&str]) -> Value {
@@ -9,10 +38,8 @@ pub fn run_box(name: &str, overrides: &[&str]) -> Value {
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/box.toml")).unwrap();
     let sets: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
     let cfg = Config::from_toml(&text, &sets).unwrap();
-    let dir = std::env::temp_dir().join(format!("panflow-test-{name}-{}", std::process::id()));
-    let out = panflow::run::run(&cfg, &dir).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
-    out.summary
+    let dir = scratch(name);
+    panflow::run::run(&cfg, &dir).unwrap().summary
 }
 
 pub fn f(v: &Value, path: &[&str]) -> f64 {

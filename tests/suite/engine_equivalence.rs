@@ -22,7 +22,12 @@ fn start(eta: f64) -> (Vec<panflow::engine::State>, f64) {
         ],
     )
     .unwrap();
-    periodic_box::initial_state(&cfg, &panflow::io::progress::Progress::hidden()).unwrap()
+    periodic_box::initial_state(
+        &cfg,
+        panflow::run::engine_params(&cfg),
+        &panflow::io::progress::Progress::hidden(),
+    )
+    .unwrap()
 }
 
 fn compare(eta: f64) {

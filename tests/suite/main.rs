@@ -1,6 +1,6 @@
 //! The integration tests, one crate: each file is a module, so the suite links once
-//! (each of the former 11 test binaries linked the whole engine on its own). Long physics
-//! runs beyond the default suite run with `PANFLOW_LONG=1` (`.ci/run` sets it).
+//! (each of the former 11 test binaries linked the whole engine on its own). The long
+//! physics runs are `#[ignore = "long ..."]`; `.ci/run` runs them with `-- --ignored`.
 
 mod ball;
 mod boundary;
@@ -10,6 +10,7 @@ mod common;
 mod config_input;
 mod engine_equivalence;
 mod kernels_proptest;
+mod layers;
 mod pan;
 mod pan_states;
 mod parallel;

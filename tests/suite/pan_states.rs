@@ -12,9 +12,8 @@ fn run(name: &str, sets: &[&str]) -> Value {
         &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
     )
     .unwrap();
-    let dir = std::env::temp_dir().join(format!("panflow-test-{name}-{}", std::process::id()));
+    let dir = super::common::scratch(name);
     let s = panflow::run::run(&cfg, &dir).unwrap().summary;
-    let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(s["escapes"], 0);
     assert!(s["overlap_max"].as_f64().unwrap() < 1e-9);
     s

@@ -13,10 +13,10 @@ use serde_json::Value;
 fn run(name: &str, config: Option<&str>, sets: &[String]) -> Value {
     let path = config.map(|c| format!("{}/configs/{c}", env!("CARGO_MANIFEST_DIR")));
     let cfg = Config::load(path.as_deref().map(std::path::Path::new), sets).unwrap();
-    let dir = std::env::temp_dir().join(format!("panflow-par-{name}-{}", std::process::id()));
-    let out = panflow::run::run(&cfg, &dir);
-    let _ = std::fs::remove_dir_all(&dir);
-    out.unwrap_or_else(|e| panic!("{name}: {e:#}")).summary
+    let dir = super::common::scratch(&format!("par-{name}"));
+    panflow::run::run(&cfg, &dir)
+        .unwrap_or_else(|e| panic!("{name}: {e:#}"))
+        .summary
 }
 
 /// What must not depend on the schedule.

@@ -38,10 +38,8 @@ fn scene(name: &str, sets: &[&str]) -> Value {
     ];
     all.extend(sets.iter().map(|x| x.to_string()));
     let cfg = config(&all);
-    let dir = std::env::temp_dir().join(format!("panflow-stress-{name}-{}", std::process::id()));
-    let out = panflow::run::run(&cfg, &dir);
-    let _ = std::fs::remove_dir_all(&dir);
-    let out = out.unwrap_or_else(|e| panic!("{name}: {e:#}"));
+    let dir = super::common::scratch(&format!("stress-{name}"));
+    let out = panflow::run::run(&cfg, &dir).unwrap_or_else(|e| panic!("{name}: {e:#}"));
     let v = out.summary;
     assert_eq!(v["escapes"], 0, "{name}");
     let overlap = v["overlap_max"].as_f64().unwrap();
@@ -125,7 +123,7 @@ fn pan_engine(states: Vec<State>, at_rest: bool) -> (Pan, PanEngine) {
     if at_rest {
         pan.motion = pan.at_rest();
     }
-    let params = cfg.engine_params();
+    let params = panflow::run::engine_params(&cfg);
     let e = pan.engine(&cfg, pan.motion, states, params, 0.0).unwrap();
     (pan, e)
 }
@@ -301,7 +299,7 @@ fn inelastic_collapse_is_detected_and_tc_prevents_it() {
 #[test]
 fn a_broken_invariant_stops_the_run_naming_it_and_writes_the_state() {
     // A small poured bed, then particle 7 pushed half a diameter into particle 3.
-    let base = std::env::temp_dir().join(format!("panflow-violation-{}", std::process::id()));
+    let base = super::common::scratch("violation");
     let small = [
         "particles.n=50",
         "run.equilibrate=0.01",
@@ -337,5 +335,4 @@ fn a_broken_invariant_stops_the_run_naming_it_and_writes_the_state() {
     );
     let written = panflow::io::xyz::read(&out.join("violation_state.xyz")).unwrap();
     assert_eq!(written.states.len(), 50);
-    std::fs::remove_dir_all(&base).unwrap();
 }

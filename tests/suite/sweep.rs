@@ -33,7 +33,7 @@ fn two_shards_collect_to_the_unsharded_table() {
         &parse_axis("20,30").unwrap(),
         &parse_axis("0:180:3").unwrap(),
     );
-    let root = std::env::temp_dir().join(format!("panflow-sweep-{}", std::process::id()));
+    let root = super::common::scratch("sweep");
     let (whole, sharded) = (root.join("whole"), root.join("sharded"));
     let r = run_sweep(&cfg, &points, &whole, (0, 1), false).unwrap();
     assert_eq!((r.ran, r.skipped, r.failed.len()), (6, 0, 0));
@@ -60,5 +60,4 @@ fn two_shards_collect_to_the_unsharded_table() {
     assert!(run_index(&planned, 6).is_err());
     collect(&planned).unwrap();
     assert_eq!(table_without_timing(&planned), a);
-    let _ = std::fs::remove_dir_all(&root);
 }

@@ -1,0 +1,330 @@
+//! Figures of the paper from sweep outputs, as PNG and SVG (plotters; the text font is
+//! embedded, so no system font library is needed). One file per figure:
+//!
+//! - Fig. 3 (`omega_curves.rs`): ω_t and ω_r against α at several f, with the sinusoid
+//!   fits of `analysis::fit`.
+//! - Figs. 4 and 7 (`phase_diagram.rs`): the phase diagram in the f–α plane: heap,
+//!   toroidal inward/outward and gas domains, where the tangential flow runs with or
+//!   against the pan's rotation, the boundaries by bisection and Eq. 16's model.
+//! - Figs. 2 and 5 (`quiver.rs`): velocity fields of a run with `run.field_snapshots`.
+//! - Fig. 6 (`bottom_map.rs`): the momentum map of a run with `run.bottom_map`.
+//! - `scaling.rs`: `perf/`'s cost per event against N.
+//!
+//! This file holds what they share and which folder gets which figures.
+
+mod bottom_map;
+mod omega_curves;
+mod phase_diagram;
+mod quiver;
+mod scaling;
+
+pub use omega_curves::fig3_frequencies;
+pub use phase_diagram::model_fit_of;
+use scaling::draw_scaling;
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use anyhow::{Context, Result, anyhow};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use bottom_map::BottomMapFigure;
+use omega_curves::OmegaCurves;
+use phase_diagram::{Model, PhaseDiagram};
+use quiver::Quiver;
+
+static FONT: Once = Once::new();
+
+fn register_font() {
+    FONT.call_once(|| {
+        let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| ())
+            .expect("the embedded DejaVu Sans is a valid font");
+    });
+}
+
+const SIZE: (u32, u32) = (960, 720);
+
+/// A figure drawable on any plotters backend.
+pub(super) trait Figure {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Draw `fig` into `stem.png` and `stem.svg`.
+pub(super) fn both(stem: &Path, fig: &impl Figure) -> Result<Vec<PathBuf>> {
+    register_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    {
+        let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
+        fig.draw(&root)?;
+        root.present().map_err(|e| anyhow!("{e}"))?;
+    }
+    {
+        let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
+        fig.draw(&root)?;
+        root.present().map_err(|e| anyhow!("{e}"))?;
+    }
+    Ok(vec![png, svg])
+}
+
+/// The series legend every figure uses: a framed, nearly opaque box.
+pub(super) fn legend<'a, DB: DrawingBackend + 'a, X: Ranged, Y: Ranged>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    background: RGBAColor,
+    font: u32,
+    position: SeriesLabelPosition,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .background_style(background)
+        .border_style(BLACK)
+        .label_font(("sans-serif", font))
+        .position(position)
+        .draw()
+        .map_err(|e| anyhow!("{e:?}"))
+}
+
+fn rows_of<const K: usize>(v: &serde_json::Value) -> Vec<[f64; K]> {
+    v["cells"]
+        .as_array()
+        .map(|cells| {
+            cells
+                .iter()
+                .filter_map(|c| {
+                    let mut out = [0.0; K];
+                    for (k, o) in out.iter_mut().enumerate() {
+                        *o = c.get(k)?.as_f64()?;
+                    }
+                    Some(out)
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Draw the maps a single run wrote (velocity fields, bottom map) into `out`.
+fn draw_run_figures(dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
+    let read = |name: &str| -> Result<Option<serde_json::Value>> {
+        let p = dir.join(name);
+        if !p.exists() {
+            return Ok(None);
+        }
+        let text =
+            std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+        Ok(Some(serde_json::from_str(&text)?))
+    };
+    let summary =
+        read("summary.json")?.with_context(|| format!("no summary.json in {}", dir.display()))?;
+    let sigma = crate::config::Config::from_toml(
+        &std::fs::read_to_string(dir.join("config.toml")).context("config.toml of the run")?,
+        &[],
+    )?
+    .particles
+    .diameter;
+    let (f, a) = (
+        summary["frequency_hz"].as_f64().unwrap_or(0.0),
+        summary["alpha_deg"].as_f64().unwrap_or(0.0),
+    );
+    let mut written = Vec::new();
+    if let Some(v) = read("velocity_field.json")? {
+        let n = v["snapshots"].as_u64().unwrap_or(0);
+        // Cells visited in fewer than a tenth of the snapshots (the odd particle high
+        // above the bed) are left out: their means are a few fast flights, not flow.
+        let keep = |cells: Vec<[f64; 5]>| -> Vec<[f64; 4]> {
+            cells
+                .into_iter()
+                .filter(|c| c[4] >= 0.1 * n as f64)
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect()
+        };
+        let bottom = keep(rows_of::<5>(&v["bottom_layer"]));
+        let plane = keep(rows_of::<5>(&v["vertical_plane"]));
+        written.extend(both(
+            &out.join("velocity_bottom_layer"),
+            &Quiver {
+                title: format!("Bottom layer, f = {f} Hz, α = {a}°, {n} snapshots"),
+                x_desc: "x / σ (from the pan centre)",
+                y_desc: "y / σ",
+                sigma,
+                cells: &bottom,
+            },
+        )?);
+        written.extend(both(
+            &out.join("velocity_vertical_plane"),
+            &Quiver {
+                title: format!("Vertical plane through the centre, f = {f} Hz, α = {a}°"),
+                x_desc: "x / σ (from the pan centre)",
+                y_desc: "height above the bottom / σ",
+                sigma,
+                cells: &plane,
+            },
+        )?);
+    }
+    if let Some(m) = read("bottom_map.json")? {
+        let cells = rows_of::<3>(&m);
+        written.extend(both(
+            &out.join("bottom_map"),
+            &BottomMapFigure {
+                sigma,
+                cells: &cells,
+                theta0: m["theta0_deg"].as_f64().unwrap_or(f64::NAN),
+                theta0_eq11: m["theta0_eq11_deg"].as_f64().unwrap_or(f64::NAN),
+                alpha: a,
+            },
+        )?);
+    }
+    Ok(written)
+}
+
+/// Figures of a folder: a sweep's (it has `points/`, or only its `phase.csv`; with a bisection search's
+/// `boundary.csv` over it when given), a bisection search's (it has `boundary.csv`), the
+/// scaling table of `perf/` (it has `scaling.csv`), or a single run's. The images go to
+/// `out` (default `dir/figures`), so that drawing from a tracked table (`perf/`,
+/// `docs/data`) into `target/` overwrites nothing; copying them back is a deliberate step.
+pub fn draw(dir: &Path, boundary: Option<&Path>, out: Option<&Path>) -> Result<Vec<PathBuf>> {
+    let out = out.map_or_else(|| dir.join("figures"), Path::to_path_buf);
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    if dir.join("points").is_dir() || dir.join("phase.csv").is_file() {
+        draw_sweep_figures(dir, boundary, &out)
+    } else if dir.join("boundary.csv").is_file() {
+        draw_boundary_figures(dir, &out)
+    } else if dir.join("scaling.csv").is_file() {
+        draw_scaling(dir, &out)
+    } else {
+        draw_run_figures(dir, &out)
+    }
+}
+
+/// Draw every figure that the sweep in `dir` supports into `out`, with the boundaries of
+/// `boundary` (a `boundary.csv`) over Figs. 4 and 7 when given; `dir/analysis.json`.
+fn draw_sweep_figures(dir: &Path, boundary: Option<&Path>, out: &Path) -> Result<Vec<PathBuf>> {
+    let rows = crate::sweep::rows(dir)?;
+    if rows.is_empty() {
+        anyhow::bail!("no finished points under {}", dir.display());
+    }
+    let boundary = match boundary {
+        Some(p) => crate::boundary::read_csv(p)?,
+        None => Vec::new(),
+    };
+    let analysis = crate::analysis::phase::summary(&rows);
+    crate::io::write_atomic(
+        &dir.join("analysis.json"),
+        (serde_json::to_string_pretty(&analysis)? + "\n").as_bytes(),
+    )?;
+    let mut written = vec![dir.join("analysis.json")];
+    written.extend(both(
+        &out.join("fig4_phase_diagram"),
+        &PhaseDiagram {
+            rows: &rows,
+            boundary: &boundary,
+            model: None,
+        },
+    )?);
+    written.extend(both(&out.join("fig3_omega_vs_alpha"), &OmegaCurves(&rows))?);
+    let model = match model_fit_of(&boundary) {
+        Some(fit) => Some(Model {
+            k_hz: fit.k_hz,
+            k_err_hz: Some(fit.k_err_hz),
+            source: "the bisected onsets",
+        }),
+        None => analysis["minimum_onset"]["frequency_hz"]
+            .as_f64()
+            .map(|k_hz| Model {
+                k_hz,
+                k_err_hz: None,
+                source: "grid's minimum onset",
+            }),
+    };
+    if let Some(model) = model {
+        written.extend(both(
+            &out.join("fig7_model"),
+            &PhaseDiagram {
+                rows: &rows,
+                boundary: &boundary,
+                model: Some(model),
+            },
+        )?);
+    }
+    Ok(written)
+}
+
+/// Figures of a bisection search alone (`dir/boundary.csv`): its boundaries (Fig. 4) and
+/// Eq. 16 fitted to them (Fig. 7), into `out`; the fit also in `dir/model_fit.json`.
+fn draw_boundary_figures(dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
+    let boundary = crate::boundary::read_csv(&dir.join("boundary.csv"))?;
+    let diagram = |model| PhaseDiagram {
+        rows: &[],
+        boundary: &boundary,
+        model,
+    };
+    let mut written = both(&out.join("fig4_boundary"), &diagram(None))?;
+    if let Some(fit) = model_fit_of(&boundary) {
+        let json = serde_json::json!({
+            "k_hz": fit.k_hz, "k_err_hz": fit.k_err_hz, "chi2_dof": fit.chi2_dof,
+            "points": fit.points,
+        });
+        let path = dir.join("model_fit.json");
+        crate::io::write_atomic(
+            &path,
+            (serde_json::to_string_pretty(&json)? + "\n").as_bytes(),
+        )?;
+        written.push(path);
+        written.extend(both(
+            &out.join("fig7_boundary_model"),
+            &diagram(Some(Model {
+                k_hz: fit.k_hz,
+                k_err_hz: Some(fit.k_err_hz),
+                source: "the bisected onsets",
+            })),
+        )?);
+    }
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_boundary_table_draws_with_eq16_fitted_to_its_onsets() {
+        let tmp = tempfile::Builder::new()
+            .prefix("panflow-bfig-")
+            .tempdir()
+            .unwrap();
+        let dir = tmp.path();
+        // Onsets on K = 16 Hz exactly, brackets 0.5 Hz wide; 90° above the range.
+        let mut csv = String::from(crate::boundary::BOUNDARY_HEADER) + "\n";
+        for a in [0.0f64, 36.0, 144.0, 180.0] {
+            let f = crate::analysis::phase::model_onset(16.0, a);
+            csv += &format!(
+                "{a},{f},{},{},0,inside,40,39.75,40.25,0,inside,20,1000,1,1\n",
+                f - 0.25,
+                f + 0.25
+            );
+        }
+        csv += "90,nan,55,55,0,above,nan,55,55,0,above,4,100,0,0\n";
+        std::fs::write(dir.join("boundary.csv"), csv).unwrap();
+        let written = draw(dir, None, None).unwrap();
+        assert_eq!(written.len(), 5, "{written:?}");
+        let fit: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("model_fit.json")).unwrap())
+                .unwrap();
+        assert!((fit["k_hz"].as_f64().unwrap() - 16.0).abs() < 1e-9, "{fit}");
+        assert_eq!(fit["points"], 4);
+        // σ = 0.5/√12 per point: K's error is that over √(Σ 1/|cos α|).
+        let g2: f64 = [0.0f64, 36.0, 144.0, 180.0]
+            .iter()
+            .map(|a| 1.0 / a.to_radians().cos().abs())
+            .sum();
+        let want = 0.5 / 12f64.sqrt() / g2.sqrt();
+        assert!((fit["k_err_hz"].as_f64().unwrap() - want).abs() < 1e-12);
+    }
+}
