@@ -91,7 +91,10 @@ pub struct EngineRun {
     pub wall_rechecks: u64,
     pub wall_root_iterations_mean: f64,
     pub engine_bytes: u64,
-    pub peak_rss_bytes: u64,
+    /// The run's own heap peak (`heap_peak_bytes`; 0 where nothing counted it).
+    pub heap_peak_bytes: u64,
+    /// The bench process's peak RSS when the run ended (every run before it included).
+    pub process_peak_rss_bytes: u64,
 }
 
 /// One workload's result: every round's lazy and reference runs and their ratios.
@@ -263,7 +266,8 @@ fn timed_with(
             wall_rechecks: u("wall_rechecks"),
             wall_root_iterations_mean: f("wall_root_iterations_mean"),
             engine_bytes: u("engine_bytes"),
-            peak_rss_bytes: u("peak_rss_bytes"),
+            heap_peak_bytes: u("heap_peak_bytes"),
+            process_peak_rss_bytes: u("process_peak_rss_bytes"),
         },
         wall,
     ))

@@ -210,13 +210,13 @@ def main():
             rows.append([ac, s["frequency_hz"], s["alpha_deg"], s["state"], s["tangential"],
                          s["omega_t"]["mean"], s["omega_t"]["stderr"], s["omega_r"]["mean"],
                          s["omega_r"]["stderr"], s["bed_height_mean_over_sigma"], s["events"],
-                         s["wall_seconds"], s["cpu_seconds"], s["sim_time"], s.get("peak_rss_bytes", 0)])
+                         s["wall_seconds"], s["cpu_seconds"], s["sim_time"], s.get("process_peak_rss_bytes", s.get("peak_rss_bytes", 0))])
     # By A_c, f and α; the full-protocol run last.
     rows.sort(key=lambda r: (r[13] > 1.0, r[0], r[1], r[2]))
     if rows:
         write("experiment.csv", ["orbit_over_sigma", "frequency_hz", "alpha_deg", "state", "tangential",
               "omega_t", "omega_t_stderr", "omega_r", "omega_r_stderr", "bed_height_over_sigma",
-              "events", "wall_seconds", "cpu_seconds", "sim_time", "peak_rss_bytes"], rows)
+              "events", "wall_seconds", "cpu_seconds", "sim_time", "process_peak_rss_bytes"], rows)
         print("\n### experiment perf\n")
         print("| A_c/σ | f (Hz) | α | events | CPU (s) | events per CPU-s | events per simulated s | wall (s) | peak RSS (MiB) |")
         print("|---|---|---|---|---|---|---|---|---|")

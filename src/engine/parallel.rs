@@ -307,6 +307,8 @@ where
         worker(k, sectors, 0, inboxes, &state, end, &window);
         return;
     }
+    // The sector threads' allocations count in the run's heap account.
+    let account = crate::resources::account();
     let cpu = std::thread::scope(|sc| {
         let mut rest = sectors;
         let mut first = 0;
@@ -318,6 +320,7 @@ where
             let (state, window) = (&state, &window);
             let start = first;
             handles.push(sc.spawn(move || {
+                let _counted = crate::resources::enter(account);
                 let c0 = crate::resources::thread_cpu_seconds();
                 // A panicking thread stops the round everywhere (the others would wait
                 // for it forever), then the panic goes on to the caller.

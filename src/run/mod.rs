@@ -80,6 +80,7 @@ pub fn run(cfg: &Config, out: &Path) -> Result<RunOutput> {
 
 /// [`run`] with a progress line (hidden unless stderr is a terminal).
 pub fn run_with(cfg: &Config, out: &Path, progress: &Progress) -> Result<RunOutput> {
+    let heap = resources::HeapAccount::open();
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(out.join("config.toml"), cfg.to_toml())?;
     // A fresh run must not leave an older run's checkpoint to be resumed by mistake.
@@ -91,7 +92,7 @@ pub fn run_with(cfg: &Config, out: &Path, progress: &Progress) -> Result<RunOutp
         SceneKind::Ball => floor::run_ball(cfg, out, progress)?,
     };
     progress.finish();
-    finish(summary, out)
+    finish(summary, &heap, out)
 }
 
 /// Continue the run in `dir` from its checkpoint (`run.checkpoint_every`), with the
@@ -111,6 +112,7 @@ pub fn resume(dir: &Path, progress: &Progress, threads: Option<usize>) -> Result
             dir.display()
         );
     }
+    let heap = resources::HeapAccount::open();
     let mut cfg = driver::checkpoint_config(dir)?;
     if let Some(t) = threads {
         cfg.engine.threads = t;
@@ -122,7 +124,7 @@ pub fn resume(dir: &Path, progress: &Progress, threads: Option<usize>) -> Result
         SceneKind::Ball => floor::resume_ball(&cfg, dir, progress)?,
     };
     progress.finish();
-    finish(summary, dir)
+    finish(summary, &heap, dir)
 }
 
 /// Whether `dir` holds a checkpoint to resume from.
@@ -130,7 +132,12 @@ pub fn can_resume(dir: &Path) -> bool {
     checkpoint::path(dir).exists()
 }
 
-fn finish(summary: Value, out: &Path) -> Result<RunOutput> {
+/// Write `summary.json` with the run's memory: its own (the heap account's peak, its
+/// engine's tables) and the process's peak, which in a sweep also counts the points
+/// that ran beside it and before it.
+fn finish(mut summary: Value, heap: &resources::HeapAccount, out: &Path) -> Result<RunOutput> {
+    summary["heap_peak_bytes"] = json!(heap.peak_bytes());
+    summary["process_peak_rss_bytes"] = json!(resources::peak_rss_bytes());
     crate::io::write_atomic(
         &out.join("summary.json"),
         (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
@@ -226,9 +233,8 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
         "sector_engine": e.sector_stats(),
         "final_state_hash": hash,
         "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
-        "peak_rss_bytes": resources::peak_rss_bytes(),
-        // The engine's own tables (particles, lists, grid, calendar): per run, where the
-        // process-wide peak above also counts whatever ran before in the same process.
+        // The engine's own tables (particles, lists, grid, calendar); `finish` adds the
+        // run's heap peak and the process's peak RSS.
         "engine_bytes": e.bytes(),
     });
     v.as_object().expect("an object").clone()
