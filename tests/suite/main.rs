@@ -8,6 +8,7 @@ mod box_equation_of_state;
 mod checkpoint;
 mod common;
 mod config_input;
+mod docs_data;
 mod engine_equivalence;
 mod kernels_proptest;
 mod layers;
