@@ -477,7 +477,7 @@ pub const FIELDS: &[Field] = &[
 ];
 
 /// The value of a dotted field in a config's TOML form.
-pub(super) fn lookup<'a>(tree: &'a toml::Value, name: &str) -> Option<&'a toml::Value> {
+pub fn lookup<'a>(tree: &'a toml::Value, name: &str) -> Option<&'a toml::Value> {
     name.split('.').try_fold(tree, |v, part| v.get(part))
 }
 

@@ -1,9 +1,12 @@
 //! The progress line of long commands, on stderr: the phase, simulated time out of the
 //! total, events per second and the time left. It is drawn only when stderr is a
 //! terminal and the user did not ask for quiet, and it is cleared when the work ends,
-//! so nothing of it reaches stdout, a log file or `summary.json`.
+//! so nothing of it reaches stdout, a log file or `summary.json`. The handle also carries
+//! the caller's request to stop (`cancel`): the run's driver looks at it between
+//! stretches of events and stops, leaving its last checkpoint to resume from.
 
 use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -17,6 +20,7 @@ const TICKS: u64 = 10_000;
 pub struct Progress {
     bar: ProgressBar,
     span: Arc<Mutex<Span>>,
+    cancel: Arc<AtomicBool>,
 }
 
 /// The simulated-time range the bar covers, its unit, and the last rate measurement.
@@ -56,7 +60,18 @@ impl Progress {
                 rate: f64::NAN,
                 detail: String::new(),
             })),
+            cancel: Arc::new(AtomicBool::new(false)),
         }
+    }
+
+    /// Ask the work to stop at its next look (from any thread, e.g. on Ctrl-C).
+    pub fn cancel(&self) {
+        self.cancel.store(true, Ordering::Relaxed);
+    }
+
+    /// Whether the work was asked to stop.
+    pub fn cancelled(&self) -> bool {
+        self.cancel.load(Ordering::Relaxed)
     }
 
     /// A progress line that is never drawn (library callers, tests, sweep points).

@@ -121,7 +121,22 @@ pub fn read(path: &Path) -> Result<Frame> {
 }
 
 pub fn parse(text: &str) -> Result<Frame> {
-    let mut lines = text.lines();
+    parse_next(&mut text.lines())
+}
+
+/// Every frame of an extended XYZ file, in order (a trajectory: one frame after another).
+pub fn parse_frames(text: &str) -> Result<Vec<Frame>> {
+    let mut lines = text.lines().peekable();
+    let mut frames = Vec::new();
+    while lines.peek().is_some_and(|l| !l.trim().is_empty()) {
+        let f = parse_next(&mut lines).with_context(|| format!("frame {}", frames.len()))?;
+        frames.push(f);
+    }
+    Ok(frames)
+}
+
+/// The frame that starts at the next line.
+fn parse_next<'a>(lines: &mut impl Iterator<Item = &'a str>) -> Result<Frame> {
     let n: usize = lines
         .next()
         .ok_or_else(|| anyhow!("empty file"))?
@@ -260,6 +275,28 @@ mod tests {
         };
         let g = parse(&to_string(&f)).unwrap();
         assert_eq!(f, g);
+    }
+
+    #[test]
+    fn a_trajectory_reads_back_frame_by_frame() {
+        let frame = |t: f64| Frame {
+            states: vec![State {
+                pos: DVec3::new(t, 1.0 / 3.0, 0.0),
+                vel: DVec3::ONE,
+                spin: DVec3::ZERO,
+            }],
+            radius: 0.5,
+            time: t,
+            lattice: None,
+            pbc: [false; 3],
+        };
+        let text: String = [0.0, 0.25, 0.5].map(|t| to_string(&frame(t))).concat();
+        let frames = parse_frames(&text).unwrap();
+        assert_eq!(frames, [0.0, 0.25, 0.5].map(frame));
+        // A frame cut short is named.
+        let cut = &text[..text.len() - 10];
+        let e = format!("{:#}", parse_frames(cut).unwrap_err());
+        assert!(e.contains("frame 2"), "{e}");
     }
 
     #[test]

@@ -241,6 +241,20 @@ pub(crate) fn drive<R: Protocol>(
                 ));
             }
             progress.at(e.time(), e.counters().events);
+            if progress.cancelled() {
+                // Nothing is written: the last checkpoint (if any) is where a resumed
+                // run continues, the same computation as one never stopped.
+                anyhow::bail!(
+                    "interrupted at t = {:.6} after {} events{}",
+                    e.time(),
+                    e.counters().events,
+                    if crate::run::can_resume(out) {
+                        "; the run resumes from its last checkpoint (`panflow run --resume DIR`)"
+                    } else {
+                        ""
+                    }
+                );
+            }
             if let Some(tr) = traj.as_mut()
                 && e.time() >= c.next_frame
             {

@@ -1,0 +1,14 @@
+"""Execute a notebook cell by cell (nbclient); fail, naming the cell, if one fails.
+
+    python python/run_notebook.py examples/default_point.ipynb
+"""
+import sys
+
+import nbclient
+import nbformat
+
+for path in sys.argv[1:]:
+    nb = nbformat.read(path, as_version=4)
+    nbclient.NotebookClient(nb, timeout=600, kernel_name="python3").execute()
+    ran = sum(1 for c in nb.cells if c.cell_type == "code")
+    print(f"{path}: all {ran} code cells ran")
