@@ -6,14 +6,15 @@
 
 use std::path::{Path, PathBuf};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyFileNotFoundError, PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 
 use panflow::config::{Config, reference};
-use panflow::io::progress::Progress;
+use panflow::io::progress::{Answer, Ask, Hold, Paused, Progress, Reached};
+use panflow::run::RunOutput;
 use panflow::state::State;
 
 /// The binary's allocator: large tables on huge pages and each run's own heap peak
@@ -106,37 +107,48 @@ fn config_reference() -> PyResult<Vec<FieldRow>> {
         .collect()
 }
 
-/// Wait for `work` without the GIL, looking for Ctrl-C every 50 ms: a signal asks the
-/// run to stop (`Progress::cancel`), waits for it (it stops at its next stretch, well
-/// within a second) and raises the signal's exception (KeyboardInterrupt).
+/// A job on a thread of its own, its result sent back when it ends.
+fn spawn<T: Send + 'static>(
+    job: impl FnOnce() -> anyhow::Result<T> + Send + 'static,
+) -> std::sync::mpsc::Receiver<std::thread::Result<anyhow::Result<T>>> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(job));
+        let _ = tx.send(r);
+    });
+    rx
+}
+
+/// Wait for `work` without the GIL, looking for Ctrl-C every 50 ms (the run's thread is
+/// woken by nothing meanwhile): a signal asks the run to stop (`Progress::cancel`), waits
+/// for it (it stops at its next stretch, well within a second) and raises the signal's
+/// exception (KeyboardInterrupt).
 fn wait<T: Send + 'static>(
     py: Python<'_>,
-    work: JoinHandle<anyhow::Result<T>>,
+    mut work: std::sync::mpsc::Receiver<std::thread::Result<anyhow::Result<T>>>,
     progress: &Progress,
 ) -> PyResult<T> {
+    use std::sync::mpsc::RecvTimeoutError;
     loop {
-        let done = py.detach(|| {
-            let t0 = Instant::now();
-            while !work.is_finished() && t0.elapsed() < Duration::from_millis(50) {
-                std::thread::sleep(Duration::from_millis(2));
+        // The receiver goes into the GIL-free closure and comes back (it is Send, not Sync).
+        let (got, back) = py.detach(move || (work.recv_timeout(Duration::from_millis(50)), work));
+        work = back;
+        match got {
+            Ok(Ok(Ok(v))) => return Ok(v),
+            Ok(Ok(Err(e))) => return Err(PanflowError::new_err(format!("{e:#}"))),
+            Ok(Err(_)) | Err(RecvTimeoutError::Disconnected) => {
+                return Err(PanflowError::new_err(
+                    "the run panicked (a bug: please report it)",
+                ));
             }
-            work.is_finished()
-        });
-        if done {
-            break;
+            Err(RecvTimeoutError::Timeout) => {
+                if let Err(e) = py.check_signals() {
+                    progress.cancel();
+                    let _ = py.detach(move || work.recv());
+                    return Err(e);
+                }
+            }
         }
-        if let Err(e) = py.check_signals() {
-            progress.cancel();
-            let _ = py.detach(|| work.join());
-            return Err(e);
-        }
-    }
-    match work.join() {
-        Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(PanflowError::new_err(format!("{e:#}"))),
-        Err(_) => Err(PanflowError::new_err(
-            "the run panicked (a bug: please report it)",
-        )),
     }
 }
 
@@ -157,7 +169,7 @@ fn run(
     let p = Progress::new(progress);
     let work = {
         let p = p.clone();
-        std::thread::spawn(move || panflow::run::run_with(&cfg, &out, &p))
+        spawn(move || panflow::run::run_with(&cfg, &out, &p))
     };
     let r = wait(py, work, &p)?;
     Ok(r.summary.to_string())
@@ -175,7 +187,7 @@ fn resume(
     let p = Progress::new(progress);
     let work = {
         let p = p.clone();
-        std::thread::spawn(move || panflow::run::resume(&dir, &p, threads))
+        spawn(move || panflow::run::resume(&dir, &p, threads))
     };
     let r = wait(py, work, &p)?;
     Ok(r.summary.to_string())
@@ -214,6 +226,14 @@ fn sweep(
     }
     Ok(csv.display().to_string())
 }
+
+/// Every particle at the clock: (time, positions, velocities, spins).
+type Clocked<'py> = (
+    f64,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
 
 type Arrays<'py> = (
     f64,
@@ -270,6 +290,220 @@ fn final_state(py: Python<'_>, dir: PathBuf) -> PyResult<Arrays<'_>> {
         .ok_or_else(|| PanflowError::new_err("final_state.xyz holds no frame"))
 }
 
+/// A run stepped from Python: the run's own thread, held by the caller at the times it
+/// asks for (`Hold`). Stopping the engine at a time changes no event, so stepping in
+/// pieces ends with the hash of the run in one piece.
+#[pyclass(module = "panflow._panflow")]
+struct Stepper {
+    work: Option<JoinHandle<anyhow::Result<RunOutput>>>,
+    hold: std::sync::Arc<Hold>,
+    progress: Progress,
+    at: Option<Paused>,
+    /// The finished run's summary.json text.
+    summary: Option<String>,
+}
+
+impl Stepper {
+    fn start(
+        py: Python<'_>,
+        progress: bool,
+        job: impl FnOnce(&Progress) -> anyhow::Result<RunOutput> + Send + 'static,
+    ) -> PyResult<Stepper> {
+        let hold = Hold::new();
+        let p = Progress::new(progress).with_hold(hold.clone());
+        let work = {
+            let (p, hold) = (p.clone(), hold.clone());
+            std::thread::spawn(move || {
+                let r = job(&p);
+                hold.end();
+                r
+            })
+        };
+        let mut s = Stepper {
+            work: Some(work),
+            hold,
+            progress: p,
+            at: None,
+            summary: None,
+        };
+        // The engine is built (a pour first): the run pauses at its start.
+        s.go_to(py, f64::NEG_INFINITY)?;
+        Ok(s)
+    }
+
+    /// Let the run go on to `t`; Ctrl-C stops it (for good) and raises.
+    fn go_to(&mut self, py: Python<'_>, t: f64) -> PyResult<()> {
+        if self.summary.is_some() {
+            return Ok(());
+        }
+        loop {
+            let hold = self.hold.clone();
+            match py.detach(move || hold.go_to(t, Duration::from_millis(50))) {
+                Reached::Paused(p) => {
+                    self.at = Some(p);
+                    return Ok(());
+                }
+                Reached::Ended => return self.join(py),
+                Reached::NotYet => {
+                    if let Err(e) = py.check_signals() {
+                        self.stop(py);
+                        return Err(e);
+                    }
+                }
+            }
+        }
+    }
+
+    fn join(&mut self, py: Python<'_>) -> PyResult<()> {
+        let Some(work) = self.work.take() else {
+            return Ok(());
+        };
+        let r = py.detach(|| work.join());
+        self.at = None;
+        match r {
+            Ok(Ok(out)) => {
+                self.summary = Some(out.summary.to_string());
+                Ok(())
+            }
+            Ok(Err(e)) => Err(PanflowError::new_err(format!("{e:#}"))),
+            Err(_) => Err(PanflowError::new_err(
+                "the run panicked (a bug: please report it)",
+            )),
+        }
+    }
+
+    /// End the run where it stands (it writes no summary; its checkpoints stay).
+    fn stop(&mut self, py: Python<'_>) {
+        self.progress.cancel();
+        self.hold.end();
+        if let Some(work) = self.work.take() {
+            let _ = py.detach(|| work.join());
+        }
+        self.at = None;
+    }
+
+    fn ask(&self, py: Python<'_>, a: Ask) -> PyResult<Answer> {
+        if self.at.is_none() {
+            return Err(PanflowError::new_err(
+                "the simulation is not running (it finished or was stopped)",
+            ));
+        }
+        let hold = self.hold.clone();
+        py.detach(move || hold.ask(a))
+            .ok_or_else(|| PanflowError::new_err("the run ended while asked"))
+    }
+}
+
+#[pymethods]
+impl Stepper {
+    #[new]
+    #[pyo3(signature = (config, out, threads=None, progress=false))]
+    fn new(
+        py: Python<'_>,
+        config: &str,
+        out: PathBuf,
+        threads: Option<usize>,
+        progress: bool,
+    ) -> PyResult<Stepper> {
+        let mut cfg = parse(config, &[])?;
+        if let Some(t) = threads {
+            cfg.engine.threads = t;
+        }
+        Stepper::start(py, progress, move |p| panflow::run::run_with(&cfg, &out, p))
+    }
+
+    /// Continue the run in `dir` from its checkpoint, held.
+    #[staticmethod]
+    #[pyo3(signature = (dir, threads=None, progress=false))]
+    fn resume(
+        py: Python<'_>,
+        dir: PathBuf,
+        threads: Option<usize>,
+        progress: bool,
+    ) -> PyResult<Stepper> {
+        Stepper::start(py, progress, move |p| {
+            panflow::run::resume(&dir, p, threads)
+        })
+    }
+
+    /// Run on to simulated time `t` (or to the protocol's end, if that comes first).
+    fn run_until(&mut self, py: Python<'_>, t: f64) -> PyResult<()> {
+        if !t.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "run_until: t = {t} is not finite"
+            )));
+        }
+        self.go_to(py, t)
+    }
+
+    /// Run to the protocol's end; the summary.json text.
+    fn finish(&mut self, py: Python<'_>) -> PyResult<String> {
+        self.go_to(py, f64::INFINITY)?;
+        self.join(py)?;
+        self.summary
+            .clone()
+            .ok_or_else(|| PanflowError::new_err("the simulation was stopped"))
+    }
+
+    /// (time, events, collisions) where the run is held; None once it has ended.
+    fn paused(&self) -> Option<(f64, u64, u64)> {
+        self.at.map(|p| (p.time, p.events, p.collisions))
+    }
+
+    /// The finished run's summary.json text, once it has ended.
+    fn summary(&self) -> Option<String> {
+        self.summary.clone()
+    }
+
+    /// Every particle at the clock: (time, positions, velocities, spins).
+    fn states<'py>(&self, py: Python<'py>) -> PyResult<Clocked<'py>> {
+        let t = self.at.map_or(f64::NAN, |p| p.time);
+        match self.ask(py, Ask::States)? {
+            Answer::States(s) => Ok((
+                t,
+                column(py, &s, |x| x.pos.to_array())?,
+                column(py, &s, |x| x.vel.to_array())?,
+                column(py, &s, |x| x.spin.to_array())?,
+            )),
+            _ => Err(PanflowError::new_err("unexpected answer")),
+        }
+    }
+
+    /// The protocol's instantaneous observables as JSON (the pan's ω_t, ω_r; else null).
+    fn now(&self, py: Python<'_>) -> PyResult<String> {
+        match self.ask(py, Ask::Now)? {
+            Answer::Now(v) => Ok(v.to_string()),
+            _ => Err(PanflowError::new_err("unexpected answer")),
+        }
+    }
+
+    /// Write a checkpoint into the run's folder now.
+    fn checkpoint(&self, py: Python<'_>) -> PyResult<()> {
+        match self.ask(py, Ask::Checkpoint)? {
+            Answer::Done(Ok(())) => Ok(()),
+            Answer::Done(Err(e)) => Err(PanflowError::new_err(e)),
+            _ => Err(PanflowError::new_err("unexpected answer")),
+        }
+    }
+
+    /// End the run where it stands (no summary; checkpoints stay).
+    fn close(&mut self, py: Python<'_>) {
+        if self.summary.is_none() {
+            self.stop(py);
+        }
+    }
+}
+
+impl Drop for Stepper {
+    fn drop(&mut self) {
+        self.progress.cancel();
+        self.hold.end();
+        if let Some(w) = self.work.take() {
+            let _ = w.join();
+        }
+    }
+}
+
 #[pymodule]
 fn _panflow(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ConfigError", m.py().get_type::<ConfigError>())?;
@@ -285,5 +519,6 @@ fn _panflow(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(read_xyz, m)?)?;
     m.add_function(wrap_pyfunction!(final_state, m)?)?;
     m.add_function(wrap_pyfunction!(ids, m)?)?;
+    m.add_class::<Stepper>()?;
     Ok(())
 }

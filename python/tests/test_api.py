@@ -260,3 +260,76 @@ def test_a_sweep_returns_its_rows_and_resumes(tmp_path):
     assert [p.stat().st_mtime_ns for p in summaries] == written
     strip = lambda rs: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rs]
     assert strip(again) == strip(rows)
+
+
+# --- stepping ------------------------------------------------------------------------
+
+
+def short() -> panflow.Config:
+    cfg = panflow.Config()
+    cfg.update({"run.equilibrate": 0.3, "run.duration": 0.2})
+    return cfg
+
+
+def test_stepping_in_pieces_ends_with_the_hash_of_one_run(tmp_path):
+    whole = panflow.run(short(), out=tmp_path / "whole", progress=False)
+    with panflow.Simulation(short()) as sim:
+        assert sim.time == 0.0 and sim.events == 0
+        sim.run_until(0.1).run_until(0.1)  # a time already reached does nothing
+        assert sim.time == 0.1
+        sim.advance(0.15)
+        assert sim.time == 0.25 and sim.events > 0 and sim.collisions > 0
+        st = sim.state()
+        assert st.positions.shape == (2175, 3) and st.time == 0.25 and st.ids[-1] == 2174
+        w = sim.omega()
+        assert set(w) == {"omega_t", "omega_r"} and all(np.isfinite(list(w.values())))
+        sim.run_until(0.4)
+        r = sim.finish()
+        assert sim.finished and sim.time == pytest.approx(0.5)
+    assert r.final_state_hash == whole.final_state_hash
+    assert r.summary["events"] == whole.summary["events"]
+    assert np.array_equal(r.state.positions, whole.state.positions)
+
+
+def test_the_arrays_at_the_clock_are_every_particle_brought_to_it(tmp_path):
+    # The trajectory's frame at 0.2 s and the simulation held at 0.2 s: the same bits.
+    cfg = short()
+    cfg["output.trajectory_every"] = 0.1
+    panflow.run(cfg, out=tmp_path / "t", progress=False)
+    frame = [f for f in panflow.read_frames(tmp_path / "t/trajectory.xyz") if f.time == 0.2][0]
+    with panflow.Simulation(short()) as sim:
+        sim.run_until(0.2)
+        assert np.array_equal(sim.positions(), frame.positions)
+        assert np.array_equal(sim.velocities(), frame.velocities)
+        assert np.array_equal(sim.spins(), frame.spins)
+        a = sim.positions()
+        a[0, 0] = 1e9  # a copy: the run is untouched
+        assert sim.positions()[0, 0] != 1e9
+
+
+def test_a_checkpoint_resumes_in_a_new_simulation_to_the_same_end(tmp_path):
+    sim = panflow.Simulation(short(), out=tmp_path / "a")
+    sim.run_until(0.35)
+    folder = sim.checkpoint(tmp_path / "saved")
+    assert (Path(folder) / "checkpoint.bin").is_file()
+    a = sim.finish()
+    b = panflow.Simulation.resume(tmp_path / "saved")
+    assert b.time == pytest.approx(0.35)
+    assert b.finish().final_state_hash == a.final_state_hash
+
+
+def test_a_stepped_run_refuses_what_it_cannot_do(tmp_path):
+    with panflow.Simulation(short()) as sim:
+        with pytest.raises(ValueError, match="not finite"):
+            sim.run_until(float("nan"))
+        sim.finish()
+        with pytest.raises(panflow.PanflowError, match="not running"):
+            sim.positions()
+    box = panflow.Config.from_file(ROOT / "configs/box.toml")
+    box.update({"particles.n": 500, "run.equilibrate": 1.0, "run.duration": 1.0})
+    with panflow.Simulation(box) as sim:
+        sim.run_until(0.5)
+        with pytest.raises(panflow.PanflowError, match="pan"):
+            sim.omega()
+    with pytest.raises(panflow.PanflowError, match="checkpoint"):
+        panflow.Simulation.resume(tmp_path)  # no checkpoint there

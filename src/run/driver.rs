@@ -25,7 +25,7 @@ use serde_json::Value;
 use super::{checkpoint, common_summary, write_final_state};
 use crate::config::{Config, Invariants};
 use crate::engine::{Engine, FreeFlight, Observer, PairLaw, Snapshot, State, Stop, Walls};
-use crate::io::progress::Progress;
+use crate::io::progress::{Answer, Ask, Paused, Progress, Wake};
 use crate::io::trajectory::{Mark, Trajectory};
 use crate::io::xyz::FrameCell;
 use crate::resources;
@@ -74,6 +74,11 @@ pub(crate) trait Protocol {
     /// Every particle inside the container, or the first one outside named (the scene's
     /// physics objects check their own containment).
     fn check_contained(&self, e: &EngineOf<Self>) -> Result<()>;
+    /// Instantaneous observables at the engine's clock, for a caller stepping the run
+    /// (the pan's ω_t and ω_r); none by default.
+    fn now(&self, _s: &Self::State, _e: &EngineOf<Self>) -> Value {
+        Value::Null
+    }
     /// Make everything the protocol has written so far durable: a checkpoint follows.
     fn before_checkpoint(&self, _s: &mut Self::State) -> Result<()> {
         Ok(())
@@ -226,7 +231,10 @@ pub(crate) fn drive<R: Protocol>(
         progress.phase(tick.phase);
         // Stretches to the tick, ending at frames and checkpoints on the way.
         loop {
-            let stop = tick.time.min(c.next_frame).min(c.next_checkpoint);
+            let held = progress
+                .hold()
+                .map_or(f64::INFINITY, |h| h.until().max(e.time()));
+            let stop = tick.time.min(c.next_frame).min(c.next_checkpoint).min(held);
             let left = max_events.saturating_sub(e.counters().events);
             if left == 0 || super::advance(&mut e, stop, left)? == Stop::Events {
                 c.budget_out = true;
@@ -254,6 +262,35 @@ pub(crate) fn drive<R: Protocol>(
                         ""
                     }
                 );
+            }
+            if let Some(h) = progress.hold()
+                && e.time() >= h.until()
+            {
+                // Held here by a caller stepping the run: answer until it moves on.
+                loop {
+                    let p = Paused {
+                        time: e.time(),
+                        events: e.counters().events,
+                        collisions: e.counters().collisions(),
+                    };
+                    let answer = match h.pause(p) {
+                        Wake::Go => break,
+                        Wake::Ask(Ask::States) => Answer::States(e.states_at(e.time())),
+                        Wake::Ask(Ask::Now) => Answer::Now(r.now(&s, &e)),
+                        Wake::Ask(Ask::Checkpoint) => {
+                            let spent = spent(&c, &e, pools);
+                            pools += e.pool_cpu_seconds();
+                            let written = write_checkpoint(
+                                cfg, r, &mut e, &mut s, &mut c, &mut traj, spent, out,
+                            );
+                            Answer::Done(written.map_err(|e| format!("{e:#}")))
+                        }
+                    };
+                    h.answer(answer);
+                }
+                if progress.cancelled() {
+                    anyhow::bail!("interrupted at t = {:.6}", e.time());
+                }
             }
             if let Some(tr) = traj.as_mut()
                 && e.time() >= c.next_frame
@@ -336,6 +373,22 @@ fn checkpoint_now<R: Protocol>(
     out: &Path,
 ) -> Result<()> {
     c.next_checkpoint = next_multiple(c.start, cfg.run.checkpoint_every, e.time());
+    write_checkpoint(cfg, r, e, s, c, traj, spent, out)
+}
+
+/// Write a checkpoint now and rebuild the engine from it (the clock of the next one is
+/// the caller's).
+#[allow(clippy::too_many_arguments)]
+fn write_checkpoint<R: Protocol>(
+    cfg: &Config,
+    r: &R,
+    e: &mut EngineOf<R>,
+    s: &mut R::State,
+    c: &mut Clocks,
+    traj: &mut Option<Trajectory>,
+    spent: (f64, f64),
+    out: &Path,
+) -> Result<()> {
     r.before_checkpoint(s)?;
     if let Some(tr) = traj.as_mut() {
         c.trajectory = tr.flush()?;

@@ -224,6 +224,12 @@ impl Protocol for PanRun {
         Ok(())
     }
 
+    fn now(&self, _s: &PanState, e: &EngineOf<Self>) -> Value {
+        let t = e.time();
+        let sample = flow::sample(&self.pan, &e.states_at(t), t);
+        json!({ "time": t, "omega_t": sample.omega_t, "omega_r": sample.omega_r })
+    }
+
     fn check_contained(&self, e: &EngineOf<Self>) -> Result<()> {
         let t = e.time();
         let esc = self

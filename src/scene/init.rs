@@ -144,6 +144,9 @@ pub fn compress_random(
             anyhow::bail!("compressing the start: {}", e.runaway_report());
         }
         progress.at(t, e.counters().events);
+        if progress.cancelled() {
+            anyhow::bail!("interrupted while compressing the start");
+        }
         let mut v: Vec<DVec3> = e.states_at(t).iter().map(|s| s.vel).collect();
         rescale_to(&mut v, 1.0);
         e.set_velocities(&v, None);

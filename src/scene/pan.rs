@@ -268,6 +268,9 @@ impl Pan {
                             bail!("settling the poured bed: {}", e.runaway_report());
                         }
                         progress.at(t, e.counters().events);
+                        if progress.cancelled() {
+                            bail!("interrupted while settling the poured bed");
+                        }
                     }
                 }
                 // The forcing starts at t = 0 from the settled bed.

@@ -45,3 +45,27 @@ def final_state(dir: str) -> _Arrays:
 
 def ids(n: int) -> npt.NDArray[np.int64]:
     """0 … n−1 as int64."""
+
+class Stepper:
+    """A run held by the caller at the times it asks for (``panflow.Simulation``)."""
+
+    def __init__(self, config: str, out: str, threads: Optional[int] = None, progress: bool = False) -> None: ...
+    @staticmethod
+    def resume(dir: str, threads: Optional[int] = None, progress: bool = False) -> "Stepper":
+        """Continue the run in ``dir`` from its checkpoint, held."""
+    def run_until(self, t: float) -> None:
+        """Run on to ``t`` (or the protocol's end)."""
+    def finish(self) -> str:
+        """Run to the end; the summary.json text."""
+    def paused(self) -> Optional[Tuple[float, int, int]]:
+        """(time, events, collisions) where the run is held."""
+    def summary(self) -> Optional[str]:
+        """The finished run's summary.json text."""
+    def states(self) -> Tuple[float, npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """(time, positions, velocities, spins) at the clock."""
+    def now(self) -> str:
+        """Instantaneous observables as JSON."""
+    def checkpoint(self) -> None:
+        """Write a checkpoint into the run's folder now."""
+    def close(self) -> None:
+        """End the run where it stands."""
