@@ -119,6 +119,17 @@ fn spawn<T: Send + 'static>(
     rx
 }
 
+/// A run thread's end as Python sees it: its value, its error, or a panic.
+fn outcome<T>(r: std::thread::Result<anyhow::Result<T>>) -> PyResult<T> {
+    match r {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(PanflowError::new_err(format!("{e:#}"))),
+        Err(_) => Err(PanflowError::new_err(
+            "the run panicked (a bug: please report it)",
+        )),
+    }
+}
+
 /// Wait for `work` without the GIL, looking for Ctrl-C every 50 ms (the run's thread is
 /// woken by nothing meanwhile): a signal asks the run to stop (`Progress::cancel`), waits
 /// for it (it stops at its next stretch, well within a second) and raises the signal's
@@ -134,13 +145,10 @@ fn wait<T: Send + 'static>(
         let (got, back) = py.detach(move || (work.recv_timeout(Duration::from_millis(50)), work));
         work = back;
         match got {
-            Ok(Ok(Ok(v))) => return Ok(v),
-            Ok(Ok(Err(e))) => return Err(PanflowError::new_err(format!("{e:#}"))),
-            Ok(Err(_)) | Err(RecvTimeoutError::Disconnected) => {
-                return Err(PanflowError::new_err(
-                    "the run panicked (a bug: please report it)",
-                ));
-            }
+            Ok(r) => return outcome(r),
+            // The thread sends before it ends, even after a panic (caught): gone without
+            // a word, it can only have been killed.
+            Err(RecvTimeoutError::Disconnected) => return outcome(Err(Box::new(()))),
             Err(RecvTimeoutError::Timeout) => {
                 if let Err(e) = py.check_signals() {
                     progress.cancel();
@@ -360,26 +368,24 @@ impl Stepper {
         };
         let r = py.detach(|| work.join());
         self.at = None;
-        match r {
-            Ok(Ok(out)) => {
-                self.summary = Some(out.summary.to_string());
-                Ok(())
-            }
-            Ok(Err(e)) => Err(PanflowError::new_err(format!("{e:#}"))),
-            Err(_) => Err(PanflowError::new_err(
-                "the run panicked (a bug: please report it)",
-            )),
-        }
+        self.summary = Some(outcome(r)?.summary.to_string());
+        Ok(())
     }
 
-    /// End the run where it stands (it writes no summary; its checkpoints stay).
-    fn stop(&mut self, py: Python<'_>) {
+    /// Ask the run to end where it stands (no summary; its checkpoints stay) and hand
+    /// back its thread to join.
+    fn release(&mut self) -> Option<JoinHandle<anyhow::Result<RunOutput>>> {
         self.progress.cancel();
         self.hold.end();
-        if let Some(work) = self.work.take() {
+        self.at = None;
+        self.work.take()
+    }
+
+    /// End the run where it stands and wait for its thread.
+    fn stop(&mut self, py: Python<'_>) {
+        if let Some(work) = self.release() {
             let _ = py.detach(|| work.join());
         }
-        self.at = None;
     }
 
     fn ask(&self, py: Python<'_>, a: Ask) -> PyResult<Answer> {
@@ -496,9 +502,7 @@ impl Stepper {
 
 impl Drop for Stepper {
     fn drop(&mut self) {
-        self.progress.cancel();
-        self.hold.end();
-        if let Some(w) = self.work.take() {
+        if let Some(w) = self.release() {
             let _ = w.join();
         }
     }

@@ -145,28 +145,31 @@ fn draw_run_figures(dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
                 .map(|c| [c[0], c[1], c[2], c[3]])
                 .collect()
         };
-        let bottom = keep(rows_of::<5>(&v["bottom_layer"]));
-        let plane = keep(rows_of::<5>(&v["vertical_plane"]));
-        written.extend(both(
-            &out.join("velocity_bottom_layer"),
-            &Quiver {
-                title: format!("Bottom layer, f = {f} Hz, α = {a}°, {n} snapshots"),
-                x_desc: "x / σ (from the pan centre)",
-                y_desc: "y / σ",
-                sigma,
-                cells: &bottom,
-            },
-        )?);
-        written.extend(both(
-            &out.join("velocity_vertical_plane"),
-            &Quiver {
-                title: format!("Vertical plane through the centre, f = {f} Hz, α = {a}°"),
-                x_desc: "x / σ (from the pan centre)",
-                y_desc: "height above the bottom / σ",
-                sigma,
-                cells: &plane,
-            },
-        )?);
+        let views = [
+            (
+                "bottom_layer",
+                format!("Bottom layer, f = {f} Hz, α = {a}°, {n} snapshots"),
+                "y / σ",
+            ),
+            (
+                "vertical_plane",
+                format!("Vertical plane through the centre, f = {f} Hz, α = {a}°"),
+                "height above the bottom / σ",
+            ),
+        ];
+        for (key, title, y_desc) in views {
+            let cells = keep(rows_of::<5>(&v[key]));
+            written.extend(both(
+                &out.join(format!("velocity_{key}")),
+                &Quiver {
+                    title,
+                    x_desc: "x / σ (from the pan centre)",
+                    y_desc,
+                    sigma,
+                    cells: &cells,
+                },
+            )?);
+        }
     }
     if let Some(m) = read("bottom_map.json")? {
         let cells = rows_of::<3>(&m);

@@ -280,8 +280,8 @@ pub(crate) fn drive<R: Protocol>(
                         Wake::Ask(Ask::Checkpoint) => {
                             let spent = spent(&c, &e, pools);
                             pools += e.pool_cpu_seconds();
-                            let written = write_checkpoint(
-                                cfg, r, &mut e, &mut s, &mut c, &mut traj, spent, out,
+                            let written = checkpoint_now(
+                                cfg, r, &mut e, &mut s, &mut c, &mut traj, spent, out, false,
                             );
                             Answer::Done(written.map_err(|e| format!("{e:#}")))
                         }
@@ -304,7 +304,7 @@ pub(crate) fn drive<R: Protocol>(
             if e.time() >= c.next_checkpoint {
                 let spent = spent(&c, &e, pools);
                 pools += e.pool_cpu_seconds();
-                checkpoint_now(cfg, r, &mut e, &mut s, &mut c, &mut traj, spent, out)?;
+                checkpoint_now(cfg, r, &mut e, &mut s, &mut c, &mut traj, spent, out, true)?;
             }
         }
         r.observe(&mut s, &mut e, tick.time)?;
@@ -313,7 +313,7 @@ pub(crate) fn drive<R: Protocol>(
         if e.time() >= c.next_checkpoint && r.next_tick(&s).is_some() {
             let spent = spent(&c, &e, pools);
             pools += e.pool_cpu_seconds();
-            checkpoint_now(cfg, r, &mut e, &mut s, &mut c, &mut traj, spent, out)?;
+            checkpoint_now(cfg, r, &mut e, &mut s, &mut c, &mut traj, spent, out, true)?;
         }
     }
     check(&e, true)?;
@@ -360,7 +360,8 @@ pub fn path_choice(cfg: &Config) -> &'static str {
 }
 
 /// Write the checkpoint and continue from it exactly as a resumed run will: the engine is
-/// rebuilt from the snapshot just written.
+/// rebuilt from the snapshot just written. `reschedule` sets the clock of the next one
+/// (the regular checkpoints); a checkpoint asked for by a caller leaves it alone.
 #[allow(clippy::too_many_arguments)]
 fn checkpoint_now<R: Protocol>(
     cfg: &Config,
@@ -371,24 +372,11 @@ fn checkpoint_now<R: Protocol>(
     traj: &mut Option<Trajectory>,
     spent: (f64, f64),
     out: &Path,
+    reschedule: bool,
 ) -> Result<()> {
-    c.next_checkpoint = next_multiple(c.start, cfg.run.checkpoint_every, e.time());
-    write_checkpoint(cfg, r, e, s, c, traj, spent, out)
-}
-
-/// Write a checkpoint now and rebuild the engine from it (the clock of the next one is
-/// the caller's).
-#[allow(clippy::too_many_arguments)]
-fn write_checkpoint<R: Protocol>(
-    cfg: &Config,
-    r: &R,
-    e: &mut EngineOf<R>,
-    s: &mut R::State,
-    c: &mut Clocks,
-    traj: &mut Option<Trajectory>,
-    spent: (f64, f64),
-    out: &Path,
-) -> Result<()> {
+    if reschedule {
+        c.next_checkpoint = next_multiple(c.start, cfg.run.checkpoint_every, e.time());
+    }
     r.before_checkpoint(s)?;
     if let Some(tr) = traj.as_mut() {
         c.trajectory = tr.flush()?;

@@ -85,6 +85,28 @@ fn start_and_kill(args: &[String], delay: Duration) -> bool {
     running
 }
 
+/// Start `args`, wait for its first checkpoint in `dir` (written atomically, so it is
+/// whole once it exists), then `extra` more, and SIGKILL it. True when the kill landed
+/// on a running process that had written a checkpoint: a kill timed from the run's
+/// start alone misses every checkpoint when the machine is loaded (the sector engine's
+/// wall time swings most under load).
+fn kill_after_a_checkpoint(args: &[String], dir: &Path, extra: Duration) -> bool {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    while !checkpoint::path(dir).exists() && child.try_wait().unwrap().is_none() {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(extra);
+    let running = child.try_wait().unwrap().is_none();
+    child.kill().unwrap_or(()); // SIGKILL on Unix
+    child.wait().unwrap();
+    running && checkpoint::path(dir).exists()
+}
+
 /// Run `args` whole; then start, SIGKILL at spread moments (before the first checkpoint,
 /// during writes), kill each resumption once more, finish it, and compare what
 /// `outcome` reads of each folder with the whole run's. At least `min_resumed` kills must
@@ -295,9 +317,7 @@ fn checkpoints_resume_with_any_thread_count() {
     let mut resumed = 0;
     for k in 1..=4 {
         let dir = scratch(&format!("threads-kill{k}"));
-        if !start_and_kill(&args("2", &dir), span.mul_f64(k as f64 / 5.0))
-            || !checkpoint::path(&dir).exists()
-        {
+        if !kill_after_a_checkpoint(&args("2", &dir), &dir, span.mul_f64((k - 1) as f64 / 8.0)) {
             continue;
         }
         finish(&[

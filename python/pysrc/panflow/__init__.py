@@ -32,7 +32,6 @@ from ._panflow import ConfigError, PanflowError
 __all__ = [
     "Config",
     "ConfigError",
-    "Frame",
     "PanflowError",
     "Result",
     "Simulation",
@@ -143,7 +142,8 @@ def config_reference() -> List[Dict[str, Any]]:
 
 @dataclasses.dataclass(frozen=True)
 class State:
-    """Every particle at one time, rows in id order. Arrays are copies."""
+    """Every particle at one time (a run's end, a trajectory frame, a stepped run's
+    clock), rows in id order. Arrays are copies."""
 
     time: float
     #: (N, 3) float64, m (the pan) or σ (the box).
@@ -303,6 +303,7 @@ class Simulation:
         cfg = cfg if cfg is not None else Config()
         self._temp = out is None
         self.out: str = os.fspath(out) if out is not None else tempfile.mkdtemp(prefix="panflow-sim-")
+        self._radius: float = 0.5 * cfg["particles.diameter"]
         try:
             self._s = _panflow.Stepper(cfg.to_toml(), self.out, threads, progress)
         except BaseException:
@@ -317,6 +318,8 @@ class Simulation:
         sim._temp = False
         sim.out = os.fspath(path)
         sim._s = _panflow.Stepper.resume(sim.out, threads, progress)
+        with open(os.path.join(sim.out, "config.toml")) as fh:
+            sim._radius = 0.5 * Config.from_toml(fh.read())["particles.diameter"]
         return sim
 
     def _cleanup(self) -> None:
@@ -365,9 +368,7 @@ class Simulation:
     def state(self) -> State:
         """Every particle brought to the clock (copies, id order)."""
         t, pos, vel, spin = self._s.states()
-        radius = 0.5 * Config.from_toml(open(os.path.join(self.out, "config.toml")).read())["particles.diameter"]
-        n = pos.shape[0]
-        return State(t, pos, vel, spin, np.full(n, radius, dtype=np.float64), _panflow.ids(n))
+        return _state((t, self._radius, pos, vel, spin))
 
     def positions(self) -> np.ndarray:
         """(N, 3) float64 at the clock."""
@@ -425,21 +426,9 @@ class Simulation:
         return f"<panflow.Simulation {state}>"
 
 
-@dataclasses.dataclass(frozen=True)
-class Frame:
-    """One frame of a trajectory: its time and every particle, rows in id order."""
-
-    time: float
-    positions: np.ndarray
-    velocities: np.ndarray
-    spins: np.ndarray
-    radii: np.ndarray
-    ids: np.ndarray
-
-
-def read_frames(path: PathLike) -> Iterator[Frame]:
+def read_frames(path: PathLike) -> Iterator[State]:
     """The frames of an extended XYZ file (``trajectory.xyz``, ``final_state.xyz``), in
-    order, read at full precision (the bits the writer wrote)."""
+    order, each a :class:`State` at its time, read at full precision (the bits the writer
+    wrote)."""
     for arrays in _panflow.read_xyz(os.fspath(path)):
-        s = _state(arrays)
-        yield Frame(s.time, s.positions, s.velocities, s.spins, s.radii, s.ids)
+        yield _state(arrays)
