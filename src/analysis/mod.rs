@@ -5,3 +5,4 @@ pub mod fit;
 pub mod phase;
 pub mod phase_row;
 pub mod state;
+pub mod waves;

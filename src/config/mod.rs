@@ -169,6 +169,12 @@ pub struct RunConfig {
     /// Pan: also sample the diagnostics of `observe::flow::diagnostics` (ω_r's
     /// sensitivity, gas criteria) on every sample.
     pub diagnostics: bool,
+    /// Pan: sample the surface height and tangential velocity on rings, by azimuthal
+    /// mode (`observe::surface`; spectra, sectors and lifetimes in surface_waves.json).
+    pub surface_waves: bool,
+    /// Pan: the stream function of the azimuthally averaged r–z flow and its roll cells
+    /// (`observe::meridional`; stream_function.json).
+    pub stream_function: bool,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -249,6 +255,12 @@ pub struct ForcingConfig {
     pub alpha_deg: f64,
     /// g in m/s².
     pub gravity: f64,
+    /// Pan: beat frequency in Hz (Ω = 2π f_beat) of a slow modulation of the motion.
+    pub beat_hz: f64,
+    /// Pan: relative modulation ε of A_c and γ at the beat, `1 + ε sin Ωt` (0: none).
+    pub beat_depth: f64,
+    /// Pan: phase modulation δ at the beat in radians, `ωt + δ(1 − cos Ωt)` (0: none).
+    pub beat_phase_rad: f64,
 }
 
 impl Default for PanConfig {
@@ -269,6 +281,9 @@ impl Default for ForcingConfig {
             frequency_hz: 25.5,
             alpha_deg: 144.0,
             gravity: 9.81,
+            beat_hz: 0.0,
+            beat_depth: 0.0,
+            beat_phase_rad: 0.0,
         }
     }
 }
@@ -382,6 +397,8 @@ impl Default for RunConfig {
             checkpoint_every: 0.0,
             invariants: Invariants::Cheap,
             diagnostics: false,
+            surface_waves: false,
+            stream_function: false,
         }
     }
 }

@@ -169,6 +169,27 @@ pub const FIELDS: &[Field] = &[
               `diagnostics_blocks`.",
     },
     Field {
+        name: "run.surface_waves",
+        unit: "",
+        allowed: Allowed::Bool,
+        doc: "Pan: sample, on the sample clock, the surface height (the top layer's mean \
+              lab height) and the tangential velocity in 32 sectors of three rings about \
+              the pan's centre (0.25–0.5R, 0.5–0.75R, 0.75–R), by azimuthal mode m = 0–8. \
+              surface_waves.json holds each mode's space–time spectrum, its time mean in \
+              the lab and in the frame turning with the orbit (sectors) with errors, its \
+              lifetime and noise floor; summary.json's `surface_waves` the strongest.",
+    },
+    Field {
+        name: "run.stream_function",
+        unit: "",
+        allowed: Allowed::Bool,
+        doc: "Pan: the stream function Ψ(ρ, ζ) of the azimuthally averaged flow in the \
+              pan's frame (particles per second through the cylinder of radius ρ below \
+              height ζ), on σ/2 cells with block errors, and its roll cells (sense, place, \
+              strength against the strongest) in stream_function.json and summary.json's \
+              `roll_cells`.",
+    },
+    Field {
         name: "particles.n",
         unit: "spheres",
         allowed: int(1, 100_000_000),
@@ -290,6 +311,29 @@ pub const FIELDS: &[Field] = &[
         unit: "m/s²",
         allowed: above(0.0, 1e4),
         doc: "Gravitational acceleration g.",
+    },
+    Field {
+        name: "forcing.beat_hz",
+        unit: "Hz",
+        allowed: closed(0.0, 1e5),
+        doc: "Pan: frequency f_b of a beat on the motion (Ω = 2πf_b; at most \
+              forcing.frequency_hz). The pure sinusoid when beat_depth and beat_phase_rad \
+              are both 0 (the default).",
+    },
+    Field {
+        name: "forcing.beat_depth",
+        unit: "",
+        allowed: closed(0.0, 0.5),
+        doc: "Pan: relative modulation ε of the orbit A_c and the tilt γ at the beat: \
+              both scaled by 1 + ε sin Ωt. Two tones f and f + f_b of relative amplitude \
+              ε give beat_depth = beat_phase_rad = ε.",
+    },
+    Field {
+        name: "forcing.beat_phase_rad",
+        unit: "radians",
+        allowed: closed(0.0, 1.0),
+        doc: "Pan: phase modulation δ at the beat: the orbit's and the precession's \
+              phase ωt becomes ωt + δ(1 − cos Ωt).",
     },
     Field {
         name: "collisions.model",

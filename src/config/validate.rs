@@ -81,6 +81,27 @@ pub fn validate(c: &Config) -> Result<()> {
              at its start file's Time (set it to 0)"
         );
     }
+    let f = &c.forcing;
+    if (f.beat_depth > 0.0 || f.beat_phase_rad > 0.0) && f.beat_hz == 0.0 {
+        bail!(
+            "config field `forcing.beat_hz` is 0 but `forcing.beat_depth` or \
+             `forcing.beat_phase_rad` is not: a beat needs its frequency"
+        );
+    }
+    if f.beat_hz > f.frequency_hz {
+        bail!(
+            "config field `forcing.beat_hz` = {} Hz is above `forcing.frequency_hz` = {} Hz: \
+             a beat is slower than the motion it modulates",
+            f.beat_hz,
+            f.frequency_hz
+        );
+    }
+    if c.pan.tilt_deg.abs() * (1.0 + f.beat_depth) >= 90.0 {
+        bail!(
+            "config field `forcing.beat_depth` = {} tilts the pan to 90° or more",
+            f.beat_depth
+        );
+    }
     // Random close packing bounds a disordered start; FCC reaches π/√18 (the table's
     // upper end).
     if c.init.kind != InitKind::Fcc && c.box_.packing_fraction > 0.64 {

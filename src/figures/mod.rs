@@ -8,6 +8,8 @@
 //!   against the pan's rotation, the boundaries by bisection and Eq. 16's model.
 //! - Figs. 2 and 5 (`quiver.rs`): velocity fields of a run with `run.field_snapshots`.
 //! - Fig. 6 (`bottom_map.rs`): the momentum map of a run with `run.bottom_map`.
+//! - `waves.rs`: the open question's measures of a run with `run.surface_waves` and
+//!   `run.stream_function` (spectrum, sectors, stream function).
 //! - `scaling.rs`: `perf/`'s cost per event against N.
 //!
 //! This file holds what they share and which folder gets which figures.
@@ -17,6 +19,7 @@ mod omega_curves;
 mod phase_diagram;
 mod quiver;
 mod scaling;
+mod waves;
 
 pub use omega_curves::fig3_frequencies;
 pub use phase_diagram::model_fit_of;
@@ -33,6 +36,9 @@ use bottom_map::BottomMapFigure;
 use omega_curves::OmegaCurves;
 use phase_diagram::{Model, PhaseDiagram};
 use quiver::Quiver;
+use waves::OpenQuestion;
+
+use crate::analysis::waves::{StreamReport, SurfaceReport};
 
 static FONT: Once = Once::new();
 
@@ -123,12 +129,11 @@ fn draw_run_figures(dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
     };
     let summary =
         read("summary.json")?.with_context(|| format!("no summary.json in {}", dir.display()))?;
-    let sigma = crate::config::Config::from_toml(
+    let cfg = crate::config::Config::from_toml(
         &std::fs::read_to_string(dir.join("config.toml")).context("config.toml of the run")?,
         &[],
-    )?
-    .particles
-    .diameter;
+    )?;
+    let sigma = cfg.particles.diameter;
     let (f, a) = (
         summary["frequency_hz"].as_f64().unwrap_or(0.0),
         summary["alpha_deg"].as_f64().unwrap_or(0.0),
@@ -170,6 +175,46 @@ fn draw_run_figures(dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
                 },
             )?);
         }
+    }
+    let surface: Option<SurfaceReport> = read("surface_waves.json")?
+        .map(serde_json::from_value)
+        .transpose()?;
+    let stream: Option<StreamReport> = read("stream_function.json")?
+        .map(serde_json::from_value)
+        .transpose()?;
+    if surface.is_some() || stream.is_some() {
+        let beat = &cfg.forcing;
+        let drive = if beat.beat_depth > 0.0 || beat.beat_phase_rad > 0.0 {
+            format!(
+                ", beat {} Hz ({:.0}%, {:.2} rad)",
+                beat.beat_hz,
+                100.0 * beat.beat_depth,
+                beat.beat_phase_rad
+            )
+        } else {
+            String::new()
+        };
+        let depth = summary["layer_depth_over_sigma"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+            * sigma;
+        written.extend(both(
+            &out.join("open_question"),
+            &OpenQuestion {
+                title: format!(
+                    "N = {}, R = {}σ, H = {:.1}σ, f = {f} Hz, α = {a}°{drive}: {}",
+                    cfg.particles.n,
+                    cfg.pan.radius_over_sigma,
+                    depth / sigma,
+                    summary["state"].as_str().unwrap_or("?")
+                ),
+                sigma,
+                radius: cfg.pan.radius_over_sigma * sigma,
+                depth,
+                surface: surface.as_ref(),
+                stream: stream.as_ref(),
+            },
+        )?);
     }
     if let Some(m) = read("bottom_map.json")? {
         let cells = rows_of::<3>(&m);

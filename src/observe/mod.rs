@@ -4,6 +4,8 @@ pub mod angle;
 pub mod blocks;
 pub mod fields;
 pub mod flow;
+pub mod meridional;
+pub mod surface;
 pub mod thermo;
 
 pub use blocks::BlockStats;

@@ -9,6 +9,7 @@ use serde_json::{Value, json};
 
 use super::driver::{self, Clocks, EngineOf, Protocol, Tick};
 use crate::analysis::state::{classify, tangential};
+use crate::analysis::waves;
 use crate::config::Config;
 use crate::engine::{EngineParams, Gravity, State, WallLog};
 use crate::io::progress::Progress;
@@ -16,6 +17,8 @@ use crate::io::xyz::FrameCell;
 use crate::observe::BlockStats;
 use crate::observe::fields::{BottomMap, VelocityField};
 use crate::observe::flow::{self, FlowSample};
+use crate::observe::meridional::Meridional;
+use crate::observe::surface::SurfaceProbe;
 use crate::predict::motion::WallMotion;
 use crate::scene::pan::{Pan, PanLaw};
 use crate::scene::walls::{BOTTOM, PanWalls};
@@ -44,6 +47,8 @@ pub fn run_pan(cfg: &Config, out: &Path, progress: &Progress) -> Result<Value> {
             acc: vec![0.0; flow::DIAGNOSTICS.len()],
             blocks: Vec::new(),
         }),
+        surface: None,
+        meridional: None,
     };
     driver::drive(cfg, &run, e, state, Clocks::new(start, cfg), out, progress)
 }
@@ -95,6 +100,9 @@ struct PanState {
     map: Option<BottomMap>,
     /// `run.diagnostics`: the current block's sums and the finished blocks' means.
     diag: Option<Diagnostics>,
+    /// `run.surface_waves` and `run.stream_function`, from the start of averaging.
+    surface: Option<SurfaceProbe>,
+    meridional: Option<Meridional>,
 }
 
 /// Sums of the diagnostics over the current block, and each finished block's means.
@@ -157,9 +165,17 @@ impl Protocol for PanRun {
             if t >= s.start + cfg.run.equilibrate {
                 // Sample on the clock from here; blocks of equal length give the error bars.
                 s.t0 = Some(t);
-                let reach = pan.radius + pan.motion.orbit;
+                let reach = pan.radius + pan.motion.max_orbit();
                 s.field = (cfg.run.field_snapshots > 0)
                     .then(|| VelocityField::new(pan.sigma, reach, 3.0 * pan.depth));
+                s.surface = cfg
+                    .run
+                    .surface_waves
+                    .then(|| SurfaceProbe::new(pan.radius, pan.sigma, pan.depth));
+                s.meridional = cfg
+                    .run
+                    .stream_function
+                    .then(|| Meridional::new(pan.sigma, pan.radius, 3.0 * pan.depth));
                 s.map = cfg.run.bottom_map.then(|| {
                     e.observer_mut().enable();
                     BottomMap::new(pan.sigma, reach, pan.motion.omega, cfg.forcing.alpha_deg)
@@ -186,6 +202,15 @@ impl Protocol for PanRun {
                 }
             }
         }
+        if s.surface.is_some() || s.meridional.is_some() {
+            let (normal, point) = pan.motion.pose(t);
+            if let Some(p) = s.surface.as_mut() {
+                p.add(&states, t, point.0);
+            }
+            if let Some(m) = s.meridional.as_mut() {
+                m.add(&states, normal, point);
+            }
+        }
         if let Some(d) = s.diag.as_mut() {
             for (a, x) in d.acc.iter_mut().zip(flow::diagnostics(pan, &states, t)) {
                 *a += x;
@@ -204,6 +229,9 @@ impl Protocol for PanRun {
         if s.in_block == per_block {
             if let Some(map) = s.map.as_mut() {
                 map.end_block();
+            }
+            if let Some(m) = s.meridional.as_mut() {
+                m.end_block();
             }
             let m = s.in_block as f64;
             let acc = s.acc;
@@ -309,6 +337,38 @@ impl Protocol for PanRun {
                 })
                 .collect();
             fields.insert("diagnostics_blocks".into(), Value::Object(series));
+        }
+        if s.surface.is_some() || s.meridional.is_some() {
+            // The raw series, so that the measures can be derived again without the run.
+            crate::io::write_atomic(
+                &out.join("open_question_series.postcard"),
+                &postcard::to_stdvec(&(&s.surface, &s.meridional))?,
+            )?;
+        }
+        if let Some(p) = &s.surface {
+            let report = waves::surface(
+                p,
+                pan.frequency,
+                cfg.run.sample_every,
+                cfg.run.blocks as usize,
+            );
+            crate::io::write_atomic(
+                &out.join("surface_waves.json"),
+                serde_json::to_string(&report)?.as_bytes(),
+            )?;
+            fields.insert("surface_waves".into(), waves::digest(&report));
+        }
+        if let Some(m) = &s.meridional {
+            let report = waves::stream(m, pan.radius, pan.depth);
+            crate::io::write_atomic(
+                &out.join("stream_function.json"),
+                serde_json::to_string(&report)?.as_bytes(),
+            )?;
+            fields.insert(
+                "roll_cells".into(),
+                json!({"file": "stream_function.json", "cells": report.cells,
+                    "top_flux_sigmas": report.top_flux_sigmas}),
+            );
         }
         let v = json!({
             "frequency_hz": cfg.forcing.frequency_hz,

@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use glam::DVec3;
 
 use super::init::{self, Rand};
-use super::motion::PanMotion;
+use super::motion::{Beat, PanMotion};
 use super::walls::{PanWalls, Search};
 use crate::collide::Tangential;
 use crate::collide::restitution::{RestitutionLaw, VelocityDependent};
@@ -52,7 +52,12 @@ impl Pan {
                 cfg.pan.tilt_deg.to_radians(),
                 omega,
                 cfg.forcing.alpha_deg.to_radians(),
-            ),
+            )
+            .with_beat(Beat {
+                omega: std::f64::consts::TAU * cfg.forcing.beat_hz,
+                depth: cfg.forcing.beat_depth,
+                phase: cfg.forcing.beat_phase_rad,
+            }),
             lid: (cfg.pan.lid_height > 0.0).then_some(cfg.pan.lid_height),
             frequency: cfg.forcing.frequency_hz,
         }
@@ -108,8 +113,8 @@ impl Pan {
     /// The grid covers the swept volume horizontally; its top layer is unbounded, so an
     /// open pan needs no ceiling.
     pub fn geometry(&self) -> Geometry {
-        let reach = self.radius + self.motion.orbit + self.sigma;
-        let bottom = -(self.radius * self.motion.tilt.tan() + self.sigma);
+        let reach = self.radius + self.motion.max_orbit() + self.sigma;
+        let bottom = -(self.radius * self.motion.tan_tilt() + self.sigma);
         let top = self.lid.unwrap_or(3.0 * self.depth).max(4.0 * self.sigma);
         Geometry {
             origin: DVec3::new(-reach, -reach, bottom),
@@ -171,7 +176,7 @@ impl Pan {
         let a = 1.05 * self.sigma;
         let (c, _) = self.at_rest().point(0.0);
         let inner = self.radius - 0.55 * self.sigma;
-        let z0 = self.radius * self.motion.tilt.tan() + self.sigma;
+        let z0 = self.radius * self.motion.tan_tilt() + self.sigma;
         let v0 = 0.05 * (self.g * self.sigma).sqrt();
         let k = (inner / a).ceil() as i64;
         let mut out = Vec::with_capacity(self.n);

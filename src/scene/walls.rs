@@ -4,7 +4,7 @@
 
 use glam::DVec3;
 
-use super::motion::{PanMotion, PlateMotion};
+use super::motion::{Kind, PanMotion, PlateMotion, velocity_at};
 use crate::collide::Tangential;
 use crate::collide::bottom::bottom_bounce_at;
 use crate::collide::restitution::{NormalRestitution, RestitutionLaw};
@@ -189,7 +189,7 @@ impl PanWalls {
         // at most σ/(2 cos γ) above that.
         let bottom = lo.z <= self.radius * tan + half / cos;
         let far = DVec3::new(lo.x.abs().max(hi.x.abs()), lo.y.abs().max(hi.y.abs()), 0.0).length();
-        let side = far >= self.radius - half - self.motion.orbit;
+        let side = far >= self.radius - half - self.motion.max_orbit();
         let lid = self
             .lid
             .is_some_and(|h| hi.z >= (h - half) * cos - self.radius * tan - half);
@@ -230,9 +230,13 @@ impl PanWalls {
     }
 }
 
-impl Walls for PanWalls {
-    fn predict(
+/// The wall searches and bounces over either kind of motion ([`Kind`]), chosen once per
+/// call.
+impl PanWalls {
+    #[inline(always)]
+    fn predict_with<M: WallMotion>(
         &self,
+        m: &M,
         p: &Particle,
         shell: (DVec3, DVec3),
         now: f64,
@@ -245,23 +249,14 @@ impl Walls for PanWalls {
         let mut best = None;
         if bottom {
             let r = sphere_plane_time(
-                &self.motion,
-                p.pos,
-                p.vel,
-                self.g,
-                now,
-                1.0,
-                half,
-                horizon,
-                window,
-                tol,
+                m, p.pos, p.vel, self.g, now, 1.0, half, horizon, window, tol,
             );
             best = earliest(best, record(tally, r, BOTTOM));
         }
         let horizon = best.map_or(horizon, |b: (f64, u8)| b.0);
         if side {
             let r = sphere_cylinder_time(
-                &self.motion,
+                m,
                 p.pos,
                 p.vel,
                 now,
@@ -275,7 +270,7 @@ impl Walls for PanWalls {
         if let (true, Some(h)) = (lid, self.lid) {
             let horizon = best.map_or(horizon, |b: (f64, u8)| b.0);
             let r = sphere_plane_time(
-                &self.motion,
+                m,
                 p.pos,
                 p.vel,
                 self.g,
@@ -291,8 +286,10 @@ impl Walls for PanWalls {
         best
     }
 
-    fn collide(
+    #[inline(always)]
+    fn collide_with<M: WallMotion>(
         &self,
+        m: &M,
         p: &mut Particle,
         spin: &mut DVec3,
         wall: u8,
@@ -300,18 +297,18 @@ impl Walls for PanWalls {
         recent: bool,
     ) -> Option<WallHit> {
         let half = 0.5 * self.sigma;
-        let (n, _) = self.motion.normal(now);
+        let (n, _) = m.normal(now);
         let v0 = p.vel;
         // Approach is decided by each wall's root function's derivative, evaluated exactly
         // as the search evaluates it, and the law uses that normal speed: a grazing
         // contact is then a root for both or for neither (see bottom::bottom_bounce_at).
         match wall {
             BOTTOM => {
-                let (_, rate) = plane_gap(&self.motion, p.pos, p.vel, now, 1.0, half);
+                let (_, rate) = plane_gap(m, p.pos, p.vel, now, 1.0, half);
                 if rate >= 0.0 {
                     return None;
                 }
-                let u = self.motion.velocity_at(p.pos - half * n, now);
+                let u = velocity_at(m, p.pos - half * n, now);
                 match self.bottom_friction {
                     None => {
                         p.vel =
@@ -328,20 +325,19 @@ impl Walls for PanWalls {
             SIDE | LID => {
                 // Unit normal from the centre towards the wall, and the approach speed.
                 let (out, approach) = if wall == SIDE {
-                    let (c, _) = self.motion.point(now);
+                    let (c, _) = m.point(now);
                     let d = (p.pos - c).truncate();
-                    let (_, rate) =
-                        cylinder_gap(&self.motion, p.pos, p.vel, now, self.radius - half);
+                    let (_, rate) = cylinder_gap(m, p.pos, p.vel, now, self.radius - half);
                     (d.extend(0.0) / d.length(), -rate / (2.0 * d.length()))
                 } else {
                     let h = self.lid.unwrap_or(f64::INFINITY) - half;
-                    let (_, rate) = plane_gap(&self.motion, p.pos, p.vel, now, -1.0, h);
+                    let (_, rate) = plane_gap(m, p.pos, p.vel, now, -1.0, h);
                     (n, -rate)
                 };
                 if approach <= 0.0 || !approach.is_finite() {
                     return None;
                 }
-                let u = self.motion.velocity_at(p.pos + half * out, now);
+                let u = velocity_at(m, p.pos + half * out, now);
                 // TC: a contact within t_c of the previous one is elastic and smooth.
                 let (e, tangential) = if recent {
                     (1.0, Tangential::Constant(-1.0))
@@ -358,6 +354,36 @@ impl Walls for PanWalls {
             wall,
             dv: p.vel - v0,
         })
+    }
+}
+
+impl Walls for PanWalls {
+    fn predict(
+        &self,
+        p: &Particle,
+        shell: (DVec3, DVec3),
+        now: f64,
+        horizon: f64,
+        tally: &mut WallTally,
+    ) -> Option<(f64, u8)> {
+        match self.motion.kind() {
+            Kind::Pure(m) => self.predict_with(&m, p, shell, now, horizon, tally),
+            Kind::Beating(m) => self.predict_with(&m, p, shell, now, horizon, tally),
+        }
+    }
+
+    fn collide(
+        &self,
+        p: &mut Particle,
+        spin: &mut DVec3,
+        wall: u8,
+        now: f64,
+        recent: bool,
+    ) -> Option<WallHit> {
+        match self.motion.kind() {
+            Kind::Pure(m) => self.collide_with(&m, p, spin, wall, now, recent),
+            Kind::Beating(m) => self.collide_with(&m, p, spin, wall, now, recent),
+        }
     }
 
     fn in_tc_model(&self, wall: u8) -> bool {

@@ -73,6 +73,11 @@ fn impossible_systems_are_refused_before_any_work() {
         ("collisions.epsilon=1.5", "collisions.epsilon"),
         ("pan.tilt_deg=90", "pan.tilt_deg"),
         ("run.sample_every=0", "run.sample_every"),
+        ("forcing.beat_depth=0.03", "forcing.beat_hz"),
+        ("forcing.beat_phase_rad=0.03", "forcing.beat_hz"),
+        ("forcing.beat_hz=30", "forcing.beat_hz"),
+        ("forcing.beat_depth=0.6", "forcing.beat_depth"),
+        ("forcing.beat_phase_rad=2", "forcing.beat_phase_rad"),
     ] {
         let err = refusal(set).unwrap_or_else(|| panic!("{set} was accepted"));
         assert!(err.contains(names), "{set}: {err}");

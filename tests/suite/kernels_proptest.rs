@@ -11,7 +11,7 @@ use panflow::predict::root::RootSearch;
 use panflow::predict::sphere_cylinder::{cylinder_gap, sphere_cylinder_time};
 use panflow::predict::sphere_plane::{plane_gap, sphere_plane_time};
 use panflow::predict::{exit_gravity, pair_time};
-use panflow::scene::motion::PanMotion;
+use panflow::scene::motion::{Beat, PanMotion};
 
 const G: f64 = 9.81;
 const SIGMA: f64 = 0.0115;
@@ -39,6 +39,15 @@ fn min_on(f: impl Fn(f64) -> f64, t_end: f64) -> f64 {
 }
 
 /// The gap from `x` to the next float in magnitude.
+/// The pan with a beat of relative depth `depth` in amplitude and phase (none at 0).
+fn beating(m: PanMotion, depth: f64, hz: f64) -> PanMotion {
+    m.with_beat(Beat {
+        omega: std::f64::consts::TAU * hz,
+        depth,
+        phase: depth,
+    })
+}
+
 fn ulp(x: f64) -> f64 {
     x.abs().next_up() - x.abs()
 }
@@ -195,9 +204,11 @@ proptest! {
         alpha in 0.0f64..std::f64::consts::TAU,
         t0 in 0.0f64..10.0,
         horizon in 0.001f64..0.1,
+        beat in prop_oneof![Just(0.0), 0.0f64..0.3],
+        beat_hz in 0.5f64..5.0,
     ) {
         let omega = std::f64::consts::TAU * f;
-        let m = PanMotion::new(0.5 * SIGMA, 1.5f64.to_radians(), omega, alpha);
+        let m = beating(PanMotion::new(0.5 * SIGMA, 1.5f64.to_radians(), omega, alpha), beat, beat_hz);
         let half = 0.5 * SIGMA;
         let tol = 1e-12 * SIGMA;
         // Start on or above the bottom's contact surface.
@@ -237,9 +248,11 @@ proptest! {
         f in 5.0f64..55.0,
         t0 in 0.0f64..10.0,
         horizon in 0.001f64..0.1,
+        beat in prop_oneof![Just(0.0), 0.0f64..0.3],
+        beat_hz in 0.5f64..5.0,
     ) {
         let omega = std::f64::consts::TAU * f;
-        let m = PanMotion::new(0.5 * SIGMA, 1.5f64.to_radians(), omega, 2.5);
+        let m = beating(PanMotion::new(0.5 * SIGMA, 1.5f64.to_radians(), omega, 2.5), beat, beat_hz);
         let a = 12.5 * SIGMA - 0.5 * SIGMA;
         let tol = 1e-12 * SIGMA;
         let (c, _) = m.point(t0);

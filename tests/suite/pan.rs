@@ -37,7 +37,49 @@ fn physical(e: &mut PanEngine<EventLog>) -> Vec<(f64, Processed)> {
 /// so round-off growth stays far below the 1e-9 tolerance.
 #[test]
 fn lazy_and_reference_engines_agree_in_the_pan() {
-    let cfg = config(&[]);
+    agree(&[]);
+}
+
+/// A strong beat (20% of A_c and γ, 0.2 rad of phase at 5 Hz) moves the bottom's tilt
+/// and the orbit's radius within the horizon: both engines see the same walls.
+#[test]
+fn lazy_and_reference_engines_agree_in_a_beating_pan() {
+    agree(&[
+        "forcing.beat_hz=5",
+        "forcing.beat_depth=0.2",
+        "forcing.beat_phase_rad=0.2",
+    ]);
+}
+
+/// A beating pan keeps every sphere inside and apart: the full invariants (overlaps,
+/// escapes, the calendar) at every sample of a short run, and the run differs from the
+/// pure one (the beat reaches the physics).
+#[test]
+fn a_beating_pan_keeps_its_invariants() {
+    let short = [
+        "run.equilibrate=0.2",
+        "run.duration=0.1",
+        "run.invariants=full",
+    ];
+    let beat = [
+        "forcing.beat_hz=3",
+        "forcing.beat_depth=0.1",
+        "forcing.beat_phase_rad=0.1",
+    ];
+    let pure = config(&short);
+    let beating = config(&[&short[..], &beat[..]].concat());
+    let (a, b) = (
+        crate::common::scratch("pure"),
+        crate::common::scratch("beat"),
+    );
+    let sa = panflow::run::run(&pure, &a).unwrap().summary;
+    let sb = panflow::run::run(&beating, &b).unwrap().summary;
+    assert_eq!(sb["escapes"], 0);
+    assert_ne!(sa["final_state_hash"], sb["final_state_hash"]);
+}
+
+fn agree(sets: &[&str]) {
+    let cfg = config(sets);
     let pan = Pan::from_config(&cfg);
     let (start, _) = pan
         .initial_state(
