@@ -92,6 +92,14 @@ enum Command {
         #[arg(long, conflicts_with_all = ["config", "set"])]
         reference: bool,
     },
+    /// Derive the surface waves, sectors and stream function of finished pan runs again
+    /// from their saved series (run.surface_waves, run.stream_function), with today's
+    /// analysis; updates their JSON files and summary.json.
+    Waves {
+        /// Run folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+    },
 }
 
 /// The points of a sweep and its base config.
@@ -414,6 +422,12 @@ fn main() -> Result<()> {
                 print!("{}", panflow::config::reference::markdown());
             } else {
                 print!("{}", Config::load(config.as_deref(), &set)?.to_toml());
+            }
+        }
+        Command::Waves { dirs } => {
+            for dir in dirs {
+                panflow::run::rederive_waves(&dir)?;
+                println!("derived {}", dir.display());
             }
         }
     }

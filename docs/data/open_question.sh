@@ -39,6 +39,7 @@ for d in shallow deep lab; do
     "$bin" sweep configs/experiment.toml -q "${common[@]}" ${depth[$d]} ${drive[$b]} \
       --out "$out/$d-$b"
     for p in "$out/$d-$b"/points/*/; do
+      "$bin" waves "$p" > /dev/null  # the measures with this binary's analysis
       "$bin" figures "$p" --out "$p/figures" > /dev/null
     done
   done

@@ -13,8 +13,9 @@
 //! - **Waves**: the space–time spectrum P_m(f) (Welch: Hann-windowed segments of a power of
 //!   two samples, ≥ 8 of them, their spread giving each bin's error), with f > 0 for a
 //!   pattern turning counter-clockwise (with the orbit): `h = A cos(mθ − 2πft)` puts
-//!   (A/2)² of power at +f. The noise floor is the median of P_m away from f = 0; the
-//!   strongest peak is *resolved* when it exceeds the floor by three errors and four times.
+//!   (A/2)² of power at +f. A peak is a local maximum away from f = 0; its noise floor
+//!   the median of the bins near it; it is *resolved* when it exceeds the floor by three
+//!   errors and four times.
 //!   A peak at f = m·f_drive is a pattern fixed in the orbit's frame; standing waves have
 //!   equal peaks at ±f.
 //!
@@ -36,6 +37,8 @@ const RESOLVED: f64 = 3.0;
 const PEAK_OVER_FLOOR: f64 = 4.0;
 /// Bins about f = 0 left out of the floor and the peak search (Hann's main lobe).
 const NEAR_ZERO: usize = 3;
+/// Bins on each side of a peak whose median is its floor.
+const FLOOR_REACH: usize = 16;
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SurfaceReport {
@@ -79,7 +82,13 @@ pub struct ModeReport {
     pub noise_rms: f64,
     pub lifetime_lab: Option<Lifetime>,
     pub lifetime_orbit: Option<Lifetime>,
+    /// The strongest spectral peak (resolved or not), and every resolved one, strongest
+    /// first.
     pub peak: Option<Peak>,
+    pub peaks: Vec<Peak>,
+    /// The amplitude A of the weakest wave `A cos(mθ − 2πft)` resolved at the median
+    /// floor: its main bin holds ⅔ of its power (Hann), which must reach four floors.
+    pub amplitude_floor: f64,
 }
 
 /// The time mean of a mode: |ā|, its error, its phase (the pattern's crest sits at
@@ -123,7 +132,7 @@ pub struct Peak {
 /// persistent patterns' errors from `blocks` block means.
 pub fn surface(probe: &SurfaceProbe, drive_hz: f64, dt: f64, blocks: usize) -> SurfaceReport {
     let t = probe.samples();
-    let segment = segment_length(t);
+    let segment = segment_length(t, drive_hz, dt);
     let rings = RINGS
         .iter()
         .enumerate()
@@ -147,10 +156,25 @@ pub fn surface(probe: &SurfaceProbe, drive_hz: f64, dt: f64, blocks: usize) -> S
     }
 }
 
-/// The longest power of two that fits 8 times into `t` samples (0 below 64).
-fn segment_length(t: usize) -> usize {
+/// The segment of the spectra: at least 8 fit into `t` samples. When a drive period is
+/// a whole number of samples, the longest whole number of periods, so that f_drive and
+/// its harmonics and half (f/2, when the periods are even) fall on bins; else the longest
+/// power of two. 0 below 64 samples.
+fn segment_length(t: usize, drive_hz: f64, dt: f64) -> usize {
     if t < 64 {
         return 0;
+    }
+    let period = 1.0 / (drive_hz * dt);
+    let whole = period.round();
+    if drive_hz > 0.0 && (period - whole).abs() < 1e-6 && whole >= 2.0 {
+        let p = whole as usize;
+        let mut periods = t / 8 / p;
+        if periods % 2 == 1 && periods > 1 {
+            periods -= 1;
+        }
+        if periods >= 2 {
+            return periods * p;
+        }
     }
     1 << (t / 8).ilog2()
 }
@@ -199,6 +223,7 @@ fn field(
                 .collect();
             let orbit_mean = persistent(&turned, blocks);
             let orbit_centred: Vec<C> = turned.iter().map(|x| x - orbit_mean.1).collect();
+            let candidates = peaks(&freqs, &p, &se, m, drive_hz);
             let rms = (centred.iter().map(|x| x.norm_sqr()).sum::<f64>() / t.max(1) as f64).sqrt();
             modes.push(ModeReport {
                 m,
@@ -208,7 +233,9 @@ fn field(
                 noise_rms: noise.sqrt(),
                 lifetime_lab: lifetime(&centred, noise, dt),
                 lifetime_orbit: lifetime(&orbit_centred, noise, dt),
-                peak: peak(&freqs, &p, &se, m, drive_hz),
+                peak: candidates.first().copied(),
+                peaks: candidates.iter().filter(|c| c.resolved).copied().collect(),
+                amplitude_floor: amplitude_floor(&freqs, &p),
             });
         }
         power.push(p);
@@ -274,7 +301,7 @@ pub fn spectrum(z: &[C], dt: f64, segment: usize) -> (Vec<f64>, Vec<f64>, Vec<f6
     for seg in z.chunks_exact(segment).take(s) {
         // e^{+2πi f t}: the conjugate's forward transform, conjugated back.
         let mut x: Vec<C> = seg.iter().zip(&window).map(|(v, w)| v.conj() * w).collect();
-        fft(&mut x);
+        transform(&mut x);
         for (k, v) in x.iter().enumerate() {
             let p = v.norm_sqr() * norm;
             sum[k] += p;
@@ -298,6 +325,22 @@ pub fn spectrum(z: &[C], dt: f64, segment: usize) -> (Vec<f64>, Vec<f64>, Vec<f6
         e.push((var / s as f64).sqrt());
     }
     (f, p, e)
+}
+
+/// `X_k = Σ x_n e^{−2πi kn/N}` in place: the FFT for a power of two, else the direct sum
+/// (N², for the segments of a whole number of drive periods).
+fn transform(x: &mut [C]) {
+    let n = x.len();
+    if n.is_power_of_two() {
+        return fft(x);
+    }
+    let twiddle: Vec<C> = (0..n)
+        .map(|j| C::from_polar(1.0, -std::f64::consts::TAU * j as f64 / n as f64))
+        .collect();
+    let out: Vec<C> = (0..n)
+        .map(|k| (0..n).map(|j| x[j] * twiddle[(j * k) % n]).sum())
+        .collect();
+    x.copy_from_slice(&out);
 }
 
 /// In-place radix-2 FFT, `X_k = Σ x_n e^{−2πi kn/N}` (N a power of two).
@@ -328,46 +371,84 @@ fn fft(x: &mut [C]) {
     }
 }
 
-/// The strongest spectral peak away from f = 0, against the median floor.
-fn peak(f: &[f64], p: &[f64], se: &[f64], m: usize, drive_hz: f64) -> Option<Peak> {
+/// The spectral peaks away from f = 0: the local maxima (over ±2 bins, Hann's main
+/// lobe), each against its local floor, the median of the bins within ±[`FLOOR_REACH`]
+/// outside its lobe (a red spectrum rises towards f = 0, so one floor for all would make
+/// its edge a peak). The resolved ones first, strongest first; then the rest, the one
+/// that stands out most first.
+fn peaks(f: &[f64], p: &[f64], se: &[f64], m: usize, drive_hz: f64) -> Vec<Peak> {
     let n = f.len();
-    if n == 0 {
-        return None;
+    if n < 2 {
+        return Vec::new();
     }
     let zero = n / 2;
-    let away: Vec<usize> = (0..n).filter(|&k| k.abs_diff(zero) >= NEAR_ZERO).collect();
-    let mut sorted: Vec<f64> = away.iter().map(|&k| p[k]).collect();
-    sorted.sort_by(f64::total_cmp);
-    let floor = sorted[sorted.len() / 2];
-    let &k = away.iter().max_by(|&&a, &&b| p[a].total_cmp(&p[b]))?;
     let df = f[1] - f[0];
-    let lobe = k.saturating_sub(2)..(k + 3).min(n);
-    let excess: f64 = lobe.map(|j| (p[j] - floor).max(0.0)).sum::<f64>() * df;
-    // The mirror bin −f (the spectrum runs from −n/2 to n/2 − 1); +|f| against −|f|.
-    let mirror = (2 * zero).checked_sub(k).filter(|&j| j < n);
-    let (asymmetry, asymmetry_stderr) = match mirror {
-        Some(j) => {
-            let (up, down) = if k > zero { (k, j) } else { (j, k) };
-            let (a, b) = (p[up], p[down]);
-            let s = a + b;
-            // d/da (a−b)/(a+b) = 2b/s², d/db = −2a/s².
-            let err = 2.0 * ((b * se[up]).powi(2) + (a * se[down]).powi(2)).sqrt() / (s * s);
-            ((a - b) / s, err)
-        }
-        None => (f64::NAN, f64::NAN),
-    };
-    Some(Peak {
-        frequency_hz: f[k],
-        power: p[k],
-        stderr: se[k],
-        floor,
-        amplitude: 2.0 * excess.sqrt(),
-        asymmetry,
-        asymmetry_stderr,
-        pattern_speed_rad_s: std::f64::consts::TAU * f[k] / m as f64,
-        locked_to_orbit: (f[k] - m as f64 * drive_hz).abs() < 1.5 * df,
-        resolved: p[k] - floor > RESOLVED * se[k] && p[k] > PEAK_OVER_FLOOR * floor,
-    })
+    let allowed = |k: usize| k.abs_diff(zero) >= NEAR_ZERO;
+    let candidates: Vec<Peak> = (0..n)
+        .filter(|&k| allowed(k))
+        .filter(|&k| (k.saturating_sub(2)..(k + 3).min(n)).all(|j| p[j] <= p[k]))
+        .filter_map(|k| {
+            let mut near: Vec<f64> = (k.saturating_sub(FLOOR_REACH)..(k + FLOOR_REACH + 1).min(n))
+                .filter(|&j| j.abs_diff(k) > 2 && allowed(j))
+                .map(|j| p[j])
+                .collect();
+            if near.is_empty() {
+                return None;
+            }
+            near.sort_by(f64::total_cmp);
+            let floor = near[near.len() / 2];
+            let excess: f64 = (k.saturating_sub(2)..(k + 3).min(n))
+                .map(|j| (p[j] - floor).max(0.0))
+                .sum::<f64>()
+                * df;
+            // The mirror bin −f (the spectrum runs from −n/2 to n/2 − 1); +|f| against −|f|.
+            let (asymmetry, asymmetry_stderr) = match (2 * zero).checked_sub(k).filter(|&j| j < n) {
+                Some(j) => {
+                    let (up, down) = if k > zero { (k, j) } else { (j, k) };
+                    let (a, b) = (p[up], p[down]);
+                    let s = a + b;
+                    // d/da (a−b)/(a+b) = 2b/s², d/db = −2a/s².
+                    let err =
+                        2.0 * ((b * se[up]).powi(2) + (a * se[down]).powi(2)).sqrt() / (s * s);
+                    ((a - b) / s, err)
+                }
+                None => (f64::NAN, f64::NAN),
+            };
+            Some(Peak {
+                frequency_hz: f[k],
+                power: p[k],
+                stderr: se[k],
+                floor,
+                amplitude: 2.0 * excess.sqrt(),
+                asymmetry,
+                asymmetry_stderr,
+                pattern_speed_rad_s: std::f64::consts::TAU * f[k] / m as f64,
+                locked_to_orbit: (f[k] - m as f64 * drive_hz).abs() < 1.5 * df,
+                resolved: p[k] - floor > RESOLVED * se[k] && p[k] > PEAK_OVER_FLOOR * floor,
+            })
+        })
+        .collect();
+    let (mut resolved, mut rest): (Vec<Peak>, Vec<Peak>) =
+        candidates.into_iter().partition(|c| c.resolved);
+    resolved.sort_by(|a, b| b.amplitude.total_cmp(&a.amplitude));
+    rest.sort_by(|a, b| (b.power / b.floor).total_cmp(&(a.power / a.floor)));
+    resolved.extend(rest);
+    resolved
+}
+
+/// [`ModeReport::amplitude_floor`] of a spectrum.
+fn amplitude_floor(f: &[f64], p: &[f64]) -> f64 {
+    if f.len() < 2 {
+        return f64::NAN;
+    }
+    let zero = f.len() / 2;
+    let mut away: Vec<f64> = (0..f.len())
+        .filter(|&k| k.abs_diff(zero) >= NEAR_ZERO)
+        .map(|k| p[k])
+        .collect();
+    away.sort_by(f64::total_cmp);
+    let floor = away[away.len() / 2];
+    2.0 * (6.0 * floor * (f[1] - f[0])).sqrt()
 }
 
 /// The 1/e time of |C(τ)| of the centred series `z`, the shot noise `noise` (per sample,
@@ -413,7 +494,7 @@ fn lifetime(z: &[C], noise: f64, dt: f64) -> Option<Lifetime> {
 
 /// What summary.json keeps of a surface report: per ring and field, the mode whose
 /// time mean stands out most from its error in each frame, the strongest resolved
-/// spectral peak (null if none) and the noise floor.
+/// spectral peak off the orbit's m·f_drive and on it (null if none) and the noise floor.
 pub fn digest(report: &SurfaceReport) -> serde_json::Value {
     let best = |modes: &[ModeReport], frame: fn(&ModeReport) -> Persistent| {
         modes
@@ -434,22 +515,24 @@ pub fn digest(report: &SurfaceReport) -> serde_json::Value {
         .map(|ring| {
             let mut fields = serde_json::Map::new();
             for f in &ring.fields {
-                let wave = f
-                    .modes
-                    .iter()
-                    .filter_map(|m| m.peak.filter(|p| p.resolved).map(|p| (m.m, p)))
-                    .max_by(|a, b| a.1.amplitude.total_cmp(&b.1.amplitude))
-                    .map(|(m, p)| {
-                        serde_json::json!({"m": m, "frequency_hz": p.frequency_hz,
-                            "amplitude": p.amplitude, "asymmetry": p.asymmetry,
-                            "locked_to_orbit": p.locked_to_orbit})
-                    });
+                let strongest = |locked: bool| {
+                    f.modes
+                        .iter()
+                        .flat_map(|m| m.peaks.iter().map(move |p| (m.m, p)))
+                        .filter(|(_, p)| p.locked_to_orbit == locked)
+                        .max_by(|a, b| a.1.amplitude.total_cmp(&b.1.amplitude))
+                        .map(|(m, p)| {
+                            serde_json::json!({"m": m, "frequency_hz": p.frequency_hz,
+                                "amplitude": p.amplitude, "asymmetry": p.asymmetry})
+                        })
+                };
                 fields.insert(
                     f.name.clone(),
                     serde_json::json!({
                         "sector_lab": best(&f.modes, |m| m.lab),
                         "sector_orbit": best(&f.modes, |m| m.orbit),
-                        "wave": wave,
+                        "wave_free": strongest(false),
+                        "wave_locked_to_orbit": strongest(true),
                         "noise_rms": f.modes.first().map(|m| m.noise_rms),
                     }),
                 );
@@ -472,6 +555,11 @@ pub struct StreamReport {
     /// The largest |Ψ| at the top over its error: the net flux through each cylinder,
     /// zero in a steady bed, so this checks the measure (≲ 3).
     pub top_flux_sigmas: f64,
+    /// The same Ψ from the vertical flux (upward through the disc of radius ρ at height
+    /// ζ, Ψ_z = −Ψ in a steady bed), against it: the rms over the cell corners of
+    /// (Ψ + Ψ_z) over its block error, about 1 where they agree. An independent check,
+    /// from the other velocity component.
+    pub continuity: f64,
     /// The roll cells, strongest first.
     pub cells: Vec<RollCell>,
 }
@@ -529,6 +617,7 @@ pub fn stream(mer: &Meridional, radius: f64, depth: f64) -> StreamReport {
             }
         })
         .fold(0.0, f64::max);
+    let continuity = continuity(mer, &per_block);
     let mut cells = roll_cells(&psi, &se, nr, nz);
     let strongest = cells.first().map_or(1.0, |c| c.2.abs());
     let mut out: Vec<RollCell> = cells
@@ -551,7 +640,55 @@ pub fn stream(mer: &Meridional, radius: f64, depth: f64) -> StreamReport {
         psi,
         psi_stderr: se,
         top_flux_sigmas,
+        continuity,
         cells: out,
+    }
+}
+
+/// Each cell's average of Ψ from the radial flux against Ψ_z from the vertical flux, in
+/// each block: `⟨Ψ⟩ = Ψ(ρ_i, ζ_k) + Σ u_ρ w_ζ / Δρ` (the flux below the cell's floor,
+/// then each sphere's share of the heights above it) and `⟨Ψ_z⟩ = Ψ_z(ρ_i, ζ) +
+/// Σ u_ζ w_ρ / Δζ` (the discs inside the cell, then each sphere's share of the radii
+/// beyond it); Ψ_z = −Ψ in a steady bed. Returns the rms over the cells that hold spheres
+/// of the blocks' mean of ⟨Ψ⟩ + ⟨Ψ_z⟩ over its error: about 1 where the two agree.
+fn continuity(mer: &Meridional, per_block: &[Vec<f64>]) -> f64 {
+    let (nr, nz, cell) = (mer.nr, mer.nz, mer.cell);
+    let diffs: Vec<Vec<f64>> = mer
+        .blocks
+        .iter()
+        .zip(per_block)
+        .map(|(b, psi)| {
+            let mut out = vec![0.0; nr * nz];
+            for k in 0..nz {
+                let mut inside = 0.0;
+                for i in 0..nr {
+                    let c = k * nr + i;
+                    let below = if k > 0 { psi[c - nr] } else { 0.0 };
+                    let radial = below + b[c][3] / cell;
+                    let vertical = inside + b[c][4] / cell;
+                    inside += b[c][1] / cell;
+                    out[c] = radial + vertical;
+                }
+            }
+            out
+        })
+        .collect();
+    let (mut sum, mut count) = (0.0, 0usize);
+    for c in 0..nr * nz {
+        if mer.blocks.iter().all(|b| b[c][2] == 0.0) {
+            continue;
+        }
+        let vals: Vec<f64> = diffs.iter().map(|d| d[c]).collect();
+        let s = crate::observe::BlockStats::from_blocks(&vals);
+        if s.stderr > 0.0 {
+            sum += (s.mean / s.stderr).powi(2);
+            count += 1;
+        }
+    }
+    if count > 0 {
+        (sum / count as f64).sqrt()
+    } else {
+        f64::NAN
     }
 }
 
@@ -613,6 +750,7 @@ fn roll_cells(psi: &[f64], se: &[f64], nr: usize, nz: usize) -> Vec<(usize, usiz
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::observe::meridional::SUMS;
 
     fn noise(k: usize) -> f64 {
         // A deterministic stand-in for white noise, uniform on [−½, ½): splitmix64.
@@ -624,8 +762,26 @@ mod tests {
     }
 
     #[test]
+    fn segments_hold_whole_drive_periods_when_they_can() {
+        // 20 Hz at 1 ms: 50 samples a period; 6000 samples hold 8 segments of 15
+        // periods, made even (f/2 on a bin): 14.
+        assert_eq!(segment_length(6000, 20.0, 0.001), 700);
+        // 25.5 Hz is no whole number of samples: a power of two.
+        assert_eq!(segment_length(6000, 25.5, 0.001), 512);
+        let x: Vec<C> = (0..12)
+            .map(|k| C::new(noise(2 * k), noise(2 * k + 1)))
+            .collect();
+        let mut y = x.clone();
+        transform(&mut y);
+        let x0: C = x.iter().sum();
+        assert!((y[0] - x0).norm() < 1e-12);
+    }
+
+    #[test]
     fn the_fft_is_the_dft() {
-        let x: Vec<C> = (0..16).map(|k| C::new(noise(k), noise(k + 99))).collect();
+        let x: Vec<C> = (0..16)
+            .map(|k| C::new(noise(2 * k), noise(2 * k + 1)))
+            .collect();
         let mut y = x.clone();
         fft(&mut y);
         for (k, yk) in y.iter().enumerate() {
@@ -649,11 +805,11 @@ mod tests {
                 .map(|k| {
                     let t = k as f64 * dt;
                     C::from_polar(0.5 * a, -sense * std::f64::consts::TAU * f * t)
-                        + 1e-4 * C::new(noise(k), noise(k + 1_000_000))
+                        + 1e-4 * C::new(noise(2 * k), noise(2 * k + 1))
                 })
                 .collect();
             let (fr, p, se) = spectrum(&z, dt, 1024);
-            let pk = peak(&fr, &p, &se, m, 20.0).unwrap();
+            let pk = peaks(&fr, &p, &se, m, 20.0)[0];
             let df = fr[1] - fr[0];
             assert!(
                 (pk.frequency_hz - sense * f).abs() <= df,
@@ -681,18 +837,42 @@ mod tests {
             .map(|k| C::new((std::f64::consts::TAU * f * k as f64 * dt).cos(), 0.0))
             .collect();
         let (fr, p, se) = spectrum(&standing, dt, 512);
-        let pk = peak(&fr, &p, &se, 2, 40.0).unwrap();
+        let pk = peaks(&fr, &p, &se, 2, 40.0)[0];
         assert!((pk.frequency_hz.abs() - f).abs() <= fr[1] - fr[0]);
         assert!(pk.asymmetry.abs() < 1e-9, "{}", pk.asymmetry);
-        let white: Vec<C> = (0..8192).map(|k| C::new(noise(k), noise(k + 7))).collect();
+        let white: Vec<C> = (0..8192)
+            .map(|k| C::new(noise(2 * k), noise(2 * k + 1)))
+            .collect();
         let (fr, p, se) = spectrum(&white, dt, 512);
-        assert!(!peak(&fr, &p, &se, 2, 40.0).unwrap().resolved);
+        let pk = peaks(&fr, &p, &se, 2, 40.0)[0];
+        assert!(!pk.resolved, "{pk:?}");
+        // A travelling wave in that noise: resolved at twice the amplitude floor, not at
+        // half of it (on a bin: f = 40 df).
+        let floor = amplitude_floor(&fr, &p);
+        let f0 = 40.0 / (512.0 * dt);
+        for (scale, seen) in [(2.0, true), (0.5, false)] {
+            let z: Vec<C> = white
+                .iter()
+                .enumerate()
+                .map(|(k, w)| {
+                    w + C::from_polar(
+                        0.5 * scale * floor,
+                        -std::f64::consts::TAU * f0 * k as f64 * dt,
+                    )
+                })
+                .collect();
+            let (fr, p, se) = spectrum(&z, dt, 512);
+            let found = peaks(&fr, &p, &se, 2, 40.0)
+                .iter()
+                .any(|q| q.resolved && (q.frequency_hz - f0).abs() < 1e-9);
+            assert_eq!(found, seen, "a wave of {scale} floors");
+        }
     }
 
     #[test]
     fn a_fixed_pattern_is_persistent_and_lives_the_whole_run_and_noise_is_neither() {
         let fixed: Vec<C> = (0..4000)
-            .map(|k| C::from_polar(0.01, 0.3) + 0.002 * C::new(noise(k), noise(k + 5)))
+            .map(|k| C::from_polar(0.01, 0.3) + 0.002 * C::new(noise(2 * k), noise(2 * k + 1)))
             .collect();
         let (p, _) = persistent(&fixed, 20);
         assert!(p.resolved && (p.amplitude - 0.01).abs() < 1e-4);
@@ -704,7 +884,9 @@ mod tests {
         let life = lifetime(&turning, 0.0, 0.001).unwrap();
         assert!(life.lower_bound && (life.seconds - 1.0).abs() < 1e-9);
         // White noise of known variance: nothing above the noise, whatever the mean.
-        let white: Vec<C> = (0..4000).map(|k| C::new(noise(k), noise(k + 3))).collect();
+        let white: Vec<C> = (0..4000)
+            .map(|k| C::new(noise(2 * k), noise(2 * k + 1)))
+            .collect();
         let var = 2.0 / 12.0;
         assert!(lifetime(&white, var * 1.05, 0.001).is_none());
         let (q, _) = persistent(&white, 20);
@@ -714,7 +896,7 @@ mod tests {
         let mut x = C::new(0.0, 0.0);
         let red: Vec<C> = (0..200_000)
             .map(|k| {
-                x = x * rho + C::new(noise(k), noise(k + 1_000_003));
+                x = x * rho + C::new(noise(2 * k), noise(2 * k + 1));
                 x
             })
             .collect();
@@ -726,21 +908,50 @@ mod tests {
         );
     }
 
-    /// Blocks of the radial flux of Ψ = sin(πρ/R) g(ζ) with a little noise: per sample,
-    /// Σu_ρ of a cell is Δρ (Ψ(top) − Ψ(bottom)) of the cell.
+    /// Blocks of a steady flow Ψ = sin(πρ/R) g(ζ), with a little noise on the radial
+    /// flux: per sample, a cell's Σu_ρ is Δρ times the rise over it of Ψ averaged over the
+    /// cell's radii, its Σu_ζ −Δζ times the rise across it of Ψ averaged over its heights,
+    /// and the weighted sums bring each to the cell's average of Ψ.
     fn rolls(radius: f64, height: f64, g: impl Fn(f64) -> f64) -> Meridional {
         let mut mer = Meridional::new(0.01, radius, height);
         let (nr, nz, cell) = (mer.nr, mer.nz, mer.cell);
+        let psi = |rho: f64, z: f64| (std::f64::consts::PI * rho / radius).sin() * g(z);
+        // Midpoint averages over a cell's radii (at height z), heights (at radius ρ), both.
+        let q = 16;
+        let mid = |j: usize| (j as f64 + 0.5) / q as f64 * cell;
+        let over_radii = |i: usize, z: f64| {
+            (0..q)
+                .map(|j| psi(i as f64 * cell + mid(j), z))
+                .sum::<f64>()
+                / q as f64
+        };
+        let over_heights = |rho: f64, k: usize| {
+            (0..q)
+                .map(|j| psi(rho, k as f64 * cell + mid(j)))
+                .sum::<f64>()
+                / q as f64
+        };
+        let over_cell = |i: usize, k: usize| {
+            (0..q)
+                .map(|j| over_radii(i, k as f64 * cell + mid(j)))
+                .sum::<f64>()
+                / q as f64
+        };
         for b in 0..20 {
-            let mut block = vec![[0.0; 3]; nr * nz];
+            let mut block = vec![[0.0; SUMS]; nr * nz];
             for k in 0..nz {
                 for i in 0..nr {
-                    let rho = (i as f64 + 0.5) * cell;
-                    let psi = |z: f64| (std::f64::consts::PI * rho / radius).sin() * g(z);
                     let (z0, z1) = (k as f64 * cell, (k + 1) as f64 * cell);
-                    block[k * nr + i][0] =
-                        cell * (psi(z1) - psi(z0)) + 0.005 * noise(b * 1000 + k * nr + i);
-                    block[k * nr + i][2] = 10.0;
+                    let (r0, r1) = (i as f64 * cell, (i + 1) as f64 * cell);
+                    let c = over_cell(i, k);
+                    block[k * nr + i] = [
+                        cell * (over_radii(i, z1) - over_radii(i, z0))
+                            + 0.005 * noise(b * 1000 + k * nr + i),
+                        -cell * (over_heights(r1, k) - over_heights(r0, k)),
+                        10.0,
+                        cell * (c - over_radii(i, z0)),
+                        cell * (over_heights(r0, k) - c),
+                    ];
                 }
             }
             mer.blocks.push(block);
@@ -764,6 +975,14 @@ mod tests {
         assert!((c.peak - 50.0).abs() < 1.0, "{}", c.peak);
         assert!((c.rho_over_r - 0.5).abs() < 0.06 && (c.zeta_over_h - 0.5).abs() < 0.07);
         assert!(s.top_flux_sigmas < 5.0, "{}", s.top_flux_sigmas);
+        // The vertical flux tells the same Ψ within the noise; without it, it does not.
+        assert!(s.continuity < 2.0, "{}", s.continuity);
+        let mut flat = rolls(radius, height, |z| 50.0 * (pi * z / height).sin());
+        flat.blocks
+            .iter_mut()
+            .flatten()
+            .for_each(|c| (c[1], c[4]) = (0.0, 0.0));
+        assert!(stream(&flat, radius, height).continuity > 20.0);
         // A weaker counter-roll stacked above it: found, ranked second, outward on top.
         let stacked = |z: f64| {
             let x = (2.0 * pi * z / height).sin();

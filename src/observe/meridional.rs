@@ -4,15 +4,22 @@
 //! spheres' radial and vertical velocities in the pan's frame: u = v − c',
 //! `u_ρ = u·ρ̂`, `u_ζ = dζ/dt = n·u + n'·(r − c)`.
 //!
-//! A cell's sum over spheres of u_ρ per sample, over Δρ, is exactly the particle flux
-//! through the part of the cylinder at the cell's centre radius that the cell spans
-//! (its volume is 2πρΔρΔζ): `analysis::waves::stream` sums it up from the bottom into the
-//! stream function.
+//! A cell's sum over spheres of u_ρ per sample, over Δρ, is the particle flux through
+//! the part of the cylinders in it that the cell spans, averaged over its radii:
+//! `analysis::waves::stream` sums it up from the bottom into the stream function. The
+//! same sums weighted by where each sphere sits in its cell (the share of the cell above
+//! it, outside it) give the cell's average of Ψ from the radial flux and from the
+//! vertical flux exactly, so the two can be checked against each other (a layered bed
+//! makes fluxes jump within a cell, which any interpolation would miss).
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use crate::state::State;
+
+/// Per cell: Σ u_ρ, Σ u_ζ, the count, Σ u_ρ w_ζ and Σ u_ζ w_ρ, where w_ζ is the share of
+/// the cell's height above the sphere and w_ρ the share of its width outside it.
+pub const SUMS: usize = 5;
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Meridional {
@@ -20,12 +27,12 @@ pub struct Meridional {
     pub cell: f64,
     pub nr: usize,
     pub nz: usize,
-    /// The current block: per cell, Σ u_ρ, Σ u_ζ and the count, over its samples.
-    acc: Vec<[f64; 3]>,
+    /// The current block: per cell, the sums of [`SUMS`] over its samples.
+    acc: Vec<[f64; SUMS]>,
     in_block: u64,
-    /// Each finished block's sums per sample, `[block][cell][u_ρ, u_ζ, count]`; cell
-    /// `k·nr + i` is radial cell i, vertical cell k.
-    pub blocks: Vec<Vec<[f64; 3]>>,
+    /// Each finished block's sums per sample, `[block][cell][sum]`; cell `k·nr + i` is
+    /// radial cell i, vertical cell k.
+    pub blocks: Vec<Vec<[f64; SUMS]>>,
 }
 
 impl Meridional {
@@ -40,7 +47,7 @@ impl Meridional {
             cell,
             nr,
             nz,
-            acc: vec![[0.0; 3]; nr * nz],
+            acc: vec![[0.0; SUMS]; nr * nz],
             in_block: 0,
             blocks: Vec::new(),
         }
@@ -60,9 +67,12 @@ impl Meridional {
             let u = s.vel - dc;
             let rhat = DVec3::new(d.x / rho, d.y / rho, 0.0);
             let a = &mut self.acc[k as usize * self.nr + i as usize];
-            a[0] += u.dot(rhat);
-            a[1] += n.dot(u) + dn.dot(d);
+            let (u_rho, u_zeta) = (u.dot(rhat), n.dot(u) + dn.dot(d));
+            a[0] += u_rho;
+            a[1] += u_zeta;
             a[2] += 1.0;
+            a[3] += u_rho * (k + 1.0 - zeta / self.cell);
+            a[4] += u_zeta * (i + 1.0 - rho / self.cell);
         }
         self.in_block += 1;
     }
@@ -72,7 +82,7 @@ impl Meridional {
         let m = self.in_block.max(1) as f64;
         self.blocks
             .push(self.acc.iter().map(|a| a.map(|x| x / m)).collect());
-        self.acc.iter_mut().for_each(|a| *a = [0.0; 3]);
+        self.acc.iter_mut().for_each(|a| *a = [0.0; SUMS]);
         self.in_block = 0;
     }
 }

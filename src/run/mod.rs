@@ -4,6 +4,7 @@
 pub mod checkpoint;
 mod driver;
 pub use driver::path_choice;
+pub use pan::rederive_waves;
 mod floor;
 mod pan;
 pub mod params;

@@ -339,36 +339,19 @@ impl Protocol for PanRun {
             fields.insert("diagnostics_blocks".into(), Value::Object(series));
         }
         if s.surface.is_some() || s.meridional.is_some() {
-            // The raw series, so that the measures can be derived again without the run.
+            // The raw series, so that the measures can be derived again without the run
+            // (`panflow waves DIR`).
             crate::io::write_atomic(
-                &out.join("open_question_series.postcard"),
+                &out.join(SERIES),
                 &postcard::to_stdvec(&(&s.surface, &s.meridional))?,
             )?;
-        }
-        if let Some(p) = &s.surface {
-            let report = waves::surface(
-                p,
-                pan.frequency,
-                cfg.run.sample_every,
-                cfg.run.blocks as usize,
-            );
-            crate::io::write_atomic(
-                &out.join("surface_waves.json"),
-                serde_json::to_string(&report)?.as_bytes(),
-            )?;
-            fields.insert("surface_waves".into(), waves::digest(&report));
-        }
-        if let Some(m) = &s.meridional {
-            let report = waves::stream(m, pan.radius, pan.depth);
-            crate::io::write_atomic(
-                &out.join("stream_function.json"),
-                serde_json::to_string(&report)?.as_bytes(),
-            )?;
-            fields.insert(
-                "roll_cells".into(),
-                json!({"file": "stream_function.json", "cells": report.cells,
-                    "top_flux_sigmas": report.top_flux_sigmas}),
-            );
+            fields.extend(write_waves(
+                pan,
+                cfg,
+                s.surface.as_ref(),
+                s.meridional.as_ref(),
+                out,
+            )?);
         }
         let v = json!({
             "frequency_hz": cfg.forcing.frequency_hz,
@@ -387,4 +370,74 @@ impl Protocol for PanRun {
         fields.extend(v.as_object().expect("an object").clone());
         Ok(fields)
     }
+}
+
+/// The open question's series of a pan run, as it left them.
+const SERIES: &str = "open_question_series.postcard";
+
+/// surface_waves.json and stream_function.json from the series, and the summary's
+/// entries for them.
+fn write_waves(
+    pan: &Pan,
+    cfg: &Config,
+    surface: Option<&SurfaceProbe>,
+    meridional: Option<&Meridional>,
+    out: &Path,
+) -> Result<serde_json::Map<String, Value>> {
+    let mut fields = serde_json::Map::new();
+    if let Some(p) = surface {
+        let blocks = cfg.run.blocks as usize;
+        let report = waves::surface(p, pan.frequency, cfg.run.sample_every, blocks);
+        crate::io::write_atomic(
+            &out.join("surface_waves.json"),
+            serde_json::to_string(&report)?.as_bytes(),
+        )?;
+        fields.insert("surface_waves".into(), waves::digest(&report));
+    }
+    if let Some(m) = meridional {
+        let report = waves::stream(m, pan.radius, pan.depth);
+        crate::io::write_atomic(
+            &out.join("stream_function.json"),
+            serde_json::to_string(&report)?.as_bytes(),
+        )?;
+        fields.insert(
+            "roll_cells".into(),
+            json!({"file": "stream_function.json", "cells": report.cells,
+                "top_flux_sigmas": report.top_flux_sigmas, "continuity": report.continuity}),
+        );
+    }
+    Ok(fields)
+}
+
+/// Derive the open question's measures of the finished pan run in `dir` again from its
+/// series (after a change to `analysis::waves`), and update its summary.json's entries.
+pub fn rederive_waves(dir: &Path) -> Result<()> {
+    use anyhow::Context;
+    let cfg = Config::from_toml(
+        &std::fs::read_to_string(dir.join("config.toml")).context("config.toml of the run")?,
+        &[],
+    )?;
+    let bytes = std::fs::read(dir.join(SERIES)).with_context(|| {
+        format!(
+            "no {SERIES} in {}: run with run.surface_waves or run.stream_function",
+            dir.display()
+        )
+    })?;
+    let (surface, meridional): (Option<SurfaceProbe>, Option<Meridional>) =
+        postcard::from_bytes(&bytes).context("decoding the series")?;
+    let fields = write_waves(
+        &Pan::from_config(&cfg),
+        &cfg,
+        surface.as_ref(),
+        meridional.as_ref(),
+        dir,
+    )?;
+    let path = dir.join("summary.json");
+    let mut summary: serde_json::Map<String, Value> =
+        serde_json::from_str(&std::fs::read_to_string(&path).context("summary.json of the run")?)?;
+    summary.extend(fields);
+    crate::io::write_atomic(
+        &path,
+        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
+    )
 }

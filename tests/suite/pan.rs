@@ -185,3 +185,47 @@ fn energy_is_conserved_without_dissipation_in_a_pan_at_rest() {
     assert!(drift.abs() < 1e-9, "energy drift {drift:e}");
     assert!(c.overlap_max < 1e-9);
 }
+
+/// The open question's observers on a short run of the paper's pan: they leave the run's
+/// bits alone, their files hold every ring, field and mode, the stream function's mass
+/// balance and its two estimates (radial and vertical flux) agree within their errors,
+/// and `panflow waves` derives the same files again from the saved series.
+#[test]
+fn the_open_question_measures_balance_and_derive_again() {
+    let base = ["run.equilibrate=1", "run.duration=1"];
+    let on = ["run.surface_waves=true", "run.stream_function=true"];
+    let (a, b) = (
+        crate::common::scratch("plain"),
+        crate::common::scratch("waves"),
+    );
+    let plain = panflow::run::run(&config(&base), &a).unwrap().summary;
+    let with = panflow::run::run(&config(&[&base[..], &on[..]].concat()), &b)
+        .unwrap()
+        .summary;
+    assert_eq!(plain["final_state_hash"], with["final_state_hash"]);
+    let read = |name: &str| std::fs::read_to_string(b.join(name)).unwrap();
+    let surface: serde_json::Value = serde_json::from_str(&read("surface_waves.json")).unwrap();
+    let rings = surface["rings"].as_array().unwrap();
+    assert_eq!(rings.len(), 3);
+    for ring in rings {
+        for field in ring["fields"].as_array().unwrap() {
+            assert_eq!(field["modes"].as_array().unwrap().len(), 8);
+            assert_eq!(field["power"].as_array().unwrap().len(), 9);
+        }
+    }
+    // The heap follows the orbit: the outer ring's m = 1 is fixed in the orbit's frame.
+    let m1 = &rings[2]["fields"][0]["modes"][0];
+    assert_eq!(m1["orbit"]["resolved"], true, "{m1}");
+    let cells = &with["roll_cells"];
+    assert!(
+        crate::common::f(cells, &["top_flux_sigmas"]) < 4.0,
+        "{cells}"
+    );
+    assert!(crate::common::f(cells, &["continuity"]) < 2.0, "{cells}");
+    // The default point rolls inward (ω_r < 0): its strongest cell flows inward on top.
+    assert_eq!(cells["cells"][0]["top_flows"], "inward", "{cells}");
+    let (before_s, before_m) = (read("surface_waves.json"), read("stream_function.json"));
+    panflow::run::rederive_waves(&b).unwrap();
+    assert_eq!(read("surface_waves.json"), before_s);
+    assert_eq!(read("stream_function.json"), before_m);
+}
