@@ -2,6 +2,7 @@
 """Gather issue 24's controlled runs (docs/data/open_question.sh) into one table.
 
 usage: docs/data/open_question.py OUT > docs/data/open_question.csv
+       docs/data/open_question.py --markdown docs/data/open_question.csv   # the page's tables
 
 One row per run (depth × drive × α), from each point's summary.json,
 surface_waves.json and stream_function.json. Heights in σ, velocities in m/s, Ψ in
@@ -31,7 +32,7 @@ COLUMNS = [
     "state", "omega_r", "omega_r_stderr", "omega_t", "omega_t_stderr",
     "heap_m1_orbit_sigma", "heap_m1_orbit_stderr_sigma",
     *[f"{k}_{c}" for k in ("half", "free", "beat", "advected")
-      for c in ("ring", "m", "hz", "amplitude_sigma", "asymmetry")],
+      for c in ("ring", "m", "hz", "amplitude_sigma", "amplitude_stderr_sigma", "asymmetry")],
     "amplitude_floor_sigma",
     "sector_lab_ring", "sector_lab_m", "sector_lab_sigma", "sector_lab_stderr_sigma",
     "sector_lab_resolved", "sector_lab_lifetime_s",
@@ -48,7 +49,10 @@ COLUMNS = [
 def lifetime(life):
     if life is None:
         return ""
-    return f"{life['seconds']:.3f}" + ("+" if life["lower_bound"] else "")
+    if life["lower_bound"]:
+        return f"{life['seconds']:.3f}+"
+    spread = life.get("spread")
+    return f"{life['seconds']:.3f}" + (f" ± {spread:.3f}" if spread is not None else "")
 
 
 def kind(peak, m, drive_hz, beat_hz, omega_t, df):
@@ -135,6 +139,7 @@ def row(point, depth, drive):
             r, m, p = found[key]
             out.update({f"{key}_ring": r, f"{key}_m": m, f"{key}_hz": p["frequency_hz"],
                         f"{key}_amplitude_sigma": p["amplitude"] / SIGMA,
+                        f"{key}_amplitude_stderr_sigma": p["amplitude_stderr"] / SIGMA,
                         f"{key}_asymmetry": p["asymmetry"]})
     for frame, key, skip in [("lab", "sector_lab", False), ("orbit", "sector_orbit", True)]:
         _, r, mode = best_sector(rings, 0, frame, skip)
@@ -162,7 +167,46 @@ def row(point, depth, drive):
     return out
 
 
+def fmt(x, digits=3):
+    return "—" if x in ("", None) else f"{float(x):.{digits}f}"
+
+
+def markdown(path):
+    rows = list(csv.DictReader(open(path)))
+    print("| depth | drive | α | state | ω_r (rad/s) | heap m=1, orbit frame (σ) | f/2 wave: m, f (Hz), A (σ) | free wave: m, f, A | beat line: m, f, A | carried: m, f, A | floor A (σ) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        wave = lambda k: "—" if not r[f"{k}_m"] else (
+            f"{r[f'{k}_m']}, {float(r[f'{k}_hz']):+.1f}, {float(r[f'{k}_amplitude_sigma']):.3f}"
+            f" ± {float(r[f'{k}_amplitude_stderr_sigma']):.3f}")
+        print(f"| {r['depth']} | {r['drive']} | {float(r['alpha_deg']):.0f} | {r['state']} | "
+              f"{float(r['omega_r']):+.3f} ± {float(r['omega_r_stderr']):.3f} | "
+              f"{fmt(r['heap_m1_orbit_sigma'], 4)} ± {fmt(r['heap_m1_orbit_stderr_sigma'], 4)} | "
+              f"{wave('half')} | {wave('free')} | {wave('beat')} | {wave('advected')} | "
+              f"{fmt(r['amplitude_floor_sigma'], 4)} |")
+    print()
+    print("| depth | drive | α | lab sector: ring, m, amplitude (σ) | its lifetime (s) | orbit sector m ≥ 2: ring, m, amplitude (σ) | v_θ lab sector: m, amplitude (m/s) | roll cells | strongest: top flows, Ψ (1/s) | second: top flows, strength, ρ/R, ζ/H | continuity, top flux (errors) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        res = lambda k: "" if r[k] == "True" else " (not resolved)"
+        second = "—" if not r["roll_second_top_flows"] else (
+            f"{r['roll_second_top_flows']}, {float(r['roll_second_strength']):.2f}, "
+            f"{float(r['roll_second_rho_over_r']):.2f}, {float(r['roll_second_zeta_over_h']):.2f}")
+        print(f"| {r['depth']} | {r['drive']} | {float(r['alpha_deg']):.0f} | "
+              f"{r['sector_lab_ring']}, {r['sector_lab_m']}, {fmt(r['sector_lab_sigma'], 4)} ± "
+              f"{fmt(r['sector_lab_stderr_sigma'], 4)}{res('sector_lab_resolved')} | "
+              f"{r['sector_lab_lifetime_s'] or '—'} | "
+              f"{r['sector_orbit_ring']}, {r['sector_orbit_m']}, {fmt(r['sector_orbit_sigma'], 4)} ± "
+              f"{fmt(r['sector_orbit_stderr_sigma'], 4)}{res('sector_orbit_resolved')} | "
+              f"{r['vtheta_lab_m']}, {fmt(r['vtheta_lab'], 5)} ± {fmt(r['vtheta_lab_stderr'], 5)}"
+              f"{res('vtheta_lab_resolved')} | {r['roll_cells']} | "
+              f"{r['roll_main_top_flows']}, {float(r['roll_main_psi']):+.0f} ± {float(r['roll_main_psi_stderr']):.0f} | "
+              f"{second} | {fmt(r['psi_continuity'], 2)}, {fmt(r['psi_top_flux_sigmas'], 2)} |")
+
+
 def main():
+    if len(sys.argv) == 3 and sys.argv[1] == "--markdown":
+        return markdown(sys.argv[2])
     if len(sys.argv) != 2:
         sys.exit(__doc__)
     top = sys.argv[1]

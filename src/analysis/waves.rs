@@ -106,6 +106,9 @@ pub struct Lifetime {
     pub seconds: f64,
     /// Still correlated at the longest lag looked at: `seconds` is a lower bound.
     pub lower_bound: bool,
+    /// Half the difference of the lifetimes of the run's two halves (each centred on its
+    /// own mean): its error; none when a half has none or only a bound.
+    pub spread: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
@@ -115,8 +118,9 @@ pub struct Peak {
     pub stderr: f64,
     pub floor: f64,
     /// 2 √(∫(P − floor) df) over the peak's five bins: the amplitude A of the wave
-    /// `A cos(mθ − 2πft)` it holds.
+    /// `A cos(mθ − 2πft)` it holds, and its error from the bins' errors.
     pub amplitude: f64,
+    pub amplitude_stderr: f64,
     /// (P(+|f|) − P(−|f|)) / (P(+|f|) + P(−|f|)) and its error: +1 travelling
     /// counter-clockwise, −1 clockwise, 0 standing.
     pub asymmetry: f64,
@@ -231,8 +235,13 @@ fn field(
                 orbit: orbit_mean.0,
                 rms,
                 noise_rms: noise.sqrt(),
-                lifetime_lab: lifetime(&centred, noise, dt),
-                lifetime_orbit: lifetime(&orbit_centred, noise, dt),
+                lifetime_lab: with_spread(lifetime(&centred, noise, dt), &centred, noise, dt),
+                lifetime_orbit: with_spread(
+                    lifetime(&orbit_centred, noise, dt),
+                    &orbit_centred,
+                    noise,
+                    dt,
+                ),
                 peak: candidates.first().copied(),
                 peaks: candidates.iter().filter(|c| c.resolved).copied().collect(),
                 amplitude_floor: amplitude_floor(&freqs, &p),
@@ -397,10 +406,10 @@ fn peaks(f: &[f64], p: &[f64], se: &[f64], m: usize, drive_hz: f64) -> Vec<Peak>
             }
             near.sort_by(f64::total_cmp);
             let floor = near[near.len() / 2];
-            let excess: f64 = (k.saturating_sub(2)..(k + 3).min(n))
-                .map(|j| (p[j] - floor).max(0.0))
-                .sum::<f64>()
-                * df;
+            let lobe = k.saturating_sub(2)..(k + 3).min(n);
+            let excess: f64 = lobe.clone().map(|j| (p[j] - floor).max(0.0)).sum::<f64>() * df;
+            // σ_A = σ_E / √E for A = 2√E.
+            let excess_err = lobe.map(|j| se[j] * se[j]).sum::<f64>().sqrt() * df;
             // The mirror bin −f (the spectrum runs from −n/2 to n/2 − 1); +|f| against −|f|.
             let (asymmetry, asymmetry_stderr) = match (2 * zero).checked_sub(k).filter(|&j| j < n) {
                 Some(j) => {
@@ -420,6 +429,12 @@ fn peaks(f: &[f64], p: &[f64], se: &[f64], m: usize, drive_hz: f64) -> Vec<Peak>
                 stderr: se[k],
                 floor,
                 amplitude: 2.0 * excess.sqrt(),
+                // With no excess, the amplitude one error of it would give.
+                amplitude_stderr: if excess > 0.0 {
+                    excess_err / excess.sqrt()
+                } else {
+                    2.0 * excess_err.sqrt()
+                },
                 asymmetry,
                 asymmetry_stderr,
                 pattern_speed_rad_s: std::f64::consts::TAU * f[k] / m as f64,
@@ -449,6 +464,23 @@ fn amplitude_floor(f: &[f64], p: &[f64]) -> f64 {
     away.sort_by(f64::total_cmp);
     let floor = away[away.len() / 2];
     2.0 * (6.0 * floor * (f[1] - f[0])).sqrt()
+}
+
+/// `life` with its spread from the two halves of `z`.
+fn with_spread(life: Option<Lifetime>, z: &[C], noise: f64, dt: f64) -> Option<Lifetime> {
+    let half = |part: &[C]| {
+        let m = part.iter().sum::<C>() / part.len().max(1) as f64;
+        let centred: Vec<C> = part.iter().map(|x| x - m).collect();
+        lifetime(&centred, noise, dt).filter(|l| !l.lower_bound)
+    };
+    let (a, b) = z.split_at(z.len() / 2);
+    life.map(|l| Lifetime {
+        spread: match (half(a), half(b)) {
+            (Some(x), Some(y)) => Some(0.5 * (x.seconds - y.seconds).abs()),
+            _ => None,
+        },
+        ..l
+    })
 }
 
 /// The 1/e time of |C(τ)| of the centred series `z`, the shot noise `noise` (per sample,
@@ -482,6 +514,7 @@ fn lifetime(z: &[C], noise: f64, dt: f64) -> Option<Lifetime> {
             return Some(Lifetime {
                 seconds: (lag as f64 - 1.0 + frac) * dt,
                 lower_bound: false,
+                spread: None,
             });
         }
         before = c;
@@ -489,6 +522,7 @@ fn lifetime(z: &[C], noise: f64, dt: f64) -> Option<Lifetime> {
     Some(Lifetime {
         seconds: longest as f64 * dt,
         lower_bound: true,
+        spread: None,
     })
 }
 

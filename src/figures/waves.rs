@@ -204,11 +204,16 @@ where
     let cells: Vec<String> = st
         .cells
         .iter()
+        .take(3)
         .map(|r| format!("{} {:.2}", r.top_flows, r.strength))
         .collect();
     let mut chart = ChartBuilder::on(area)
         .caption(
-            format!("(d) Ψ(ρ, ζ), |Ψ| ≤ {top:.0}/s; cells: {}", cells.join(", ")),
+            format!(
+                "(d) Ψ(ρ, ζ), |Ψ| ≤ {top:.0}/s; {} cells: {}",
+                st.cells.len(),
+                cells.join(", ")
+            ),
             ("sans-serif", 13),
         )
         .margin(8)
