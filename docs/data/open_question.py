@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Gather issue 24's controlled runs (docs/data/open_question.sh) into one table.
 
-usage: docs/data/open_question.py OUT > docs/data/open_question.csv
+usage: docs/data/open_question.py OUT [PAPER] > docs/data/open_question.csv
        docs/data/open_question.py --markdown docs/data/open_question.csv   # the page's tables
 
-One row per run (depth × drive × α), from each point's summary.json,
+One row per run (depth × drive × α; then the run folder PAPER, if given, as depth
+"paper": the paper's own point, configs/paper.toml), from each point's summary.json,
 surface_waves.json and stream_function.json. Heights in σ, velocities in m/s, Ψ in
 particles per second. Over the three rings and the modes m = 1..8 of the surface height:
 
@@ -40,6 +41,7 @@ COLUMNS = [
     "sector_orbit_resolved",
     "vtheta_lab_ring", "vtheta_lab_m", "vtheta_lab", "vtheta_lab_stderr", "vtheta_lab_resolved",
     "roll_cells", "roll_main_top_flows", "roll_main_psi", "roll_main_psi_stderr",
+    "roll_main_rho_over_r", "roll_main_zeta_over_h",
     "roll_second_top_flows", "roll_second_strength", "roll_second_rho_over_r",
     "roll_second_zeta_over_h", "psi_continuity", "psi_top_flux_sigmas",
     "events", "final_state_hash",
@@ -157,7 +159,9 @@ def row(point, depth, drive):
     out["roll_cells"] = len(cells)
     if cells:
         out.update(roll_main_top_flows=cells[0]["top_flows"], roll_main_psi=cells[0]["peak"],
-                   roll_main_psi_stderr=cells[0]["stderr"])
+                   roll_main_psi_stderr=cells[0]["stderr"],
+                   roll_main_rho_over_r=cells[0]["rho_over_r"],
+                   roll_main_zeta_over_h=cells[0]["zeta_over_h"])
     if len(cells) > 1:
         c = cells[1]
         out.update(roll_second_top_flows=c["top_flows"], roll_second_strength=c["strength"],
@@ -185,7 +189,7 @@ def markdown(path):
               f"{wave('half')} | {wave('free')} | {wave('beat')} | {wave('advected')} | "
               f"{fmt(r['amplitude_floor_sigma'], 4)} |")
     print()
-    print("| depth | drive | α | lab sector: ring, m, amplitude (σ) | its lifetime (s) | orbit sector m ≥ 2: ring, m, amplitude (σ) | v_θ lab sector: m, amplitude (m/s) | roll cells | strongest: top flows, Ψ (1/s) | second: top flows, strength, ρ/R, ζ/H | continuity, top flux (errors) |")
+    print("| depth | drive | α | lab sector: ring, m, amplitude (σ) | its lifetime (s) | orbit sector m ≥ 2: ring, m, amplitude (σ) | v_θ lab sector: m, amplitude (m/s) | roll cells | strongest: top flows, Ψ (1/s), ρ/R, ζ/H | second: top flows, strength, ρ/R, ζ/H | continuity, top flux (errors) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         res = lambda k: "" if r[k] == "True" else " (not resolved)"
@@ -200,14 +204,15 @@ def markdown(path):
               f"{fmt(r['sector_orbit_stderr_sigma'], 4)}{res('sector_orbit_resolved')} | "
               f"{r['vtheta_lab_m']}, {fmt(r['vtheta_lab'], 5)} ± {fmt(r['vtheta_lab_stderr'], 5)}"
               f"{res('vtheta_lab_resolved')} | {r['roll_cells']} | "
-              f"{r['roll_main_top_flows']}, {float(r['roll_main_psi']):+.0f} ± {float(r['roll_main_psi_stderr']):.0f} | "
+              f"{r['roll_main_top_flows']}, {float(r['roll_main_psi']):+.0f} ± {float(r['roll_main_psi_stderr']):.0f}, "
+              f"{float(r['roll_main_rho_over_r']):.2f}, {float(r['roll_main_zeta_over_h']):.2f} | "
               f"{second} | {fmt(r['psi_continuity'], 2)}, {fmt(r['psi_top_flux_sigmas'], 2)} |")
 
 
 def main():
     if len(sys.argv) == 3 and sys.argv[1] == "--markdown":
         return markdown(sys.argv[2])
-    if len(sys.argv) != 2:
+    if len(sys.argv) not in (2, 3):
         sys.exit(__doc__)
     top = sys.argv[1]
     w = csv.DictWriter(sys.stdout, COLUMNS, lineterminator="\n")
@@ -220,6 +225,9 @@ def main():
             for name in sorted(os.listdir(points)):
                 r = row(os.path.join(points, name), depth, drive)
                 w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    if len(sys.argv) == 3:
+        r = row(sys.argv[2], "paper", "pure")
+        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
 
 
 if __name__ == "__main__":
