@@ -222,7 +222,11 @@ def test_ctrl_c_stops_a_run_within_a_second_and_it_resumes_to_the_same_hash(tmp_
     )
     child = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
     assert child.stdout.readline().strip() == "go"
-    time.sleep(2.0)  # past the pour and the first checkpoints
+    # Interrupt once the first checkpoint (0.1 s of the 3 s run) is written: a fixed
+    # sleep let a fast machine finish the whole run first.
+    deadline = time.monotonic() + 60
+    while not (out / "checkpoint.bin").is_file() and time.monotonic() < deadline:
+        time.sleep(0.01)
     t0 = time.monotonic()
     child.send_signal(signal.SIGINT)
     rest, _ = child.communicate(timeout=30)

@@ -40,6 +40,20 @@ const NEAR_ZERO: usize = 3;
 /// Bins on each side of a peak whose median is its floor.
 const FLOOR_REACH: usize = 16;
 
+/// serde_json writes NaN (an error from fewer than two blocks, an asymmetry without its
+/// mirror bin) as null; read null back as NaN.
+fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// [`null_as_nan`] for each of a list.
+fn nulls_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    Ok(Vec::<Option<f64>>::deserialize(d)?
+        .into_iter()
+        .map(|x| x.unwrap_or(f64::NAN))
+        .collect())
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SurfaceReport {
     pub drive_hz: f64,
@@ -88,6 +102,7 @@ pub struct ModeReport {
     pub peaks: Vec<Peak>,
     /// The amplitude A of the weakest wave `A cos(mθ − 2πft)` resolved at the median
     /// floor: its main bin holds ⅔ of its power (Hann), which must reach four floors.
+    #[serde(deserialize_with = "null_as_nan")]
     pub amplitude_floor: f64,
 }
 
@@ -96,6 +111,7 @@ pub struct ModeReport {
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
 pub struct Persistent {
     pub amplitude: f64,
+    #[serde(deserialize_with = "null_as_nan")]
     pub stderr: f64,
     pub phase_deg: f64,
     pub resolved: bool,
@@ -123,7 +139,9 @@ pub struct Peak {
     pub amplitude_stderr: f64,
     /// (P(+|f|) − P(−|f|)) / (P(+|f|) + P(−|f|)) and its error: +1 travelling
     /// counter-clockwise, −1 clockwise, 0 standing.
+    #[serde(deserialize_with = "null_as_nan")]
     pub asymmetry: f64,
+    #[serde(deserialize_with = "null_as_nan")]
     pub asymmetry_stderr: f64,
     /// The pattern's angular speed 2πf/m (rad/s, > 0 counter-clockwise).
     pub pattern_speed_rad_s: f64,
@@ -585,14 +603,16 @@ pub struct StreamReport {
     pub nr: usize,
     pub nz: usize,
     pub psi: Vec<f64>,
+    #[serde(deserialize_with = "nulls_as_nan")]
     pub psi_stderr: Vec<f64>,
     /// The largest |Ψ| at the top over its error: the net flux through each cylinder,
     /// zero in a steady bed, so this checks the measure (≲ 3).
     pub top_flux_sigmas: f64,
     /// The same Ψ from the vertical flux (upward through the disc of radius ρ at height
-    /// ζ, Ψ_z = −Ψ in a steady bed), against it: the rms over the cell corners of
-    /// (Ψ + Ψ_z) over its block error, about 1 where they agree. An independent check,
-    /// from the other velocity component.
+    /// ζ, Ψ_z = −Ψ in a steady bed), against it: the rms over the cells of their
+    /// averages' sum over its block error, about 1 where they agree. An independent
+    /// check, from the other velocity component.
+    #[serde(deserialize_with = "null_as_nan")]
     pub continuity: f64,
     /// The roll cells, strongest first.
     pub cells: Vec<RollCell>,
@@ -604,6 +624,7 @@ pub struct RollCell {
     pub top_flows: String,
     /// Ψ at the cell's extremum (particles per second) and its error.
     pub peak: f64,
+    #[serde(deserialize_with = "null_as_nan")]
     pub stderr: f64,
     /// Where the extremum sits: ρ/R and ζ/H.
     pub rho_over_r: f64,
@@ -809,6 +830,24 @@ mod tests {
         transform(&mut y);
         let x0: C = x.iter().sum();
         assert!((y[0] - x0).norm() < 1e-12);
+    }
+
+    #[test]
+    fn reports_with_nan_errors_read_back() {
+        // One block: no errors, NaN, written as null.
+        let mut mer = rolls(0.1, 0.04, |z| (std::f64::consts::PI * z / 0.04).sin());
+        mer.blocks.truncate(1);
+        let s = stream(&mer, 0.1, 0.04);
+        assert!(s.psi_stderr.iter().all(|e| e.is_nan()));
+        let back: StreamReport = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert!(back.psi_stderr.iter().all(|e| e.is_nan()) && back.continuity.is_nan());
+        let z: Vec<C> = (0..4096)
+            .map(|k| C::new(noise(2 * k), noise(2 * k + 1)))
+            .collect();
+        let (p, _) = persistent(&z, 1);
+        let text = serde_json::to_string(&p).unwrap();
+        let back: Persistent = serde_json::from_str(&text).unwrap();
+        assert!(back.stderr.is_nan(), "{text}");
     }
 
     #[test]
