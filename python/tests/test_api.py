@@ -208,7 +208,11 @@ def test_ctrl_c_stops_a_run_within_a_second_and_it_resumes_to_the_same_hash(tmp_
     out = tmp_path / "interrupted"
     script = textwrap.dedent(
         f"""
-        import sys, time, panflow
+        import signal, sys, time, panflow
+        # A process started with SIGINT ignored (a background job of a shell without job
+        # control, as CI may be) inherits that, and Python then installs no handler:
+        # install the one a terminal's Ctrl-C meets.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         cfg = panflow.Config()
         cfg["run.checkpoint_every"] = 0.1
         print("go", flush=True)
