@@ -248,15 +248,15 @@ impl WallMotion for PanMotion {
     }
     #[inline]
     fn pose(&self, t: f64) -> ((DVec3, DVec3), (DVec3, DVec3)) {
-        match &self.beat {
-            None => self.pure_pose(t),
-            Some(b) => self.beating_pose(t, b),
+        match self.kind() {
+            Kind::Pure(m) => m.pose(t),
+            Kind::Beating(m) => m.pose(t),
         }
     }
     fn bounds(&self) -> MotionBounds {
-        match &self.beat {
-            None => self.pure_bounds(),
-            Some(b) => self.beating_bounds(b),
+        match self.kind() {
+            Kind::Pure(m) => m.bounds(),
+            Kind::Beating(m) => m.bounds(),
         }
     }
 }
