@@ -9,7 +9,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use panflow::collide::Tangential;
 use panflow::collide::restitution::Constant;
 use panflow::config::Config;
-use panflow::engine::{Elastic, EngineParams, PairLaw, Rough, Smooth, State};
+use panflow::engine::{Elastic, EngineParams, PairLaw, Rough, SectorScheme, Smooth, State};
 use panflow::scene::periodic_box;
 
 fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
@@ -79,14 +79,16 @@ fn engine(c: &mut Criterion) {
         sigma: 1.0,
         restitution: Elastic,
     };
-    for (name, sectors, threads) in [
-        ("serial loop", 1, 1),
-        ("sector path, 1 thread", 4, 1),
-        ("sector path, 2 threads", 4, 2),
+    for (name, sectors, threads, scheme) in [
+        ("serial loop", 1, 1, SectorScheme::Optimistic),
+        ("sector path, 1 thread", 4, 1, SectorScheme::Optimistic),
+        ("sector path, 2 threads", 4, 2, SectorScheme::Optimistic),
+        ("zones, 2 sectors, 1 thread", 2, 1, SectorScheme::Zones),
     ] {
         let params = EngineParams {
             sectors,
             threads,
+            scheme,
             ..EngineParams::default()
         };
         g.bench_function(name, |b| {

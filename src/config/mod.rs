@@ -26,6 +26,15 @@ pub enum EngineKind {
     Reference,
 }
 
+/// `engine.scheme`: how a run with sectors keeps the serial order. `run::params`
+/// translates it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SectorScheme {
+    Optimistic,
+    Zones,
+}
+
 /// `output.trajectory_format`: the trajectory's file format. `run::params` translates it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -349,6 +358,12 @@ pub struct EngineConfig {
     pub sectors: usize,
     /// Testing: a seed for a schedule that holds one sector back (0: off).
     pub hold_back: u64,
+    /// How sectors keep the serial order: the optimistic engine, or the zones (one
+    /// thread so far).
+    pub scheme: SectorScheme,
+    /// Testing the zones: events of one sector by which the interior runs past the
+    /// earliest border event (0: up to it).
+    pub zone_lag: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -452,6 +467,8 @@ impl Default for EngineConfig {
             threads: 0,
             sectors: 0,
             hold_back: 0,
+            scheme: SectorScheme::Optimistic,
+            zone_lag: 0.0,
         }
     }
 }

@@ -474,6 +474,27 @@ pub const FIELDS: &[Field] = &[
               off). The results do not depend on it.",
     },
     Field {
+        name: "engine.scheme",
+        unit: "",
+        allowed: Allowed::Choice(&["optimistic", "zones"]),
+        doc: "How a run with engine.sectors >= 2 keeps the serial loop's order: \
+              optimistic (the sector engine: sectors run ahead on their threads and undo \
+              what a border message proves wrong) or zones (issue 30's first step: each \
+              sector's interior events run on the serial loop's own code from a calendar \
+              of its own, up to the earliest border-zone event, then the border events; \
+              one thread so far, for measuring the interior's cost, perf/zones.md).",
+    },
+    Field {
+        name: "engine.zone_lag",
+        unit: "events",
+        allowed: closed(0.0, 1e9),
+        doc: "Testing the zones: how far the interior of a sector runs past the earliest \
+              border event, in events of one sector (0: up to it, which keeps the serial \
+              order). A lag lets border events find spheres that ran ahead of them: the \
+              violations, counted in summary.json; the run is then not exact (the repair \
+              is issue 30's next step).",
+    },
+    Field {
         name: "init.kind",
         unit: "",
         allowed: Allowed::Choice(&["pour", "fcc", "random", "file"]),

@@ -38,6 +38,7 @@ pub mod store;
 pub mod tallies;
 pub mod trace;
 pub mod walls;
+pub mod zones;
 
 use std::sync::Arc;
 
@@ -57,6 +58,7 @@ pub use shell_lists::NeighbourLists;
 pub use store::{Particle, ParticleId, Store};
 pub use tallies::{Counters, Deepest, Tallies, WallTally};
 pub use walls::{NoWalls, RECHECK, WallEvent, WallHit, Walls};
+pub use zones::ZoneStats;
 
 use layout::Layout;
 use prediction::Kernels;
@@ -68,6 +70,17 @@ use sector::Sector;
 pub enum EngineKind {
     Lazy,
     Reference,
+}
+
+/// How a run with sectors keeps the serial loop's order: the optimistic sector engine
+/// (`parallel.rs`: run ahead, undo what a border message proves wrong), or the zones of
+/// `zones.rs` (interior events on the serial loop's code, border events apart; one
+/// thread so far, the first step of issue 30).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SectorScheme {
+    #[default]
+    Optimistic,
+    Zones,
 }
 
 /// Tuning of the calendar; zero means "choose from the initial state".
@@ -117,6 +130,11 @@ pub struct EngineParams {
     pub sectors: usize,
     /// Threads of the sector engine (0: all cores).
     pub threads: usize,
+    /// How the sectors keep the serial order.
+    pub scheme: SectorScheme,
+    /// Testing the zones: how far, in events of one sector, the interior runs past the
+    /// earliest border event (0: up to it). A lag lets violations happen.
+    pub zone_lag: f64,
     /// Testing: a seed for a schedule that holds sector 0 back and delays messages, so
     /// that the undo runs heavily (0: off). The results do not depend on it.
     pub hold_back: u64,
@@ -131,6 +149,8 @@ impl Default for EngineParams {
             contact_duration: 0.0,
             sectors: 0,
             threads: 0,
+            scheme: SectorScheme::Optimistic,
+            zone_lag: 0.0,
             hold_back: 0,
         }
     }
@@ -197,6 +217,8 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls, O: Observer = (), Q: Even
     sectors: Vec<Sector<Q>>,
     /// The sector engine's shared parts, with two or more sectors.
     parallel: Option<Box<parallel::Parallel>>,
+    /// The zones' calendars over the one sector (`SectorScheme::Zones`).
+    zones: Option<Box<zones::Zones<Q>>>,
 }
 
 impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, P, W, O, Q> {
@@ -217,7 +239,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             walls: &walls,
         };
         let n = states.len();
-        let whole = Sector::build(&k, geometry, states, t0, &params)?;
+        let mut whole = Sector::build(&k, geometry, states, t0, &params)?;
         let mut engine = Engine {
             flight,
             law,
@@ -226,6 +248,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             observer: O::default(),
             sectors: Vec::new(),
             parallel: None,
+            zones: None,
         };
         let count = params.sectors.min(layout::MAX_SECTORS);
         if count < 2 || params.kind == EngineKind::Reference || n < 2 {
@@ -239,7 +262,21 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         for p in &whole.store.particles {
             load[p.cell as usize] += 1.0;
         }
-        let lay = Arc::new(Layout::cut(dims, geometry.periodic, &load, count));
+        let zoned = params.scheme == SectorScheme::Zones;
+        // The zones' calendars (the sectors' and the border's) are named by a 64-bit mask.
+        let count = if zoned { count.min(63) } else { count };
+        let lay = Layout::cut(dims, geometry.periodic, &load, count);
+        if zoned {
+            engine.zones = Some(Box::new(zones::Zones::split(
+                &mut whole,
+                &lay,
+                params.queue,
+                params.zone_lag,
+            )));
+            engine.sectors.push(whole);
+            return Ok(engine);
+        }
+        let lay = Arc::new(lay);
         let want = [O::PAIRS, O::WALLS, O::LOGS];
         let (sum, finite) = whole
             .store
@@ -296,8 +333,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// from outside, e.g. by a thermostat or a restart).
     pub fn rebuild_queue(&mut self) {
         let (k, sectors, _) = self.parts();
-        for s in sectors {
+        for s in sectors.iter_mut() {
             s.rebuild_queue(&k);
+        }
+        if let Some(z) = self.zones.as_deref_mut() {
+            z.lay_out(&mut self.sectors[0]);
         }
     }
 
@@ -333,7 +373,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             }
         }
     }
-    /// The queue of the first sector (its layout and statistics).
+    /// The queue of the first sector (its layout and statistics; with zones, the
+    /// calendar that ran last).
     pub fn queue(&self) -> &Q {
         &self.serial().queue
     }
@@ -492,13 +533,33 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
                 max_events,
             );
         }
+        if let Some(z) = self.zones.as_deref_mut() {
+            let k = Kernels {
+                flight: self.flight,
+                law: self.law,
+                walls: &self.walls,
+            };
+            return z.run_until(
+                &mut self.sectors[0],
+                &k,
+                &mut self.observer,
+                t_end,
+                max_events,
+            );
+        }
         let (k, sectors, obs) = self.parts();
         let sector = &mut sectors[0];
-        match kind {
-            EngineKind::Lazy => sector.run_loop::<F, P, W, O, false>(&k, obs, t_end, max_events),
-            EngineKind::Reference => {
-                sector.run_loop::<F, P, W, O, true>(&k, obs, t_end, max_events)
+        let (halt, _) = match kind {
+            EngineKind::Lazy => {
+                sector.run_loop::<F, P, W, O, (), false>(&k, obs, t_end, max_events, &mut ())
             }
+            EngineKind::Reference => {
+                sector.run_loop::<F, P, W, O, (), true>(&k, obs, t_end, max_events, &mut ())
+            }
+        };
+        match halt {
+            sector::Halt::Stop(stop) => stop,
+            sector::Halt::Bound => unreachable!("the serial loop has no bound"),
         }
     }
 
@@ -506,7 +567,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// the clock, and the particles most involved in them (external ids, with their pair
     /// and wall events).
     pub fn runaway_report(&mut self) -> String {
-        if self.parallel.is_some() {
+        if self.parallel.is_some() || self.zones.is_some() {
             let (t, events) = (self.time(), self.counters().events);
             self.run_until(f64::INFINITY, 10_000);
             let span = self.time() - t;
@@ -557,7 +618,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// One serial event. Returns what it did (`None` when nothing is left, and on the
     /// sector engine, whose events are committed in rounds).
     pub fn step(&mut self) -> Option<Processed> {
-        if self.parallel.is_some() {
+        if self.parallel.is_some() || self.zones.is_some() {
             return None;
         }
         let kind = self.kind;
@@ -592,7 +653,14 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// The first violation, named by particles (external ids) and time.
     pub fn check_invariants(&self, overlap_tol: f64) -> Result<(), Fault> {
         for s in &self.sectors {
-            s.check_invariants(&self.flight, &self.law, overlap_tol)?;
+            match self.zones.as_deref() {
+                None => s.check_invariants(&self.flight, &self.law, overlap_tol, |i| {
+                    s.queue.time_of(i)
+                })?,
+                Some(z) => s.check_invariants(&self.flight, &self.law, overlap_tol, |i| {
+                    z.queued_time(s, i)
+                })?,
+            }
         }
         Ok(())
     }
@@ -641,6 +709,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// where the caller's thread does the work).
     pub fn pool_cpu_seconds(&self) -> f64 {
         self.parallel.as_ref().map_or(0.0, |p| p.cpu)
+    }
+
+    /// What the zones did (`None` without them), with how the cut was made.
+    pub fn zone_stats(&self) -> Option<(ZoneStats, &'static str)> {
+        self.zones.as_deref().map(|z| (z.stats, z.how))
     }
 
     /// What the sector engine did (`None` on the serial path).

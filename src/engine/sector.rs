@@ -52,6 +52,31 @@ pub(crate) struct Sector<Q: EventQueue> {
     pub(crate) border: Option<Box<super::sectored::Border>>,
 }
 
+/// Why [`Sector::run_loop`] returned: a stop of the run, or the hook's bound (another
+/// calendar holds the earlier event).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Halt {
+    Stop(Stop),
+    Bound,
+}
+
+/// What a caller of the serial loop adds to it: a bound on the events it may run, and a
+/// look at each event after it ran. The serial loop's own hook is `()`, which does
+/// nothing and inlines to nothing.
+pub(crate) trait LoopHook<Q: EventQueue> {
+    /// Whether the queue's head (`None`: empty) lies at or past the bound; a head that
+    /// does not will run next.
+    #[inline(always)]
+    fn beyond_bound(&mut self, _sector: &Sector<Q>, _head: Option<(ParticleId, f64)>) -> bool {
+        false
+    }
+    /// After each event, with what it did.
+    #[inline(always)]
+    fn after(&mut self, _sector: &mut Sector<Q>, _what: Option<Processed>) {}
+}
+
+impl<Q: EventQueue> LoopHook<Q> for () {}
+
 impl<Q: EventQueue> Sector<Q> {
     /// The whole system as one sector at time `t0`: every particle gets its shell, its
     /// neighbour list and its first event. Spins are dropped when the law has none.
@@ -217,35 +242,44 @@ impl<Q: EventQueue> Sector<Q> {
     }
 
     /// The serial loop: events with time ≤ `t_end`, at most `max_events` of them. On a
-    /// time stop the clock is set to `t_end` (no event lies in between).
-    pub(crate) fn run_loop<F, P, W, O, const REFERENCE: bool>(
+    /// time stop the clock is set to `t_end` (no event lies in between). The hook bounds
+    /// it and hears of each event (`()`: nothing, at no cost; the zones of `zones.rs`:
+    /// another calendar's head, and the hand-over of entries to it). Returns why it
+    /// stopped and the events it ran.
+    pub(crate) fn run_loop<F, P, W, O, H, const REFERENCE: bool>(
         &mut self,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         t_end: f64,
         max_events: u64,
-    ) -> Stop
+        hook: &mut H,
+    ) -> (Halt, u64)
     where
         F: FreeFlight,
         P: PairLaw,
         W: Walls,
         O: Observer,
+        H: LoopHook<Q>,
     {
         let mut done = 0u64;
         loop {
             if done >= max_events {
-                return Stop::Events;
+                return (Halt::Stop(Stop::Events), done);
             }
-            let first = match self.queue.peek() {
+            let head = self.queue.peek();
+            if hook.beyond_bound(self, head) {
+                return (Halt::Bound, done);
+            }
+            let first = match head {
                 None => {
                     if t_end.is_finite() {
                         self.time = self.time.max(t_end);
                     }
-                    return Stop::Exhausted;
+                    return (Halt::Stop(Stop::Exhausted), done);
                 }
                 Some((_, t)) if t > t_end => {
                     self.time = t_end;
-                    return Stop::Time;
+                    return (Halt::Stop(Stop::Time), done);
                 }
                 Some((i, _)) => i,
             };
@@ -261,7 +295,8 @@ impl<Q: EventQueue> Sector<Q> {
             if let Some(n) = self.queue.peek_next_except(partner) {
                 self.prefetch_records_of(n);
             }
-            self.step::<F, P, W, O, REFERENCE>(k, obs);
+            let what = self.step::<F, P, W, O, REFERENCE>(k, obs);
+            hook.after(self, what);
             // Large systems: the next event's records arrived during this one; ask for
             // its listed partners, which its scan reads, for its partner's records,
             // which a pair event reads first, and for its second-best partner's record,
@@ -281,7 +316,7 @@ impl<Q: EventQueue> Sector<Q> {
             }
             done += 1;
             if self.tallies.counters.events & (RUNAWAY_WINDOW - 1) == 0 && self.runaway() {
-                return Stop::Runaway;
+                return (Halt::Stop(Stop::Runaway), done);
             }
         }
     }
@@ -664,6 +699,7 @@ impl<Q: EventQueue> Sector<Q> {
         flight: &F,
         law: &P,
         overlap_tol: f64,
+        queued: impl Fn(ParticleId) -> f64,
     ) -> Result<(), Fault> {
         let t = self.time;
         let store = &self.store;
@@ -690,7 +726,7 @@ impl<Q: EventQueue> Sector<Q> {
                     clock: t,
                 });
             }
-            let (ev, queued) = (store.events[i].time, self.queue.time_of(i as u32));
+            let (ev, queued) = (store.events[i].time, queued(i as u32));
             if ev.to_bits() != queued.to_bits() {
                 return Err(Fault::QueueMismatch {
                     particle: id,

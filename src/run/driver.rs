@@ -355,6 +355,9 @@ pub fn path_choice(cfg: &Config) -> &'static str {
              on every workload measured, 0.52x at best on 2 threads, perf/parallel.md)"
         }
         1 => "set: the serial loop (engine.sectors = 1)",
+        _ if cfg.engine.scheme == crate::config::SectorScheme::Zones => {
+            "set: the zones on one thread (engine.sectors >= 2, engine.scheme = zones)"
+        }
         _ => "set: the sector engine (engine.sectors >= 2)",
     }
 }

@@ -228,10 +228,29 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
         "overlap_max": overlap_max,
         "overlapped_collisions": c.overlapped_collisions,
         "roundoff_separations": c.roundoff_separations,
-        "engine_path": if e.sectors() > 1 { "sectors" } else { "serial" },
+        "engine_path": if e.sectors() > 1 {
+            "sectors"
+        } else if e.zone_stats().is_some() {
+            "zones"
+        } else {
+            "serial"
+        },
         "threads": e.threads(),
         "sectors": e.sectors(),
         "sector_engine": e.sector_stats(),
+        "zones": e.zone_stats().map(|(z, how)| json!({
+            "sectors": z.sectors,
+            "layout": how,
+            "border_events": z.border_events,
+            "border_fraction": z.border_events as f64 / c.events.max(1) as f64,
+            "handovers": z.handovers,
+            "supersteps": z.supersteps,
+            "events_per_superstep": c.events as f64 / z.supersteps.max(1) as f64,
+            "late_border_events": z.late,
+            "merged_events": z.merged_events,
+            "violations": z.violations,
+            "violations_interior": z.violations_interior,
+        })),
         "final_state_hash": hash,
         "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
         // The engine's own tables (particles, lists, grid, calendar); `finish` adds the
@@ -268,6 +287,17 @@ pub fn human_summary(s: &Value) -> String {
             p["events_undone"],
             p["undo_episodes"],
             p["load_imbalance"].as_f64().unwrap_or(f64::NAN),
+        );
+    } else if s["engine_path"] == "zones" {
+        let z = &s["zones"];
+        out += &format!(
+            "\n  zones: {} sectors ({}) on one thread; border events {:.1}%, {:.1} events per \
+             superstep, {} late border events",
+            z["sectors"],
+            z["layout"].as_str().unwrap_or("?"),
+            100.0 * z["border_fraction"].as_f64().unwrap_or(f64::NAN),
+            z["events_per_superstep"].as_f64().unwrap_or(f64::NAN),
+            z["late_border_events"],
         );
     } else if let Some(why) = s["engine_path_choice"].as_str() {
         out += &format!("\n  engine path: {why}");

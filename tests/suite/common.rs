@@ -42,6 +42,16 @@ pub fn run_box(name: &str, overrides: &[&str]) -> Value {
     panflow::run::run(&cfg, &dir).unwrap().summary
 }
 
+/// A box config's start (its states and box length), made as a run makes it.
+pub fn box_start(cfg: &Config) -> (Vec<panflow::engine::State>, f64) {
+    panflow::scene::periodic_box::initial_state(
+        cfg,
+        panflow::run::engine_params(cfg),
+        &panflow::io::progress::Progress::hidden(),
+    )
+    .unwrap()
+}
+
 pub fn f(v: &Value, path: &[&str]) -> f64 {
     let mut x = v;
     for p in path {

@@ -22,12 +22,7 @@ fn start(eta: f64) -> (Vec<panflow::engine::State>, f64) {
         ],
     )
     .unwrap();
-    periodic_box::initial_state(
-        &cfg,
-        panflow::run::engine_params(&cfg),
-        &panflow::io::progress::Progress::hidden(),
-    )
-    .unwrap()
+    super::common::box_start(&cfg)
 }
 
 fn compare(eta: f64) {

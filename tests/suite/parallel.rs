@@ -2,7 +2,9 @@
 //! other on their threads and undo what a border proves wrong, and give the serial loop's
 //! events, bit for bit, on any sector and thread count. Each system runs the serial loop
 //! and the sector engine on 2, 3, 4 and 8 sectors over 1, 2, 3, 4 and 8 threads through
-//! the real pipeline, plus one schedule that holds a sector back on purpose, and asserts
+//! the real pipeline, plus one schedule that holds a sector back on purpose (the default
+//! run keeps this matrix for the dense box and the large pan, a short one for the paper's
+//! pan, and leaves the rest to the long runs of `.ci/run`), and asserts
 //! from `summary.json` that the sector engine ran, that events crossed borders, that the
 //! held-back schedule undid work, and that the hash, events and collisions are the serial
 //! loop's.
@@ -41,8 +43,64 @@ const CASES: [(usize, usize, u64); 7] = [
     (3, 1, 7),
 ];
 
+/// The short matrix of the default run: two sectors on two threads, four on one, and a
+/// held-back schedule on one thread (the full matrix is `CASES`, in the long runs).
+const SHORT_CASES: [(usize, usize, u64); 3] = [(2, 2, 0), (4, 1, 0), (3, 1, 7)];
+
+/// A system every sector path is checked on: its name, config file and settings.
+type System = (&'static str, Option<&'static str>, &'static [&'static str]);
+
+const DENSE_BOX: System = (
+    "box-32000",
+    Some("box.toml"),
+    &[
+        "particles.n=32000",
+        "box.packing_fraction=0.45",
+        "init.kind=fcc",
+        "run.equilibrate=1e9",
+        "run.max_events=150000",
+    ],
+);
+const ROUGH_BOX: System = (
+    "box-rough",
+    Some("box.toml"),
+    &[
+        "particles.n=4000",
+        "box.packing_fraction=0.30",
+        "init.kind=fcc",
+        "collisions.model=rough",
+        "collisions.restitution=0.9",
+        "collisions.beta0=0.2",
+        "run.equilibrate=1",
+        "run.duration=1",
+    ],
+);
+const PAPER_PAN: System = ("pan", None, &["run.equilibrate=0.2", "run.duration=0.1"]);
+const LARGE_PAN: System = (
+    "pan-large",
+    Some("large.toml"),
+    &["run.equilibrate=0.02", "run.duration=0.01"],
+);
+/// The laboratory pan (N = 33 300) from its pour: the bed falls into the pan, so spheres
+/// cross wedge borders and migrate from the first events on.
+const LABORATORY_PAN: System = (
+    "pan-experiment",
+    Some("experiment.toml"),
+    &["run.equilibrate=0.05", "run.duration=0.01"],
+);
+
 /// The serial loop's hash, events and collisions, then the same from each case.
 fn same_on_every_count(name: &str, config: Option<&str>, sets: &[&str]) -> Vec<Value> {
+    same_on(name, config, sets, &CASES)
+}
+
+/// The serial loop's hash, events and collisions, then the same from each of `cases`.
+fn same_on(
+    name: &str,
+    config: Option<&str>,
+    sets: &[&str],
+    cases: &[(usize, usize, u64)],
+) -> Vec<Value> {
     let base: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let with = |extra: &[String]| {
         let mut v = base.clone();
@@ -58,7 +116,7 @@ fn same_on_every_count(name: &str, config: Option<&str>, sets: &[&str]) -> Vec<V
     assert!(serial["sector_engine"].is_null());
     let want = key(&serial);
     let mut out = Vec::new();
-    for (sectors, threads, hold) in CASES {
+    for &(sectors, threads, hold) in cases {
         let label = format!("{name}: {sectors} sectors, {threads} threads, held back {hold}");
         let s = run(
             &format!("{name}-{sectors}-{threads}-{hold}"),
@@ -121,60 +179,47 @@ fn same_on_every_count(name: &str, config: Option<&str>, sets: &[&str]) -> Vec<V
 
 #[test]
 fn the_dense_box_is_the_same_on_every_count() {
-    same_on_every_count(
-        "box-32000",
-        Some("box.toml"),
-        &[
-            "particles.n=32000",
-            "box.packing_fraction=0.45",
-            "init.kind=fcc",
-            "run.equilibrate=1e9",
-            "run.max_events=150000",
-        ],
-    );
+    let (name, config, sets) = DENSE_BOX;
+    same_on_every_count(name, config, sets);
 }
 
 #[test]
+#[ignore = "long (the full thread-count matrix; the default run keeps one size of it): cargo test --profile ci --test suite -- --ignored"]
 fn the_rough_inelastic_box_is_the_same_on_every_count() {
-    same_on_every_count(
-        "box-rough",
-        Some("box.toml"),
-        &[
-            "particles.n=4000",
-            "box.packing_fraction=0.30",
-            "init.kind=fcc",
-            "collisions.model=rough",
-            "collisions.restitution=0.9",
-            "collisions.beta0=0.2",
-            "run.equilibrate=1",
-            "run.duration=1",
-        ],
+    let (name, config, sets) = ROUGH_BOX;
+    same_on_every_count(name, config, sets);
+}
+
+/// The pan's border traffic in the default run: the paper's pan over a short span on the
+/// short matrix (the full one is a long run).
+#[test]
+fn the_paper_pan_is_the_same_on_a_short_span() {
+    same_on(
+        "pan-short",
+        None,
+        &["run.equilibrate=0.1", "run.duration=0.05"],
+        &SHORT_CASES,
     );
 }
 
 #[test]
+#[ignore = "long (the full thread-count matrix; the default run keeps one size of it): cargo test --profile ci --test suite -- --ignored"]
 fn the_paper_pan_is_the_same_on_every_count() {
-    same_on_every_count("pan", None, &["run.equilibrate=0.2", "run.duration=0.1"]);
+    let (name, config, sets) = PAPER_PAN;
+    same_on_every_count(name, config, sets);
 }
 
 #[test]
 fn the_large_pan_is_the_same_on_every_count() {
-    same_on_every_count(
-        "pan-large",
-        Some("large.toml"),
-        &["run.equilibrate=0.02", "run.duration=0.01"],
-    );
+    let (name, config, sets) = LARGE_PAN;
+    same_on_every_count(name, config, sets);
 }
 
-/// The laboratory pan (N = 33 300) from its pour: the bed falls into the pan, so spheres
-/// cross wedge borders and migrate from the first events on.
 #[test]
+#[ignore = "long (the full thread-count matrix; the default run keeps one size of it): cargo test --profile ci --test suite -- --ignored"]
 fn the_laboratory_pan_is_the_same_on_every_count() {
-    let runs = same_on_every_count(
-        "pan-experiment",
-        Some("experiment.toml"),
-        &["run.equilibrate=0.05", "run.duration=0.01"],
-    );
+    let (name, config, sets) = LABORATORY_PAN;
+    let runs = same_on_every_count(name, config, sets);
     assert!(
         runs.iter()
             .any(|s| s["sector_engine"]["migrations"].as_u64().unwrap() > 0),
@@ -219,4 +264,105 @@ fn a_held_back_sector_undoes_much_and_changes_nothing() {
         assert!(e["late_messages"].as_u64().unwrap() * 4 > e["messages"].as_u64().unwrap());
         assert_eq!(key(&s), key(&serial), "held back on {threads} threads");
     }
+}
+
+/// The zones of issue 30 (`engine.scheme = "zones"`, one thread): each sector's interior
+/// events from its own calendar on the serial loop's code, up to the earliest border
+/// event, then the border events. On each system and sector count they give the serial
+/// loop's hash, events and collisions (an event budget is cut on the serial event: the
+/// dense box stops on one), with border events and supersteps counted.
+#[test]
+fn the_zones_give_the_serial_events_on_every_sector_count() {
+    for (name, config, sets) in [DENSE_BOX, ROUGH_BOX, PAPER_PAN, LARGE_PAN, LABORATORY_PAN] {
+        let with = |extra: &[String]| -> Vec<String> {
+            sets.iter()
+                .map(|s| s.to_string())
+                .chain(extra.iter().cloned())
+                .collect()
+        };
+        let serial = run(
+            &format!("zones-{name}-serial"),
+            config,
+            &with(&["engine.sectors=1".into()]),
+        );
+        for sectors in [2, 3, 4, 8] {
+            let label = format!("{name}: zones, {sectors} sectors");
+            let s = run(
+                &format!("zones-{name}-{sectors}"),
+                config,
+                &with(&[
+                    format!("engine.sectors={sectors}"),
+                    "engine.scheme=zones".into(),
+                ]),
+            );
+            assert_eq!(s["engine_path"], "zones", "{label}");
+            let z = &s["zones"];
+            assert_eq!(z["sectors"], sectors, "{label}");
+            let (border, steps, events) = (
+                z["border_events"].as_u64().unwrap(),
+                z["supersteps"].as_u64().unwrap(),
+                s["events"].as_u64().unwrap(),
+            );
+            assert!(
+                border > 0 && border < events && steps > 1,
+                "{label}: {border} border events of {events} in {steps} supersteps"
+            );
+            assert_eq!(key(&s), key(&serial), "{label}");
+            eprintln!(
+                "{label}: {events} events, {:.1}% border, {:.1} events per superstep, {} late",
+                100.0 * z["border_fraction"].as_f64().unwrap(),
+                z["events_per_superstep"].as_f64().unwrap(),
+                z["late_border_events"]
+            );
+        }
+    }
+}
+
+/// The zones' test knob (issue 30, item 3): a lag lets each sector's interior run past
+/// the earliest border event, so border events find spheres that ran ahead of them; the
+/// border calendar's lazy-clock test must see them. With no lag it finds none (and the
+/// run is the serial loop's, above). A lagged run is not repaired yet: it is not exact.
+#[test]
+fn a_lag_past_the_border_is_caught_by_the_lazy_clock() {
+    use panflow::engine::{Elastic, Engine, EngineParams, SectorScheme, Smooth};
+    use panflow::scene::periodic_box;
+    let cfg = Config::load(
+        Some(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/configs/box.toml"
+        ))),
+        &[
+            "particles.n=8000".into(),
+            "box.packing_fraction=0.45".into(),
+            "init.kind=fcc".into(),
+        ],
+    )
+    .unwrap();
+    let (states, l) = super::common::box_start(&cfg);
+    let law = Smooth {
+        sigma: 1.0,
+        restitution: Elastic,
+    };
+    let violations = |lag: f64| {
+        let params = EngineParams {
+            sectors: 2,
+            scheme: SectorScheme::Zones,
+            zone_lag: lag,
+            ..EngineParams::default()
+        };
+        let mut e: Engine<_, _, _> =
+            periodic_box::engine(law, states.clone(), l, params, 0.0).unwrap();
+        e.run_until(f64::INFINITY, 400_000);
+        let (z, _) = e.zone_stats().expect("the zones ran");
+        eprintln!(
+            "lag {lag}: {} violations ({} of interior spheres), {} late border events",
+            z.violations, z.violations_interior, z.late
+        );
+        z.violations
+    };
+    assert_eq!(violations(0.0), 0, "a violation without a lag");
+    assert!(
+        violations(256.0) > 0,
+        "a lag of 256 events found no violation"
+    );
 }

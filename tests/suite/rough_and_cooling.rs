@@ -50,12 +50,7 @@ fn homogeneous_cooling_follows_haff_in_collision_count() {
         ],
     )
     .unwrap();
-    let (states, l) = periodic_box::initial_state(
-        &cfg,
-        panflow::run::engine_params(&cfg),
-        &panflow::io::progress::Progress::hidden(),
-    )
-    .unwrap();
+    let (states, l) = super::common::box_start(&cfg);
     let e = 0.9;
     let law = Smooth {
         sigma: 1.0,
@@ -108,12 +103,7 @@ fn tc_model_makes_repeat_contacts_conserve_energy() {
         ],
     )
     .unwrap();
-    let (states, l) = periodic_box::initial_state(
-        &cfg,
-        panflow::run::engine_params(&cfg),
-        &panflow::io::progress::Progress::hidden(),
-    )
-    .unwrap();
+    let (states, l) = super::common::box_start(&cfg);
     let law = Rough {
         sigma: 1.0,
         restitution: Constant(0.5),

@@ -1,0 +1,614 @@
+//! Sectors whose interior runs the serial loop's own code (issue 30), first step: the
+//! cut, the calendars and the order of events, on one thread, so that the cost of an
+//! interior event can be measured before any synchronisation is built.
+//!
+//! The system stays one store, one neighbourhood and one [`Sector`] (the serial loop's).
+//! Space is cut into sectors that own ranges of cells (`layout.rs`). A cell is in the
+//! *border zone* when another sector's cell lies within [`layout::HALO`] cells of it.
+//! An event of particle `p` predicted while `p`'s shell centre is in cell `c` touches
+//! only items within two cells of `c` (its partners' records, their lists and the rows
+//! a rebuild reads and writes all lie in the 27 cells about `c` or about the next cell
+//! its shell moves to), so when `c` is not in the zone the event touches its own
+//! sector's items alone: two such events of different sectors commute. Those are the
+//! *interior* events; each sector keeps them in a calendar of its own. The events of
+//! particles in the zone are *border* events, in one border calendar.
+//!
+//! Each particle's one pending event lives in its home calendar, chosen by the zone test
+//! on its cell when it is scheduled (`home`); its cell changes only in its own shell
+//! event, after which it is scheduled anew, so the home of its entry is always that of
+//! its cell. After each event the participants whose home is not the running calendar
+//! are handed over (`HandOver::after`): the only extra work of an interior event is
+//! that test and the comparison of its time with the bound.
+//!
+//! The order is Marín's superstep (Comput. Phys. Commun. 102, 81, 1997): every sector
+//! runs its interior events up to the earliest border event (the bound follows the
+//! border calendar as entries move into it), then the border events run in time order
+//! until an interior event is the earliest again. Interior events of different sectors
+//! commute, so this is the serial history in another order of commuting steps, except
+//! when an interior event predicts a border event earlier than what another sector has
+//! already run in the same superstep: such a *late* border event may read a state that
+//! the other sector has moved past. It is counted (`ZoneStats::late`); the repair is
+//! the next step of issue 30, and a run with none is exact. After a complete superstep
+//! the events run are a prefix of the serial order, which is where an event budget is
+//! cut: its last stretch runs in the merged order (each event the earliest of every
+//! calendar). The observer hears the events in the order they ran: its sums of
+//! floating-point terms (the virial) may differ from the serial loop's in the last bits;
+//! the final state, the events and every count do not.
+
+use super::event::Processed;
+use super::flight::FreeFlight;
+use super::layout::Layout;
+use super::observer::Observer;
+use super::pair_law::PairLaw;
+use super::prediction::Kernels;
+use super::queue::EventQueue;
+use super::sector::{Halt, LoopHook, Sector};
+use super::store::ParticleId;
+use super::walls::Walls;
+use super::{QueueParams, Stop};
+
+/// An event's place in the serial order: time, then rank (generation and stable id).
+type Key = (f64, u64);
+
+const NO_KEY: Key = (f64::INFINITY, u64::MAX);
+
+/// Events left to a budget below which the loop leaves supersteps for the merged order,
+/// so that the cut falls on the serial event: far more than a superstep holds (tens to
+/// thousands of events in the systems measured).
+const MERGED_TAIL: u64 = 1 << 16;
+
+/// What the zones did, for the gate's report and `summary.json`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ZoneStats {
+    /// Sectors cut.
+    pub sectors: usize,
+    /// Events run in a border calendar.
+    pub border_events: u64,
+    /// Entries handed from the running calendar to another (a prediction whose home is
+    /// not the running calendar).
+    pub handovers: u64,
+    /// Supersteps run.
+    pub supersteps: u64,
+    /// Border events predicted earlier than what another sector had run in the same
+    /// superstep (possible violations of the serial order; see the module's header).
+    pub late: u64,
+    /// Events run in the merged order (an event budget's last stretch).
+    pub merged_events: u64,
+    /// Violations found by the lazy clock in the border calendar: a border event whose
+    /// particle or partner, or a re-prediction whose listed partner, is already past the
+    /// event's time (an interior event ran ahead of it).
+    pub violations: u64,
+    /// Of those, the ones whose sphere ahead lives in a sector's interior (the others'
+    /// lives in the border zone).
+    pub violations_interior: u64,
+}
+
+/// The sectors' calendars and the zone map over the one shared [`Sector`].
+pub(crate) struct Zones<Q: EventQueue> {
+    /// Per global cell, the calendar its particles' events live in: the owning sector's,
+    /// or the border calendar (`sectors`) for a cell of the zone.
+    home: Vec<u16>,
+    sectors: usize,
+    /// Every calendar, the sectors' and then the border's. The running one is lent to
+    /// the [`Sector`]; an empty placeholder stands in its place here.
+    queues: Vec<Q>,
+    /// Each calendar's clock (the time of its last event), lent with it.
+    clocks: Vec<f64>,
+    running: usize,
+    params: QueueParams,
+    /// Testing: how far past the earliest border event the interior runs, in events of
+    /// one sector (0: to the border event, the superstep). Lets violations happen.
+    lag: f64,
+    /// The border calendar checks against the lazy clock while its clock is below this:
+    /// the latest time a sector had run when a late border event was predicted (with no
+    /// lag, only a late border event can find a sphere ahead of it; always, with one).
+    check_until: f64,
+    pub(crate) stats: ZoneStats,
+    pub(crate) how: &'static str,
+}
+
+impl<Q: EventQueue> Zones<Q> {
+    /// Split the whole sector's queue by the cut of `layout` into one calendar per sector
+    /// and the border calendar, each laid out for the events it holds.
+    pub(crate) fn split(
+        sector: &mut Sector<Q>,
+        layout: &Layout,
+        params: QueueParams,
+        lag: f64,
+    ) -> Self {
+        let sectors = layout.count();
+        let home: Vec<u16> = layout
+            .owner
+            .iter()
+            .zip(&layout.holders)
+            .map(|(&o, &h)| if h != 0 { sectors as u16 } else { o })
+            .collect();
+        let mut zones = Zones {
+            home,
+            sectors,
+            queues: Vec::new(),
+            clocks: vec![sector.time; sectors + 1],
+            running: 0,
+            params,
+            lag,
+            check_until: f64::NEG_INFINITY,
+            stats: ZoneStats {
+                sectors,
+                ..ZoneStats::default()
+            },
+            how: layout.how,
+        };
+        zones.lay_out(sector);
+        zones
+    }
+
+    /// Calendars from the sector's queue as it stands (at build, and after every
+    /// `rebuild_queue`): each entry to its home, with its rank.
+    pub(crate) fn lay_out(&mut self, sector: &mut Sector<Q>) {
+        let params = self.params;
+        let n = sector.store.len();
+        let count = self.sectors + 1;
+        let mut held = vec![0usize; count];
+        let mut spans = vec![(0.0, 0usize); count];
+        for i in 0..n as u32 {
+            let c = self.home_of(sector, i);
+            held[c] += 1;
+            let d = sector.store.events[i as usize].time - sector.time;
+            if d.is_finite() {
+                spans[c].0 += d;
+                spans[c].1 += 1;
+            }
+        }
+        self.queues.clear();
+        for c in 0..count {
+            let (sum, finite) = spans[c];
+            let mean = if finite == 0 {
+                1.0
+            } else {
+                sum / finite as f64
+            };
+            let own = held[c].max(1);
+            // Laid out for the entries it holds: the buckets for `own` entries and the
+            // width for their rate (laid_out divides by the ids it is sized for).
+            let p = QueueParams {
+                n_buckets: if params.n_buckets > 0 {
+                    params.n_buckets
+                } else {
+                    own.next_power_of_two().max(64)
+                },
+                ..params
+            };
+            let mut q = Q::laid_out(n, p, sector.time, mean * n as f64 / own as f64);
+            for i in 0..n as u32 {
+                q.set_rank(i, sector.queue.rank_of(i));
+            }
+            self.queues.push(q);
+        }
+        for i in 0..n as u32 {
+            let t = sector.queue.time_of(i);
+            if t.is_finite() {
+                let c = self.home_of(sector, i);
+                self.queues[c].schedule_ranked(i, t, sector.queue.rank_of(i));
+            }
+        }
+        self.clocks.iter_mut().for_each(|c| *c = sector.time);
+        // Lend calendar 0; a placeholder without entries stands in for it.
+        self.running = 0;
+        sector.queue = Q::laid_out(0, params, sector.time, 1.0);
+        std::mem::swap(&mut sector.queue, &mut self.queues[0]);
+    }
+
+    /// The calendar particle `i`'s events live in.
+    #[inline(always)]
+    fn home_of(&self, sector: &Sector<Q>, i: ParticleId) -> usize {
+        self.home[sector.store.particles[i as usize].cell as usize] as usize
+    }
+
+    /// Make calendar `c` the running one (the sector's queue and clock).
+    fn lend(&mut self, sector: &mut Sector<Q>, c: usize) {
+        if c == self.running {
+            return;
+        }
+        let r = self.running;
+        std::mem::swap(&mut sector.queue, &mut self.queues[r]);
+        self.clocks[r] = sector.time;
+        std::mem::swap(&mut sector.queue, &mut self.queues[c]);
+        sector.time = self.clocks[c];
+        self.running = c;
+        // Under a test lag a border event may hand a calendar an entry earlier than its
+        // clock (counted as a violation): its clock goes back to it rather than stop the
+        // run as a time reversal. Without a lag that is a fault, and the loop says so.
+        if self.lag > 0.0
+            && let Some((_, t)) = sector.queue.peek()
+        {
+            sector.time = sector.time.min(t);
+        }
+    }
+
+    /// The head of calendar `c` (the running one included) as a key.
+    fn head(&mut self, sector: &mut Sector<Q>, c: usize) -> Key {
+        let q = if c == self.running {
+            &mut sector.queue
+        } else {
+            &mut self.queues[c]
+        };
+        match q.peek() {
+            Some((i, t)) => (t, q.rank_of(i)),
+            None => NO_KEY,
+        }
+    }
+
+    /// The time and the entry in the queue (running or not) of `i`, as its whole key.
+    fn key_in(q: &Q, i: ParticleId) -> Key {
+        (q.time_of(i), q.rank_of(i))
+    }
+
+    /// The queued time of `i` in whichever calendar holds it (∞ if none does).
+    pub(crate) fn queued_time(&self, sector: &Sector<Q>, i: ParticleId) -> f64 {
+        let c = self.home_of(sector, i);
+        if c == self.running {
+            sector.queue.time_of(i)
+        } else {
+            self.queues[c].time_of(i)
+        }
+    }
+
+    /// Events with time ≤ `t_end`, at most `max_events` of them, in supersteps (see the
+    /// module's header); the last `MERGED_TAIL` of a budget in the merged order.
+    pub(crate) fn run_until<F, P, W, O>(
+        &mut self,
+        sector: &mut Sector<Q>,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        t_end: f64,
+        max_events: u64,
+    ) -> Stop
+    where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let border = self.sectors;
+        let mut done = 0u64;
+        loop {
+            let left = max_events - done;
+            if left < MERGED_TAIL {
+                return self.run_merged(sector, k, obs, t_end, left);
+            }
+            // Keep a merged tail's worth of budget for the cut (a superstep is far
+            // smaller: a phase that spends its part ends the superstep early).
+            let mut budget = left - MERGED_TAIL / 2;
+            let mut progress = 0u64;
+            let mut ahead = f64::NEG_INFINITY;
+            self.stats.supersteps += 1;
+            let lead = self.lead(sector);
+            for s in 0..self.sectors {
+                // Bounded by the stretch's end too, so that a calendar's clock is never
+                // set to `t_end` while another may still hand it an earlier entry.
+                let bound = self.head(sector, border);
+                let bound = min_key((bound.0 + lead, bound.1), (t_end, u64::MAX));
+                if self.head(sector, s) >= bound {
+                    continue; // nothing to run: no calendar is lent
+                }
+                let stretch = Stretch {
+                    calendar: s,
+                    bound,
+                    lead,
+                    watched: 1 << border,
+                    ahead,
+                };
+                let (halt, n) = self.phase(sector, k, obs, t_end, budget, stretch);
+                if n > 0 {
+                    ahead = ahead.max(sector.time);
+                }
+                progress += n;
+                budget -= n;
+                done += n;
+                match halt {
+                    Halt::Stop(Stop::Runaway) => return Stop::Runaway,
+                    Halt::Stop(Stop::Events) => break,
+                    _ => {}
+                }
+            }
+            let bound = (0..self.sectors)
+                .map(|s| self.head(sector, s))
+                .fold((t_end, u64::MAX), min_key);
+            if self.head(sector, border) >= bound {
+                if progress == 0 {
+                    return self.finish(sector, t_end);
+                }
+                continue;
+            }
+            let stretch = Stretch::after(border, bound, (1 << self.sectors) - 1);
+            let (halt, n) = self.phase(sector, k, obs, t_end, budget, stretch);
+            self.stats.border_events += n;
+            progress += n;
+            done += n;
+            if halt == Halt::Stop(Stop::Runaway) {
+                return Stop::Runaway;
+            }
+            if progress == 0 {
+                return self.finish(sector, t_end);
+            }
+        }
+    }
+
+    /// The time the interior runs past the earliest border event (`lag` events of one
+    /// sector at the run's mean rate so far; 0 without a lag).
+    fn lead(&self, sector: &Sector<Q>) -> f64 {
+        if self.lag <= 0.0 {
+            return 0.0;
+        }
+        let span = sector.time - sector.watch.start;
+        let events = sector.tallies.counters.events as f64;
+        if span > 0.0 && events > 0.0 {
+            self.lag * self.sectors as f64 * span / events
+        } else {
+            0.0
+        }
+    }
+
+    /// One calendar's stretch (see [`Stretch`]): the serial loop on its calendar while
+    /// its head comes before the bound. The border calendar's stretches check every
+    /// event and re-prediction against the lazy clock after a late border event (or
+    /// always, under a lag).
+    fn phase<F, P, W, O>(
+        &mut self,
+        sector: &mut Sector<Q>,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        t_end: f64,
+        budget: u64,
+        stretch: Stretch,
+    ) -> (Halt, u64)
+    where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let c = stretch.calendar;
+        self.lend(sector, c);
+        let check = c == self.sectors && (self.lag > 0.0 || sector.time < self.check_until);
+        let mut hook = HandOver {
+            zones: self,
+            bound: stretch.bound,
+            lead: stretch.lead,
+            watched: stretch.watched,
+            ahead: stretch.ahead,
+            check,
+        };
+        sector.run_loop::<F, P, W, O, _, false>(k, obs, t_end, budget, &mut hook)
+    }
+
+    /// An event budget's last stretch: each event the earliest of every calendar, so
+    /// that the run stops on the serial loop's event.
+    fn run_merged<F, P, W, O>(
+        &mut self,
+        sector: &mut Sector<Q>,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        t_end: f64,
+        mut left: u64,
+    ) -> Stop
+    where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let count = self.sectors + 1;
+        loop {
+            let heads: Vec<Key> = (0..count).map(|c| self.head(sector, c)).collect();
+            let c = (0..count).fold(0, |b, c| if heads[c] < heads[b] { c } else { b });
+            if heads[c] == NO_KEY || heads[c].0 > t_end {
+                return self.finish(sector, t_end);
+            }
+            if left == 0 {
+                self.settle_clocks(sector, None);
+                return Stop::Events;
+            }
+            let bound = (0..count)
+                .filter(|&o| o != c)
+                .map(|o| heads[o])
+                .fold(NO_KEY, min_key);
+            let stretch = Stretch::after(c, bound, ((1u64 << count) - 1) & !(1 << c));
+            let (halt, n) = self.phase(sector, k, obs, t_end, left, stretch);
+            self.stats.merged_events += n;
+            if c == self.sectors {
+                self.stats.border_events += n;
+            }
+            left -= n;
+            match halt {
+                Halt::Stop(Stop::Runaway) => return Stop::Runaway,
+                Halt::Stop(Stop::Events) => {
+                    self.settle_clocks(sector, None);
+                    return Stop::Events;
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// Every calendar's head lies past `t_end` (or none is left): the clocks to `t_end`.
+    fn finish(&mut self, sector: &mut Sector<Q>, t_end: f64) -> Stop {
+        let any = (0..=self.sectors).any(|c| self.head(sector, c) != NO_KEY);
+        let stop = if any { Stop::Time } else { Stop::Exhausted };
+        let end = if stop == Stop::Time || t_end.is_finite() {
+            Some(t_end)
+        } else {
+            None
+        };
+        self.settle_clocks(sector, end);
+        stop
+    }
+
+    /// Every calendar's clock to `t` (or to the latest of them): the run is at one time.
+    fn settle_clocks(&mut self, sector: &mut Sector<Q>, t: Option<f64>) {
+        self.clocks[self.running] = sector.time;
+        let latest = self
+            .clocks
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        let t = t.map_or(latest, |t| t.max(latest));
+        self.clocks.iter_mut().for_each(|c| *c = t);
+        sector.time = t;
+    }
+}
+
+/// What one calendar's stretch runs under.
+struct Stretch {
+    calendar: usize,
+    /// Its head must come before this: the earliest head of the `watched` calendars, plus
+    /// `lead`, followed as entries move into them.
+    bound: Key,
+    lead: f64,
+    /// The calendars whose heads bound it, as a mask.
+    watched: u64,
+    /// The latest time another sector has run in this superstep: a border event
+    /// predicted before it is late.
+    ahead: f64,
+}
+
+impl Stretch {
+    /// A stretch with no lead, when no sector has run ahead (the border's, the merged
+    /// order's).
+    fn after(calendar: usize, bound: Key, watched: u64) -> Self {
+        Stretch {
+            calendar,
+            bound,
+            lead: 0.0,
+            watched,
+            ahead: f64::NEG_INFINITY,
+        }
+    }
+}
+
+fn min_key(a: Key, b: Key) -> Key {
+    if b < a { b } else { a }
+}
+
+/// The hook of one calendar's stretch: its bound, and the hand-over of entries whose
+/// home is another calendar.
+struct HandOver<'a, Q: EventQueue> {
+    zones: &'a mut Zones<Q>,
+    bound: Key,
+    /// Added to a watched calendar's new entry before it bounds this stretch.
+    lead: f64,
+    /// The calendars whose heads bound the stretch, as a mask.
+    watched: u64,
+    ahead: f64,
+    /// Check each event and re-prediction against the lazy clock (the border calendar).
+    check: bool,
+}
+
+impl<Q: EventQueue> HandOver<'_, Q> {
+    #[inline(always)]
+    fn place(&mut self, sector: &mut Sector<Q>, i: ParticleId) {
+        let home = self.zones.home_of(sector, i);
+        if home == self.zones.running {
+            return;
+        }
+        self.hand_over(sector, i, home);
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn hand_over(&mut self, sector: &mut Sector<Q>, i: ParticleId, home: usize) {
+        let key = Zones::key_in(&sector.queue, i);
+        sector.queue.remove(i);
+        self.zones.queues[home].schedule_ranked(i, key.0, key.1);
+        self.zones.stats.handovers += 1;
+        let bounds = (key.0 + self.lead, key.1);
+        if self.watched >> home & 1 == 1 && bounds < self.bound {
+            self.bound = bounds;
+        }
+        if home == self.zones.sectors && key.0 < self.ahead {
+            self.zones.stats.late += 1;
+            self.zones.check_until = self.zones.check_until.max(self.ahead);
+        }
+        // An entry earlier than what its calendar already ran: that sector ran past an
+        // event it must now take first.
+        if key.0 < self.zones.clocks[home] {
+            self.violation(sector, i);
+        }
+    }
+
+    /// A sphere past the clock `t`: a violation, counted by where the sphere lives.
+    #[cold]
+    #[inline(never)]
+    fn violation(&mut self, sector: &Sector<Q>, i: ParticleId) {
+        self.zones.stats.violations += 1;
+        if self.zones.home_of(sector, i) != self.zones.sectors {
+            self.zones.stats.violations_interior += 1;
+        }
+    }
+
+    /// The lazy clock's test of a re-prediction of `i` at `t`: every listed partner at or
+    /// before `t` (a prediction from a partner's later state would be wrong).
+    fn check_listed(&mut self, sector: &Sector<Q>, i: ParticleId, t: f64) {
+        for &e in sector.nbhd.lists.of(i) {
+            let j = super::shell_lists::unpack(e).0;
+            if sector.store.particles[j as usize].time > t {
+                self.violation(sector, j);
+            }
+        }
+    }
+}
+
+impl<Q: EventQueue> LoopHook<Q> for HandOver<'_, Q> {
+    #[inline(always)]
+    fn beyond_bound(&mut self, sector: &Sector<Q>, head: Option<(ParticleId, f64)>) -> bool {
+        let beyond = match head {
+            None => self.bound != NO_KEY,
+            Some((i, t)) => {
+                t > self.bound.0 || (t == self.bound.0 && sector.queue.rank_of(i) > self.bound.1)
+            }
+        };
+        if self.check
+            && !beyond
+            && let Some((i, t)) = head
+        {
+            // The event's particle and its partner: neither may be past the event.
+            let ev = &sector.store.events[i as usize];
+            let parts = sector.store.particles.as_slice();
+            if parts[i as usize].time > t {
+                self.violation(sector, i);
+            }
+            let j = ev.partner;
+            if ev.cause == super::event::Cause::Pair && parts[j as usize].time > t {
+                self.violation(sector, j);
+            }
+        }
+        beyond
+    }
+
+    #[inline(always)]
+    fn after(&mut self, sector: &mut Sector<Q>, what: Option<Processed>) {
+        if self.check {
+            let t = sector.time;
+            match what {
+                Some(Processed::Pair(i, j)) => {
+                    self.check_listed(sector, i, t);
+                    self.check_listed(sector, j, t);
+                }
+                Some(Processed::Shell(i) | Processed::Wall(i, _) | Processed::Stale(i)) => {
+                    self.check_listed(sector, i, t)
+                }
+                None => {}
+            }
+        }
+        match what {
+            Some(Processed::Pair(i, j)) => {
+                self.place(sector, i);
+                self.place(sector, j);
+            }
+            Some(Processed::Shell(i) | Processed::Wall(i, _) | Processed::Stale(i)) => {
+                self.place(sector, i)
+            }
+            None => {}
+        }
+    }
+}
