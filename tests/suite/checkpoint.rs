@@ -271,6 +271,7 @@ fn a_damaged_or_missing_checkpoint_is_refused_by_name() {
 /// the serial loop, to the hash of the uninterrupted run (issues 16, 21): the thread
 /// count decides nothing the checkpoint or the events depend on.
 #[test]
+#[ignore = "long (kills and resumes on the sector engine): cargo test --profile ci --test suite -- --ignored"]
 fn checkpoints_resume_with_any_thread_count() {
     let args = |threads: &str, out: &Path| -> Vec<String> {
         [
