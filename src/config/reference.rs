@@ -491,8 +491,9 @@ pub const FIELDS: &[Field] = &[
         doc: "Testing the zones: how far the interior of a sector runs past the earliest \
               border event, in events of one sector (0: up to it, which keeps the serial \
               order). A lag lets border events find spheres that ran ahead of them: the \
-              violations, counted in summary.json; the run is then not exact (the repair \
-              is issue 30's next step).",
+              violations, counted in summary.json, each repaired from a checkpoint taken \
+              at the stretch's start (a full copy of the state) by redoing the span in the \
+              serial order. Exact, and slow: for testing the repair.",
     },
     Field {
         name: "init.kind",

@@ -65,6 +65,9 @@ pub enum Fault {
         time: f64,
         tolerance: f64,
     },
+    /// The zones found a sphere past a border event's time, with no checkpoint to repair
+    /// it from: the run is no longer the serial loop's.
+    OrderViolation { count: u64, time: f64 },
 }
 
 impl fmt::Display for EngineError {
@@ -152,6 +155,12 @@ impl fmt::Display for Fault {
                 f,
                 "particles {a} and {b} overlap by {depth:.3e} contact diameters at t = \
                  {time:.17e} s (tolerance {tolerance:e})"
+            ),
+            Fault::OrderViolation { count, time } => write!(
+                f,
+                "the zones found {count} sphere(s) past a border event's time by t = \
+                 {time:.17e} s, with no checkpoint to repair from: the run is not the serial \
+                 loop's (rerun with engine.sectors = 1, and report it)"
             ),
         }
     }

@@ -637,6 +637,9 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         if let Some(f) = self.sectors.iter().find_map(|s| s.fault()) {
             return Some(f.clone());
         }
+        if let Some(f) = self.zones.as_deref().and_then(|z| z.fault.as_ref()) {
+            return Some(f.clone());
+        }
         let t = self.tallies();
         (t.counters.overlap_max > overlap_tol).then_some(Fault::OverlappedCollision {
             pair: t.deepest.pair,

@@ -9,7 +9,7 @@ use super::QueueParams;
 use super::calendar::Calendar;
 
 /// A future-event list with one live entry per particle id.
-pub trait EventQueue: Send {
+pub trait EventQueue: Send + Clone {
     /// A queue for ids `0..n` at time `now`, laid out for events `mean` apart per
     /// particle (what the bucketed queue tunes its width to).
     fn laid_out(n: usize, params: QueueParams, now: f64, mean: f64) -> Self;

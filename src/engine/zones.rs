@@ -27,25 +27,35 @@
 //! commute, so this is the serial history in another order of commuting steps, except
 //! when an interior event predicts a border event earlier than what another sector has
 //! already run in the same superstep: such a *late* border event may read a state that
-//! the other sector has moved past. It is counted (`ZoneStats::late`); the repair is
-//! the next step of issue 30, and a run with none is exact. After a complete superstep
+//! the other sector has moved past. It is counted, and the border calendar then checks
+//! each event and what it read against the lazy clock (`HandOver::check_near`): a
+//! sphere past the event's time is a *violation*. Without a lag there is no checkpoint,
+//! and a violation is the engine's fault (none has been seen: late border events are
+//! about one in 10⁷ events and all have been harmless). Under the test lag
+//! (`engine.zone_lag`) the interior runs past the bound on purpose; the state at each
+//! stretch's start is copied, and a violation is repaired by restoring it and redoing
+//! the span in the merged order past everything run since. After a complete superstep
 //! the events run are a prefix of the serial order, which is where an event budget is
 //! cut: its last stretch runs in the merged order (each event the earliest of every
 //! calendar). The observer hears the events in the order they ran: its sums of
 //! floating-point terms (the virial) may differ from the serial loop's in the last bits;
 //! the final state, the events and every count do not.
 
+use super::error::Fault;
 use super::event::Processed;
 use super::flight::FreeFlight;
 use super::layout::Layout;
+use super::neighbourhood::Neighbourhood;
 use super::observer::Observer;
 use super::pair_law::PairLaw;
 use super::prediction::Kernels;
 use super::queue::EventQueue;
 use super::sector::{Halt, LoopHook, Sector};
 use super::store::ParticleId;
+use super::store::Store;
+use super::tallies::Tallies;
 use super::walls::Walls;
-use super::{QueueParams, Stop};
+use super::{QueueParams, Stop, Watch};
 
 /// An event's place in the serial order: time, then rank (generation and stable id).
 type Key = (f64, u64);
@@ -58,7 +68,7 @@ const NO_KEY: Key = (f64::INFINITY, u64::MAX);
 const MERGED_TAIL: u64 = 1 << 16;
 
 /// What the zones did, for the gate's report and `summary.json`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct ZoneStats {
     /// Sectors cut.
     pub sectors: usize,
@@ -71,7 +81,7 @@ pub struct ZoneStats {
     pub supersteps: u64,
     /// Border events predicted earlier than what another sector had run in the same
     /// superstep (possible violations of the serial order; see the module's header).
-    pub late: u64,
+    pub late_border_events: u64,
     /// Events run in the merged order (an event budget's last stretch).
     pub merged_events: u64,
     /// Violations found by the lazy clock in the border calendar: a border event whose
@@ -81,6 +91,10 @@ pub struct ZoneStats {
     /// Of those, the ones whose sphere ahead lives in a sector's interior (the others'
     /// lives in the border zone).
     pub violations_interior: u64,
+    /// Repairs: a checkpoint restored and its span redone in the serial order.
+    pub repairs: u64,
+    /// Events run and then undone by the repairs.
+    pub events_undone: u64,
 }
 
 /// The sectors' calendars and the zone map over the one shared [`Sector`].
@@ -103,6 +117,10 @@ pub(crate) struct Zones<Q: EventQueue> {
     /// the latest time a sector had run when a late border event was predicted (with no
     /// lag, only a late border event can find a sphere ahead of it; always, with one).
     check_until: f64,
+    /// A violation was found in the stretch that just ran (it stops at once).
+    violated: bool,
+    /// A violation that no checkpoint could repair (`Engine::fault` reports it).
+    pub(crate) fault: Option<Fault>,
     pub(crate) stats: ZoneStats,
     pub(crate) how: &'static str,
 }
@@ -132,6 +150,8 @@ impl<Q: EventQueue> Zones<Q> {
             params,
             lag,
             check_until: f64::NEG_INFINITY,
+            violated: false,
+            fault: None,
             stats: ZoneStats {
                 sectors,
                 ..ZoneStats::default()
@@ -254,7 +274,11 @@ impl<Q: EventQueue> Zones<Q> {
     }
 
     /// Events with time ≤ `t_end`, at most `max_events` of them, in supersteps (see the
-    /// module's header); the last `MERGED_TAIL` of a budget in the merged order.
+    /// module's header); the last `MERGED_TAIL` of a budget in the merged order. Under a
+    /// test lag the state at entry is kept, and a violation is repaired from it: the
+    /// span is redone in the merged order up to the latest time any calendar had run,
+    /// and the supersteps go on from there with a new checkpoint. Without a lag there is
+    /// no checkpoint, and a violation becomes the engine's fault.
     pub(crate) fn run_until<F, P, W, O>(
         &mut self,
         sector: &mut Sector<Q>,
@@ -269,69 +293,152 @@ impl<Q: EventQueue> Zones<Q> {
         W: Walls,
         O: Observer,
     {
-        let border = self.sectors;
-        let mut done = 0u64;
+        let start = sector.tallies.counters.events;
+        let mut saved = (self.lag > 0.0).then(|| self.checkpoint(sector, obs));
         loop {
-            let left = max_events - done;
-            if left < MERGED_TAIL {
-                return self.run_merged(sector, k, obs, t_end, left);
-            }
-            // Keep a merged tail's worth of budget for the cut (a superstep is far
-            // smaller: a phase that spends its part ends the superstep early).
-            let mut budget = left - MERGED_TAIL / 2;
-            let mut progress = 0u64;
-            let mut ahead = f64::NEG_INFINITY;
-            self.stats.supersteps += 1;
-            let lead = self.lead(sector);
-            for s in 0..self.sectors {
-                // Bounded by the stretch's end too, so that a calendar's clock is never
-                // set to `t_end` while another may still hand it an earlier entry.
-                let bound = self.head(sector, border);
-                let bound = min_key((bound.0 + lead, bound.1), (t_end, u64::MAX));
-                if self.head(sector, s) >= bound {
-                    continue; // nothing to run: no calendar is lent
-                }
-                let stretch = Stretch {
-                    calendar: s,
-                    bound,
-                    lead,
-                    watched: 1 << border,
-                    ahead,
-                };
-                let (halt, n) = self.phase(sector, k, obs, t_end, budget, stretch);
-                if n > 0 {
-                    ahead = ahead.max(sector.time);
-                }
-                progress += n;
-                budget -= n;
-                done += n;
-                match halt {
-                    Halt::Stop(Stop::Runaway) => return Stop::Runaway,
-                    Halt::Stop(Stop::Events) => break,
-                    _ => {}
+            let done = sector.tallies.counters.events - start;
+            let stop = self.superstep(sector, k, obs, t_end, max_events - done);
+            if !self.violated {
+                match stop {
+                    Some(stop) => return stop,
+                    None => continue,
                 }
             }
-            let bound = (0..self.sectors)
-                .map(|s| self.head(sector, s))
-                .fold((t_end, u64::MAX), min_key);
-            if self.head(sector, border) >= bound {
-                if progress == 0 {
-                    return self.finish(sector, t_end);
+            self.violated = false;
+            let Some(cp) = saved.take() else {
+                self.fault.get_or_insert(Fault::OrderViolation {
+                    count: self.stats.violations,
+                    time: sector.time,
+                });
+                match stop {
+                    Some(stop) => return stop,
+                    None => continue,
                 }
-                continue;
+            };
+            // Redo from the checkpoint, in the serial order, past everything run since.
+            let reached = self.latest(sector);
+            let before = sector.tallies.counters.events;
+            self.restore(sector, obs, &cp);
+            self.stats.repairs += 1;
+            self.stats.events_undone += before - sector.tallies.counters.events;
+            let done = sector.tallies.counters.events - start;
+            let stop = self.run_merged(sector, k, obs, reached.min(t_end), max_events - done);
+            if stop != Stop::Time || reached >= t_end {
+                return stop;
             }
+            saved = Some(self.checkpoint(sector, obs));
+        }
+    }
+
+    /// One superstep with at most `left` events: `None` to go on, or why the run stops.
+    fn superstep<F, P, W, O>(
+        &mut self,
+        sector: &mut Sector<Q>,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        t_end: f64,
+        left: u64,
+    ) -> Option<Stop>
+    where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let border = self.sectors;
+        if left < MERGED_TAIL {
+            return Some(self.run_merged(sector, k, obs, t_end, left));
+        }
+        // Keep a merged tail's worth of budget for the cut (a superstep is far smaller: a
+        // phase that spends its part ends the superstep early).
+        let mut budget = left - MERGED_TAIL / 2;
+        let mut progress = 0u64;
+        let mut ahead = f64::NEG_INFINITY;
+        self.stats.supersteps += 1;
+        let lead = self.lead(sector);
+        for s in 0..self.sectors {
+            // Bounded by the stretch's end too, so that a calendar's clock is never set
+            // to `t_end` while another may still hand it an earlier entry.
+            let bound = self.head(sector, border);
+            let bound = min_key((bound.0 + lead, bound.1), (t_end, u64::MAX));
+            if self.head(sector, s) >= bound {
+                continue; // nothing to run: no calendar is lent
+            }
+            let stretch = Stretch {
+                calendar: s,
+                bound,
+                lead,
+                watched: 1 << border,
+                ahead,
+            };
+            let (halt, n) = self.phase(sector, k, obs, t_end, budget, stretch);
+            if n > 0 {
+                ahead = ahead.max(sector.time);
+            }
+            progress += n;
+            budget -= n;
+            match halt {
+                Halt::Stop(Stop::Runaway) => return Some(Stop::Runaway),
+                Halt::Stop(Stop::Events) => break,
+                _ => {}
+            }
+        }
+        let bound = (0..self.sectors)
+            .map(|s| self.head(sector, s))
+            .fold((t_end, u64::MAX), min_key);
+        if self.head(sector, border) < bound && !self.violated {
             let stretch = Stretch::after(border, bound, (1 << self.sectors) - 1);
             let (halt, n) = self.phase(sector, k, obs, t_end, budget, stretch);
             self.stats.border_events += n;
             progress += n;
-            done += n;
             if halt == Halt::Stop(Stop::Runaway) {
-                return Stop::Runaway;
-            }
-            if progress == 0 {
-                return self.finish(sector, t_end);
+                return Some(Stop::Runaway);
             }
         }
+        (progress == 0).then(|| self.finish(sector, t_end))
+    }
+
+    /// The latest clock of any calendar.
+    fn latest(&self, sector: &Sector<Q>) -> f64 {
+        self.clocks
+            .iter()
+            .enumerate()
+            .map(|(c, &t)| if c == self.running { sector.time } else { t })
+            .fold(sector.time, f64::max)
+    }
+
+    /// The state a repair goes back to: the sector's records, lists, calendar and counts,
+    /// every other calendar, and the observer.
+    fn checkpoint<O: Observer>(&self, sector: &Sector<Q>, obs: &O) -> Checkpoint<Q, O> {
+        Checkpoint {
+            store: sector.store.clone(),
+            nbhd: sector.nbhd.clone(),
+            queue: sector.queue.clone(),
+            time: sector.time,
+            tallies: sector.tallies,
+            watch: sector.watch,
+            generation: sector.generation,
+            queues: self.queues.clone(),
+            clocks: self.clocks.clone(),
+            running: self.running,
+            check_until: self.check_until,
+            observer: obs.clone(),
+        }
+    }
+
+    fn restore<O: Observer>(&mut self, sector: &mut Sector<Q>, obs: &mut O, cp: &Checkpoint<Q, O>) {
+        sector.store.clone_from(&cp.store);
+        sector.nbhd.clone_from(&cp.nbhd);
+        sector.queue.clone_from(&cp.queue);
+        sector.time = cp.time;
+        sector.tallies = cp.tallies;
+        sector.watch = cp.watch;
+        sector.generation = cp.generation;
+        self.queues.clone_from(&cp.queues);
+        self.clocks.clone_from(&cp.clocks);
+        self.running = cp.running;
+        self.check_until = cp.check_until;
+        obs.clone_from(&cp.observer);
     }
 
     /// The time the interior runs past the earliest border event (`lag` events of one
@@ -371,6 +478,7 @@ impl<Q: EventQueue> Zones<Q> {
         let c = stretch.calendar;
         self.lend(sector, c);
         let check = c == self.sectors && (self.lag > 0.0 || sector.time < self.check_until);
+        let overtakes = c != self.sectors && self.lag > 0.0;
         let mut hook = HandOver {
             zones: self,
             bound: stretch.bound,
@@ -378,6 +486,7 @@ impl<Q: EventQueue> Zones<Q> {
             watched: stretch.watched,
             ahead: stretch.ahead,
             check,
+            overtakes,
         };
         sector.run_loop::<F, P, W, O, _, false>(k, obs, t_end, budget, &mut hook)
     }
@@ -458,6 +567,22 @@ impl<Q: EventQueue> Zones<Q> {
     }
 }
 
+/// What a repair restores (see [`Zones::checkpoint`]).
+struct Checkpoint<Q, O> {
+    store: Store,
+    nbhd: Neighbourhood,
+    queue: Q,
+    time: f64,
+    tallies: Tallies,
+    watch: Watch,
+    generation: u32,
+    queues: Vec<Q>,
+    clocks: Vec<f64>,
+    running: usize,
+    check_until: f64,
+    observer: O,
+}
+
 /// What one calendar's stretch runs under.
 struct Stretch {
     calendar: usize,
@@ -502,6 +627,9 @@ struct HandOver<'a, Q: EventQueue> {
     ahead: f64,
     /// Check each event and re-prediction against the lazy clock (the border calendar).
     check: bool,
+    /// Check that no interior event overtakes its zone partner's border event (an
+    /// interior calendar's stretches under a lag; without one the bound forbids it).
+    overtakes: bool,
 }
 
 impl<Q: EventQueue> HandOver<'_, Q> {
@@ -526,7 +654,7 @@ impl<Q: EventQueue> HandOver<'_, Q> {
             self.bound = bounds;
         }
         if home == self.zones.sectors && key.0 < self.ahead {
-            self.zones.stats.late += 1;
+            self.zones.stats.late_border_events += 1;
             self.zones.check_until = self.zones.check_until.max(self.ahead);
         }
         // An entry earlier than what its calendar already ran: that sector ran past an
@@ -540,20 +668,31 @@ impl<Q: EventQueue> HandOver<'_, Q> {
     #[cold]
     #[inline(never)]
     fn violation(&mut self, sector: &Sector<Q>, i: ParticleId) {
+        self.zones.violated = true;
         self.zones.stats.violations += 1;
         if self.zones.home_of(sector, i) != self.zones.sectors {
             self.zones.stats.violations_interior += 1;
         }
     }
 
-    /// The lazy clock's test of a re-prediction of `i` at `t`: every listed partner at or
-    /// before `t` (a prediction from a partner's later state would be wrong).
-    fn check_listed(&mut self, sector: &Sector<Q>, i: ParticleId, t: f64) {
-        for &e in sector.nbhd.lists.of(i) {
-            let j = super::shell_lists::unpack(e).0;
-            if sector.store.particles[j as usize].time > t {
-                self.violation(sector, j);
-            }
+    /// The lazy clock's test of what an event of `i` at `t` read: no sphere whose shell
+    /// centre lies within two cells of `i`'s may be past `t`. That covers its listed
+    /// partners (which its re-prediction read), and the spheres whose rebuild after `t`
+    /// took them off its list or out of a cell row its own rebuild read (such a sphere
+    /// moved by at most a cell, and its clock is that rebuild's time).
+    fn check_near(&mut self, sector: &Sector<Q>, i: ParticleId, t: f64) {
+        let cells = &sector.nbhd.cells;
+        let parts = sector.store.particles.as_slice();
+        let mut ahead = None;
+        cells.for_each_neighbour_row_of(parts[i as usize].cell, |c, _, _, _| {
+            cells.for_each_neighbour(c, |m, _, _| {
+                if ahead.is_none() && parts[m.id as usize].time > t {
+                    ahead = Some(m.id);
+                }
+            });
+        });
+        if let Some(j) = ahead {
+            self.violation(sector, j);
         }
     }
 }
@@ -561,6 +700,9 @@ impl<Q: EventQueue> HandOver<'_, Q> {
 impl<Q: EventQueue> LoopHook<Q> for HandOver<'_, Q> {
     #[inline(always)]
     fn beyond_bound(&mut self, sector: &Sector<Q>, head: Option<(ParticleId, f64)>) -> bool {
+        if self.zones.violated {
+            return true; // stop at once: the caller repairs
+        }
         let beyond = match head {
             None => self.bound != NO_KEY,
             Some((i, t)) => {
@@ -582,6 +724,22 @@ impl<Q: EventQueue> LoopHook<Q> for HandOver<'_, Q> {
                 self.violation(sector, j);
             }
         }
+        if self.overtakes
+            && !beyond
+            && let Some((i, t)) = head
+        {
+            // Under a lag, an interior event may reach a zone partner whose own border
+            // event comes first in the serial order: it would overtake it.
+            let ev = &sector.store.events[i as usize];
+            let j = ev.partner;
+            let border = self.zones.sectors;
+            if ev.cause == super::event::Cause::Pair
+                && self.zones.home_of(sector, j) == border
+                && self.zones.queues[border].time_of(j) < t
+            {
+                self.violation(sector, j);
+            }
+        }
         beyond
     }
 
@@ -591,11 +749,11 @@ impl<Q: EventQueue> LoopHook<Q> for HandOver<'_, Q> {
             let t = sector.time;
             match what {
                 Some(Processed::Pair(i, j)) => {
-                    self.check_listed(sector, i, t);
-                    self.check_listed(sector, j, t);
+                    self.check_near(sector, i, t);
+                    self.check_near(sector, j, t);
                 }
                 Some(Processed::Shell(i) | Processed::Wall(i, _) | Processed::Stale(i)) => {
-                    self.check_listed(sector, i, t)
+                    self.check_near(sector, i, t)
                 }
                 None => {}
             }

@@ -238,19 +238,7 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
         "threads": e.threads(),
         "sectors": e.sectors(),
         "sector_engine": e.sector_stats(),
-        "zones": e.zone_stats().map(|(z, how)| json!({
-            "sectors": z.sectors,
-            "layout": how,
-            "border_events": z.border_events,
-            "border_fraction": z.border_events as f64 / c.events.max(1) as f64,
-            "handovers": z.handovers,
-            "supersteps": z.supersteps,
-            "events_per_superstep": c.events as f64 / z.supersteps.max(1) as f64,
-            "late_border_events": z.late,
-            "merged_events": z.merged_events,
-            "violations": z.violations,
-            "violations_interior": z.violations_interior,
-        })),
+        "zones": e.zone_stats().map(|(z, how)| zone_summary(&z, how, c.events)),
         "final_state_hash": hash,
         "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
         // The engine's own tables (particles, lists, grid, calendar); `finish` adds the
@@ -258,6 +246,16 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
         "engine_bytes": e.bytes(),
     });
     v.as_object().expect("an object").clone()
+}
+
+/// The zones' part of `summary.json`: their counts, the cut, and the border fraction
+/// and events per superstep that follow.
+fn zone_summary(z: &crate::engine::ZoneStats, how: &str, events: u64) -> Value {
+    let mut v = serde_json::to_value(z).expect("plain counts");
+    v["layout"] = how.into();
+    v["border_fraction"] = (z.border_events as f64 / events.max(1) as f64).into();
+    v["events_per_superstep"] = (events as f64 / z.supersteps.max(1) as f64).into();
+    v
 }
 
 /// A few lines for a person: what ran, what came out, how fast.

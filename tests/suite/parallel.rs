@@ -319,11 +319,12 @@ fn the_zones_give_the_serial_events_on_every_sector_count() {
 }
 
 /// The zones' test knob (issue 30, item 3): a lag lets each sector's interior run past
-/// the earliest border event, so border events find spheres that ran ahead of them; the
-/// border calendar's lazy-clock test must see them. With no lag it finds none (and the
-/// run is the serial loop's, above). A lagged run is not repaired yet: it is not exact.
+/// the earliest border event, so border events find spheres that ran ahead of them. The
+/// border calendar's lazy-clock test must see each one, and the repair (the checkpoint
+/// taken at the stretch's start, its span redone in the serial order) must give back
+/// the serial loop's events exactly. With no lag nothing is found and nothing repaired.
 #[test]
-fn a_lag_past_the_border_is_caught_by_the_lazy_clock() {
+fn a_lag_past_the_border_is_caught_and_repaired() {
     use panflow::engine::{Elastic, Engine, EngineParams, SectorScheme, Smooth};
     use panflow::scene::periodic_box;
     let cfg = Config::load(
@@ -343,26 +344,63 @@ fn a_lag_past_the_border_is_caught_by_the_lazy_clock() {
         sigma: 1.0,
         restitution: Elastic,
     };
-    let violations = |lag: f64| {
+    let direct = |sectors: usize, lag: f64| {
         let params = EngineParams {
-            sectors: 2,
+            sectors,
             scheme: SectorScheme::Zones,
             zone_lag: lag,
             ..EngineParams::default()
         };
         let mut e: Engine<_, _, _> =
             periodic_box::engine(law, states.clone(), l, params, 0.0).unwrap();
-        e.run_until(f64::INFINITY, 400_000);
-        let (z, _) = e.zone_stats().expect("the zones ran");
-        eprintln!(
-            "lag {lag}: {} violations ({} of interior spheres), {} late border events",
-            z.violations, z.violations_interior, z.late
+        e.run_until(f64::INFINITY, 200_000);
+        let out = (
+            panflow::io::hash::state_hash(&e.states_at(e.time())),
+            e.counters().events,
+            e.counters().collisions(),
         );
-        z.violations
+        (out, e.zone_stats().map(|(z, _)| z), e.fault(1e-10))
     };
-    assert_eq!(violations(0.0), 0, "a violation without a lag");
-    assert!(
-        violations(256.0) > 0,
-        "a lag of 256 events found no violation"
+    let (serial, none, _) = direct(1, 0.0);
+    assert!(none.is_none());
+    let (exact, z, fault) = direct(2, 0.0);
+    let z = z.expect("the zones ran");
+    assert_eq!((z.violations, z.repairs), (0, 0), "without a lag");
+    assert!(fault.is_none(), "{fault:?}");
+    assert_eq!(exact, serial, "the zones without a lag");
+    let (lagged, z, fault) = direct(2, 256.0);
+    let z = z.expect("the zones ran");
+    eprintln!(
+        "lag 256: {} violations ({} of interior spheres), {} repairs, {} events undone, {} late \
+         border events",
+        z.violations, z.violations_interior, z.repairs, z.events_undone, z.late_border_events
     );
+    assert!(
+        z.violations > 0 && z.repairs > 0,
+        "a lag of 256 events broke nothing"
+    );
+    assert!(z.events_undone > 0);
+    assert!(fault.is_none(), "{fault:?}");
+    assert_eq!(lagged, serial, "the repaired run");
+    // Through the pipeline, with samples between stretches and the pan's walls.
+    let pan = |name: &str, extra: &[&str]| {
+        let sets: Vec<String> = ["run.equilibrate=0.1", "run.duration=0.05"]
+            .iter()
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect();
+        run(name, None, &sets)
+    };
+    let serial = pan("lag-serial", &["engine.sectors=1"]);
+    let lagged = pan(
+        "lag-zones",
+        &[
+            "engine.sectors=2",
+            "engine.scheme=zones",
+            "engine.zone_lag=64",
+        ],
+    );
+    let z = &lagged["zones"];
+    assert!(z["repairs"].as_u64().unwrap() > 0, "the pan: no repair");
+    assert_eq!(key(&lagged), key(&serial), "the pan's repaired run");
 }
