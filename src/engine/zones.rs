@@ -72,6 +72,10 @@ const MERGED_TAIL: u64 = 1 << 16;
 pub struct ZoneStats {
     /// Sectors cut.
     pub sectors: usize,
+    /// Events the zones ran, net of repairs: since the engine was built, which a run
+    /// does anew at each checkpoint, so every count here covers the run since its last
+    /// checkpoint.
+    pub events: u64,
     /// Events run in a border calendar.
     pub border_events: u64,
     /// Entries handed from the running calendar to another (a prediction whose home is
@@ -280,6 +284,26 @@ impl<Q: EventQueue> Zones<Q> {
     /// and the supersteps go on from there with a new checkpoint. Without a lag there is
     /// no checkpoint, and a violation becomes the engine's fault.
     pub(crate) fn run_until<F, P, W, O>(
+        &mut self,
+        sector: &mut Sector<Q>,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        t_end: f64,
+        max_events: u64,
+    ) -> Stop
+    where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let start = sector.tallies.counters.events;
+        let stop = self.run_repaired(sector, k, obs, t_end, max_events);
+        self.stats.events += sector.tallies.counters.events - start;
+        stop
+    }
+
+    fn run_repaired<F, P, W, O>(
         &mut self,
         sector: &mut Sector<Q>,
         k: &Kernels<F, P, W>,

@@ -248,6 +248,19 @@ pub(crate) fn drive<R: Protocol>(
                     p.events_undone, p.undo_episodes, p.border_events, p.load_imbalance
                 ));
             }
+            if !progress.is_hidden()
+                && let Some((z, _)) = e.zone_stats()
+            {
+                progress.detail(format!(
+                    "; zones: {:.1}% border, {:.1} events per superstep, {} late, {} violations, \
+                     {} repairs",
+                    100.0 * z.border_events as f64 / z.events.max(1) as f64,
+                    z.events as f64 / z.supersteps.max(1) as f64,
+                    z.late_border_events,
+                    z.violations,
+                    z.repairs
+                ));
+            }
             progress.at(e.time(), e.counters().events);
             if progress.cancelled() {
                 // Nothing is written: the last checkpoint (if any) is where a resumed

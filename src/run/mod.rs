@@ -238,7 +238,7 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
         "threads": e.threads(),
         "sectors": e.sectors(),
         "sector_engine": e.sector_stats(),
-        "zones": e.zone_stats().map(|(z, how)| zone_summary(&z, how, c.events)),
+        "zones": e.zone_stats().map(|(z, how)| zone_summary(&z, how)),
         "final_state_hash": hash,
         "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
         // The engine's own tables (particles, lists, grid, calendar); `finish` adds the
@@ -248,13 +248,13 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
     v.as_object().expect("an object").clone()
 }
 
-/// The zones' part of `summary.json`: their counts, the cut, and the border fraction
-/// and events per superstep that follow.
-fn zone_summary(z: &crate::engine::ZoneStats, how: &str, events: u64) -> Value {
+/// The zones' part of `summary.json`: their counts (since the last checkpoint), the cut,
+/// and the border fraction and events per superstep that follow.
+fn zone_summary(z: &crate::engine::ZoneStats, how: &str) -> Value {
     let mut v = serde_json::to_value(z).expect("plain counts");
     v["layout"] = how.into();
-    v["border_fraction"] = (z.border_events as f64 / events.max(1) as f64).into();
-    v["events_per_superstep"] = (events as f64 / z.supersteps.max(1) as f64).into();
+    v["border_fraction"] = (z.border_events as f64 / z.events.max(1) as f64).into();
+    v["events_per_superstep"] = (z.events as f64 / z.supersteps.max(1) as f64).into();
     v
 }
 

@@ -273,7 +273,39 @@ fn a_held_back_sector_undoes_much_and_changes_nothing() {
 /// dense box stops on one), with border events and supersteps counted.
 #[test]
 fn the_zones_give_the_serial_events_on_every_sector_count() {
-    for (name, config, sets) in [DENSE_BOX, ROUGH_BOX, PAPER_PAN, LARGE_PAN, LABORATORY_PAN] {
+    // The busiest border (the 1 kHz pan) under the full invariant check, which reads
+    // every calendar; and a box that checkpoints, whose engine is rebuilt and cut again
+    // at each checkpoint as a resumed run's is.
+    const FAST_PAN_CHECKED: System = (
+        "pan-1kHz-full",
+        None,
+        &[
+            "forcing.frequency_hz=1000",
+            "run.equilibrate=0.02",
+            "run.duration=0.02",
+            "run.invariants=full",
+        ],
+    );
+    const CHECKPOINTED_BOX: System = (
+        "box-checkpoints",
+        Some("box.toml"),
+        &[
+            "particles.n=2000",
+            "init.kind=fcc",
+            "run.equilibrate=2",
+            "run.duration=2",
+            "run.checkpoint_every=1",
+        ],
+    );
+    for (name, config, sets) in [
+        DENSE_BOX,
+        ROUGH_BOX,
+        PAPER_PAN,
+        LARGE_PAN,
+        LABORATORY_PAN,
+        FAST_PAN_CHECKED,
+        CHECKPOINTED_BOX,
+    ] {
         let with = |extra: &[String]| -> Vec<String> {
             sets.iter()
                 .map(|s| s.to_string())
