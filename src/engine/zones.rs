@@ -511,6 +511,7 @@ impl<Q: EventQueue> Zones<Q> {
             ahead: stretch.ahead,
             check,
             overtakes,
+            checks: check || overtakes,
         };
         sector.run_loop::<F, P, W, O, _, false>(k, obs, t_end, budget, &mut hook)
     }
@@ -654,6 +655,8 @@ struct HandOver<'a, Q: EventQueue> {
     /// Check that no interior event overtakes its zone partner's border event (an
     /// interior calendar's stretches under a lag; without one the bound forbids it).
     overtakes: bool,
+    /// Either of the two: the one test the loop makes of them on each event.
+    checks: bool,
 }
 
 impl<Q: EventQueue> HandOver<'_, Q> {
@@ -693,10 +696,42 @@ impl<Q: EventQueue> HandOver<'_, Q> {
     #[inline(never)]
     fn violation(&mut self, sector: &Sector<Q>, i: ParticleId) {
         self.zones.violated = true;
+        self.bound = (f64::NEG_INFINITY, 0);
         self.zones.stats.violations += 1;
         if self.zones.home_of(sector, i) != self.zones.sectors {
             self.zones.stats.violations_interior += 1;
         }
+    }
+
+    /// The tests before an event of `i` at `t` runs; whether one failed (the event then
+    /// does not run).
+    #[cold]
+    #[inline(never)]
+    fn check_before(&mut self, sector: &Sector<Q>, i: ParticleId, t: f64) -> bool {
+        let ev = &sector.store.events[i as usize];
+        let parts = sector.store.particles.as_slice();
+        let j = ev.partner;
+        let pair = ev.cause == super::event::Cause::Pair;
+        if self.check {
+            // The event's particle and its partner: neither may be past the event.
+            if parts[i as usize].time > t {
+                self.violation(sector, i);
+            }
+            if pair && parts[j as usize].time > t {
+                self.violation(sector, j);
+            }
+        }
+        // Under a lag, an interior event may reach a zone partner whose own border event
+        // comes first in the serial order: it would overtake it.
+        let border = self.zones.sectors;
+        if self.overtakes
+            && pair
+            && self.zones.home_of(sector, j) == border
+            && self.zones.queues[border].time_of(j) < t
+        {
+            self.violation(sector, j);
+        }
+        self.zones.violated
     }
 
     /// The lazy clock's test of what an event of `i` at `t` read: no sphere whose shell
@@ -724,45 +759,19 @@ impl<Q: EventQueue> HandOver<'_, Q> {
 impl<Q: EventQueue> LoopHook<Q> for HandOver<'_, Q> {
     #[inline(always)]
     fn beyond_bound(&mut self, sector: &Sector<Q>, head: Option<(ParticleId, f64)>) -> bool {
-        if self.zones.violated {
-            return true; // stop at once: the caller repairs
-        }
+        // After a violation the bound is -∞: the stretch stops at once, and the caller
+        // repairs.
         let beyond = match head {
             None => self.bound != NO_KEY,
             Some((i, t)) => {
                 t > self.bound.0 || (t == self.bound.0 && sector.queue.rank_of(i) > self.bound.1)
             }
         };
-        if self.check
+        if self.checks
             && !beyond
             && let Some((i, t)) = head
         {
-            // The event's particle and its partner: neither may be past the event.
-            let ev = &sector.store.events[i as usize];
-            let parts = sector.store.particles.as_slice();
-            if parts[i as usize].time > t {
-                self.violation(sector, i);
-            }
-            let j = ev.partner;
-            if ev.cause == super::event::Cause::Pair && parts[j as usize].time > t {
-                self.violation(sector, j);
-            }
-        }
-        if self.overtakes
-            && !beyond
-            && let Some((i, t)) = head
-        {
-            // Under a lag, an interior event may reach a zone partner whose own border
-            // event comes first in the serial order: it would overtake it.
-            let ev = &sector.store.events[i as usize];
-            let j = ev.partner;
-            let border = self.zones.sectors;
-            if ev.cause == super::event::Cause::Pair
-                && self.zones.home_of(sector, j) == border
-                && self.zones.queues[border].time_of(j) < t
-            {
-                self.violation(sector, j);
-            }
+            return self.check_before(sector, i, t);
         }
         beyond
     }
