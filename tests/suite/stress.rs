@@ -92,26 +92,8 @@ fn on_threads(threads: &[usize], scenes: &[(&str, &[&str])]) {
     }
 }
 
-/// The busiest border of the stress scenes (the 1 kHz pan: two thirds of its events on a
-/// border) in the default run, over a fifth of the span; every scene over the whole span
-/// on 2 and 4 threads is a long run.
 #[test]
-fn the_fast_pan_on_two_threads() {
-    on_threads(
-        &[2],
-        &[(
-            "fast-1kHz-short",
-            &[
-                "forcing.frequency_hz=1000",
-                "run.equilibrate=0.02",
-                "run.duration=0.02",
-            ],
-        )],
-    );
-}
-
-#[test]
-#[ignore = "long (every stress scene on the sector engine): cargo test --profile ci --test suite -- --ignored"]
+#[ignore = "long (every stress scene on the sector engine; the zones run the 1 kHz pan under the full check in the default run): cargo test --profile ci --test suite -- --ignored"]
 fn stress_scenes_on_two_and_four_threads() {
     on_threads(
         &[2, 4],
