@@ -634,10 +634,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// collision was found deeper than `overlap_tol` contact diameters. The first
     /// violation, named by particles (external ids), event and time.
     pub fn fault(&self, overlap_tol: f64) -> Option<Fault> {
-        if let Some(f) = self.sectors.iter().find_map(|s| s.fault()) {
+        // The zones' violation first: what it broke (a time reversal, say) follows from it.
+        if let Some(f) = self.zones.as_deref().and_then(|z| z.fault.as_ref()) {
             return Some(f.clone());
         }
-        if let Some(f) = self.zones.as_deref().and_then(|z| z.fault.as_ref()) {
+        if let Some(f) = self.sectors.iter().find_map(|s| s.fault()) {
             return Some(f.clone());
         }
         let t = self.tallies();
