@@ -450,10 +450,12 @@ pub const FIELDS: &[Field] = &[
         name: "engine.threads",
         unit: "threads",
         allowed: int(0, 1024),
-        doc: "Threads of the sector engine (0: all cores; more than the cores run as the \
-              cores, since a descheduled thread's messages would arrive late and undo \
-              work). The results do not depend on it: the same events, bit for bit, on \
-              any number of threads.",
+        doc: "Threads of the sector engine and of the zones (0: all cores; more than the \
+              cores run as the cores, since a descheduled thread's messages would arrive \
+              late and undo work, and a zones thread would stall the superstep it is \
+              waited for in; the zones use at most one per sector, and one under \
+              engine.zone_lag). The results do not depend on it: the same events, bit \
+              for bit, on any number of threads.",
     },
     Field {
         name: "engine.sectors",
@@ -481,8 +483,9 @@ pub const FIELDS: &[Field] = &[
               optimistic (the sector engine: sectors run ahead on their threads and undo \
               what a border message proves wrong) or zones (issue 30's first step: each \
               sector's interior events run on the serial loop's own code from a calendar \
-              of its own, up to the earliest border-zone event, then the border events; \
-              one thread so far, for measuring the interior's cost, perf/zones.md).",
+              of its own, up to the earliest border-zone event, the sectors' interiors on \
+              engine.threads threads at once; then the border events on one thread; \
+              perf/zones.md).",
     },
     Field {
         name: "engine.zone_lag",

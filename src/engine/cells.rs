@@ -207,6 +207,15 @@ impl CellGrid {
         self.members.rows()
     }
 
+    /// The rows of members (pinned while threads share them).
+    pub(crate) fn table(&mut self) -> &mut SlotTable<Member> {
+        &mut self.members
+    }
+
+    pub(crate) fn fullest(&self) -> u16 {
+        self.members.fullest()
+    }
+
     pub fn cell_width(&self) -> DVec3 {
         self.width
     }

@@ -263,6 +263,13 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             load[p.cell as usize] += 1.0;
         }
         let zoned = params.scheme == SectorScheme::Zones;
+        // More threads than cores only adds waits (see the sector engine's note below).
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads = if params.threads == 0 {
+            cores
+        } else {
+            params.threads.min(cores)
+        };
         // The zones' calendars (the sectors' and the border's) are named by a 64-bit mask.
         let count = if zoned { count.min(63) } else { count };
         let lay = Layout::cut(dims, geometry.periodic, &load, count);
@@ -272,6 +279,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
                 &lay,
                 params.queue,
                 params.zone_lag,
+                threads,
             )));
             engine.sectors.push(whole);
             return Ok(engine);
@@ -295,12 +303,6 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         // of the paper's pan: 34 000 events undone on 2 threads, 832 000 on 4 threads
         // over 2 cores, 9x slower; perf/parallel.md). The results do not depend on the
         // count, so the threads run are at most the cores.
-        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let threads = if params.threads == 0 {
-            cores
-        } else {
-            params.threads.min(cores)
-        };
         engine.sectors = shard::shard(&whole, lay.clone(), want);
         engine.parallel = Some(Box::new(parallel::Parallel::new(
             lay,
@@ -704,6 +706,9 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
 
     /// Threads the loop runs on: those asked for, at most the sectors and the cores.
     pub fn threads(&self) -> usize {
+        if let Some(z) = self.zones.as_deref() {
+            return z.threads();
+        }
         self.parallel
             .as_ref()
             .map_or(1, |p| p.threads.min(self.sectors.len()))
@@ -712,7 +717,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// CPU seconds of the engine's own threads since it was built (0 on the serial path,
     /// where the caller's thread does the work).
     pub fn pool_cpu_seconds(&self) -> f64 {
-        self.parallel.as_ref().map_or(0.0, |p| p.cpu)
+        let zones = self.zones.as_deref().map_or(0.0, |z| z.cpu);
+        self.parallel.as_ref().map_or(zones, |p| p.cpu)
     }
 
     /// What the zones did (`None` without them), with how the cut was made.

@@ -205,6 +205,34 @@ impl Neighbourhood {
         self.cells.bytes() + self.lists.bytes() + self.centres.capacity() * 24
     }
 
+    /// Keep the rows where they are while threads share them (see `slots.rs`).
+    pub(crate) fn pin(&mut self) {
+        self.lists.table().pin();
+        self.cells.table().pin();
+    }
+
+    /// Pin a neighbourhood whose tables share another's buffers: it must never move them.
+    pub(crate) fn pin_copy(&mut self) {
+        self.lists.table().pin_copy();
+        self.cells.table().pin_copy();
+    }
+
+    /// Where the lists' and the cell rows' tables lie (see `SlotTable::place`).
+    pub(crate) fn place(&mut self) -> [(usize, usize); 2] {
+        [self.lists.table().place(), self.cells.table().place()]
+    }
+
+    /// The longest list and cell row this neighbourhood (or a copy of it) has seen.
+    pub(crate) fn fullest(&self) -> [u16; 2] {
+        [self.lists.fullest(), self.cells.fullest()]
+    }
+
+    /// Let the rows move again, knowing the longest rows the copies saw while pinned.
+    pub(crate) fn unpin(&mut self, fullest: [u16; 2]) {
+        self.lists.table().unpin(fullest[0]);
+        self.cells.table().unpin(fullest[1]);
+    }
+
     /// Plan the rebuild of `i`'s shell at its position `pos` (not yet wrapped), its cell
     /// now `was`: the new centre and cell, `i`'s new list (`s.list()`) and the edits of its
     /// partners' lists (`s.changes()`). Reads only.

@@ -21,6 +21,15 @@ pub trait Observer: Clone + Default + Send + Serialize + DeserializeOwned {
     /// Every processed event (in external ids).
     #[inline(always)]
     fn processed(&mut self, _entry: &LogEntry) {}
+    /// An empty observer that records what this one does (the zones' threads each hear
+    /// their own events, `zones.rs`).
+    fn fork(&self) -> Self {
+        Self::default()
+    }
+    /// Take in what a fork heard, leaving it empty. What the two heard interleaves in
+    /// time; a sum of floating-point terms may differ from the serial loop's in the
+    /// last bits, and records come in the order the threads handed them back.
+    fn absorb(&mut self, fork: &mut Self);
     /// Whether `processed` is wanted (the loop skips building the entry otherwise).
     const LOGS: bool = false;
     /// Whether `pair` and `wall` are wanted (the sector engine keeps their records until
@@ -29,7 +38,9 @@ pub trait Observer: Clone + Default + Send + Serialize + DeserializeOwned {
     const WALLS: bool = false;
 }
 
-impl Observer for () {}
+impl Observer for () {
+    fn absorb(&mut self, _fork: &mut Self) {}
+}
 
 /// The collision virial `Σ r_ij · Δp_i / m` (the box's pressure).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -41,6 +52,9 @@ impl Observer for Virial {
     #[inline(always)]
     fn pair(&mut self, _time: f64, distance: f64, impulse: f64) {
         self.sum += distance * impulse;
+    }
+    fn absorb(&mut self, fork: &mut Self) {
+        self.sum += std::mem::take(&mut fork.sum);
     }
     const PAIRS: bool = true;
 }
@@ -70,6 +84,15 @@ impl Observer for WallLog {
             self.hits.push(*hit);
         }
     }
+    fn fork(&self) -> Self {
+        WallLog {
+            on: self.on,
+            hits: Vec::new(),
+        }
+    }
+    fn absorb(&mut self, fork: &mut Self) {
+        self.hits.append(&mut fork.hits);
+    }
     const WALLS: bool = true;
 }
 
@@ -83,6 +106,9 @@ impl Observer for EventLog {
     #[inline(always)]
     fn processed(&mut self, entry: &LogEntry) {
         self.entries.push(*entry);
+    }
+    fn absorb(&mut self, fork: &mut Self) {
+        self.entries.append(&mut fork.entries);
     }
     const LOGS: bool = true;
 }

@@ -87,6 +87,17 @@ impl Observer for Recorder {
             self.logs.push(*entry);
         }
     }
+    fn fork(&self) -> Self {
+        Recorder {
+            want: self.want,
+            ..Recorder::default()
+        }
+    }
+    fn absorb(&mut self, fork: &mut Self) {
+        self.pairs.append(&mut fork.pairs);
+        self.walls.append(&mut fork.walls);
+        self.logs.append(&mut fork.logs);
+    }
     const LOGS: bool = true;
 }
 

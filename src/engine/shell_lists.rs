@@ -67,6 +67,15 @@ impl NeighbourLists {
         self.0.add_rows(k);
     }
 
+    /// The table of rows itself (pinned while threads share it).
+    pub(crate) fn table(&mut self) -> &mut SlotTable {
+        &mut self.0
+    }
+
+    pub(crate) fn fullest(&self) -> u16 {
+        self.0.fullest()
+    }
+
     #[inline(always)]
     pub fn of(&self, i: u32) -> &[u32] {
         self.0.row(i)

@@ -1,13 +1,19 @@
 //! Short lists in one flat table: row `r` holds up to `cap` entries at
 //! `[r·cap, r·cap + len[r])`. Cell members and neighbour lists are both this shape; rows
 //! are contiguous so a scan touches one or two cache lines, and the capacity doubles for
-//! all rows on the rare overflow.
+//! all rows on the rare overflow. While threads write rows of one table (the zones'
+//! interior, `zones.rs`) it is *pinned*: it must not move, so a row that would overflow
+//! stops the run rather than reallocate under another thread; pinning first doubles the
+//! capacity while the fullest row ever seen holds more than half of it.
 
 #[derive(Clone, Debug)]
 pub struct SlotTable<T = u32> {
     cap: usize,
     entries: Vec<T>,
     len: Vec<u16>,
+    /// The longest any row has been (never lowered): what pinning keeps room for.
+    fullest: u16,
+    pinned: bool,
 }
 
 impl<T: Copy + Default> SlotTable<T> {
@@ -16,6 +22,8 @@ impl<T: Copy + Default> SlotTable<T> {
             cap,
             entries: vec![T::default(); rows * cap],
             len: vec![0; rows],
+            fullest: 0,
+            pinned: false,
         }
     }
 
@@ -40,6 +48,38 @@ impl<T: Copy + Default> SlotTable<T> {
         let k = self.len[r as usize] as usize;
         self.entries[r as usize * self.cap + k] = e;
         self.len[r as usize] += 1;
+        self.fullest = self.fullest.max(k as u16 + 1);
+    }
+
+    /// Where the rows lie (their buffer and capacity): it changes exactly when they move.
+    pub fn place(&self) -> (usize, usize) {
+        (self.entries.as_ptr() as usize, self.cap)
+    }
+
+    /// The longest any row has been.
+    pub fn fullest(&self) -> u16 {
+        self.fullest
+    }
+
+    /// Keep the table where it is until `unpin`, with room for twice the fullest row.
+    pub fn pin(&mut self) {
+        while 2 * self.fullest as usize > self.cap {
+            self.grow();
+        }
+        self.pinned = true;
+    }
+
+    /// Pin a table that shares another's buffer (it must never move; the other keeps
+    /// the room).
+    pub fn pin_copy(&mut self) {
+        self.pinned = true;
+    }
+
+    /// Let the table move again; `fullest`: the longest row that copies of it saw while
+    /// pinned (see `zones.rs`).
+    pub fn unpin(&mut self, fullest: u16) {
+        self.pinned = false;
+        self.fullest = self.fullest.max(fullest);
     }
 
     /// Add `k` empty rows at the end.
@@ -103,9 +143,18 @@ impl<T: Copy + Default> SlotTable<T> {
         let base = r as usize * self.cap;
         self.entries[base..base + entries.len()].copy_from_slice(entries);
         self.len[r as usize] = entries.len() as u16;
+        self.fullest = self.fullest.max(entries.len() as u16);
     }
 
+    #[cold]
     fn grow(&mut self) {
+        // Another thread reads and writes other rows of this very table (a row more than
+        // doubled within one parallel phase: never seen; the room is twice the fullest).
+        assert!(
+            !self.pinned,
+            "a row outgrew its pinned table ({} entries) while threads shared it",
+            self.cap
+        );
         let cap = self.cap * 2;
         let mut entries = vec![T::default(); self.len.len() * cap];
         for (r, &n) in self.len.iter().enumerate() {

@@ -1,6 +1,6 @@
-//! Sectors whose interior runs the serial loop's own code (issue 30), first step: the
-//! cut, the calendars and the order of events, on one thread, so that the cost of an
-//! interior event can be measured before any synchronisation is built.
+//! Sectors whose interior runs the serial loop's own code (issue 30): the cut, the
+//! calendars and the order of events. On one thread here; the interior phases on
+//! threads in `threads.rs`.
 //!
 //! The system stays one store, one neighbourhood and one [`Sector`] (the serial loop's).
 //! Space is cut into sectors that own ranges of cells (`layout.rs`). A cell is in the
@@ -57,6 +57,8 @@ use super::tallies::Tallies;
 use super::walls::Walls;
 use super::{QueueParams, Stop, Watch};
 
+mod threads;
+
 /// An event's place in the serial order: time, then rank (generation and stable id).
 type Key = (f64, u64);
 
@@ -99,13 +101,21 @@ pub struct ZoneStats {
     pub repairs: u64,
     /// Events run and then undone by the repairs.
     pub events_undone: u64,
+    /// Threads the interior ran on (`threads.rs`; 1: the superstep on the caller's).
+    pub threads: usize,
+    /// Supersteps whose interior ran on more than one thread.
+    pub parallel_phases: u64,
+    /// Waits of a thread for another (a helper for its share, the caller for the
+    /// helpers), and of them the ones that outlasted the spin and parked.
+    pub waits: u64,
+    pub parked_waits: u64,
 }
 
 /// The sectors' calendars and the zone map over the one shared [`Sector`].
 pub(crate) struct Zones<Q: EventQueue> {
     /// Per global cell, the calendar its particles' events live in: the owning sector's,
     /// or the border calendar (`sectors`) for a cell of the zone.
-    home: Vec<u16>,
+    home: std::sync::Arc<[u16]>,
     sectors: usize,
     /// Every calendar, the sectors' and then the border's. The running one is lent to
     /// the [`Sector`]; an empty placeholder stands in its place here.
@@ -127,6 +137,17 @@ pub(crate) struct Zones<Q: EventQueue> {
     pub(crate) fault: Option<Fault>,
     pub(crate) stats: ZoneStats,
     pub(crate) how: &'static str,
+    /// Threads for the interior (`threads.rs`); 1 runs every calendar on the caller's.
+    threads: usize,
+    /// A helper thread's view (`threads.rs`): the border calendar stands for the entries
+    /// handed to the border, which the caller moves into the real one, and `handed`
+    /// names them.
+    view: bool,
+    handed: Vec<ParticleId>,
+    /// The earliest entry handed to the border calendar in this superstep's interior.
+    earliest_handed: f64,
+    /// CPU seconds of the helper threads.
+    pub(crate) cpu: f64,
 }
 
 impl<Q: EventQueue> Zones<Q> {
@@ -137,9 +158,10 @@ impl<Q: EventQueue> Zones<Q> {
         layout: &Layout,
         params: QueueParams,
         lag: f64,
+        threads: usize,
     ) -> Self {
         let sectors = layout.count();
-        let home: Vec<u16> = layout
+        let home: std::sync::Arc<[u16]> = layout
             .owner
             .iter()
             .zip(&layout.holders)
@@ -158,9 +180,21 @@ impl<Q: EventQueue> Zones<Q> {
             fault: None,
             stats: ZoneStats {
                 sectors,
+                threads: 1,
                 ..ZoneStats::default()
             },
             how: layout.how,
+            // Threads take the interior only without the test lag (whose repair is the
+            // one thread's), and never more than there are sectors.
+            threads: if lag > 0.0 {
+                1
+            } else {
+                threads.clamp(1, sectors)
+            },
+            view: false,
+            handed: Vec::new(),
+            earliest_handed: f64::INFINITY,
+            cpu: 0.0,
         };
         zones.lay_out(sector);
         zones
@@ -220,6 +254,11 @@ impl<Q: EventQueue> Zones<Q> {
         self.running = 0;
         sector.queue = Q::laid_out(0, params, sector.time, 1.0);
         std::mem::swap(&mut sector.queue, &mut self.queues[0]);
+    }
+
+    /// Threads the interior runs on.
+    pub(crate) fn threads(&self) -> usize {
+        self.threads
     }
 
     /// The calendar particle `i`'s events live in.
@@ -298,7 +337,11 @@ impl<Q: EventQueue> Zones<Q> {
         O: Observer,
     {
         let start = sector.tallies.counters.events;
-        let stop = self.run_repaired(sector, k, obs, t_end, max_events);
+        let stop = if self.threads > 1 {
+            self.run_on_threads(sector, k, obs, t_end, max_events)
+        } else {
+            self.run_repaired(sector, k, obs, t_end, max_events, None)
+        };
         self.stats.events += sector.tallies.counters.events - start;
         stop
     }
@@ -310,6 +353,7 @@ impl<Q: EventQueue> Zones<Q> {
         obs: &mut O,
         t_end: f64,
         max_events: u64,
+        mut crew: Option<&mut threads::Crew<'_, Q, O>>,
     ) -> Stop
     where
         F: FreeFlight,
@@ -321,7 +365,11 @@ impl<Q: EventQueue> Zones<Q> {
         let mut saved = (self.lag > 0.0).then(|| self.checkpoint(sector, obs));
         loop {
             let done = sector.tallies.counters.events - start;
-            let stop = self.superstep(sector, k, obs, t_end, max_events - done);
+            let left = max_events - done;
+            let stop = match crew.as_deref_mut() {
+                Some(crew) => self.superstep_on_threads(crew, sector, k, obs, t_end, left),
+                None => self.superstep(sector, k, obs, t_end, left),
+            };
             if !self.violated {
                 match stop {
                     Some(stop) => return stop,
@@ -676,6 +724,12 @@ impl<Q: EventQueue> HandOver<'_, Q> {
         sector.queue.remove(i);
         self.zones.queues[home].schedule_ranked(i, key.0, key.1);
         self.zones.stats.handovers += 1;
+        if home == self.zones.sectors {
+            self.zones.earliest_handed = self.zones.earliest_handed.min(key.0);
+            if self.zones.view {
+                self.zones.handed.push(i);
+            }
+        }
         let bounds = (key.0 + self.lead, key.1);
         if self.watched >> home & 1 == 1 && bounds < self.bound {
             self.bound = bounds;

@@ -317,19 +317,27 @@ fn the_zones_give_the_serial_events_on_every_sector_count() {
             config,
             &with(&["engine.sectors=1".into()]),
         );
-        for sectors in [2, 3, 4, 8] {
-            let label = format!("{name}: zones, {sectors} sectors");
+        // Each count on one thread and on two (the interior phases on both).
+        for (sectors, threads) in [(2, 1), (2, 2), (3, 2), (4, 1), (4, 2), (8, 2)] {
+            let label = format!("{name}: zones, {sectors} sectors, {threads} threads");
             let s = run(
-                &format!("zones-{name}-{sectors}"),
+                &format!("zones-{name}-{sectors}-{threads}"),
                 config,
                 &with(&[
                     format!("engine.sectors={sectors}"),
+                    format!("engine.threads={threads}"),
                     "engine.scheme=zones".into(),
                 ]),
             );
             assert_eq!(s["engine_path"], "zones", "{label}");
             let z = &s["zones"];
             assert_eq!(z["sectors"], sectors, "{label}");
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            if threads <= cores {
+                assert_eq!(s["threads"], threads, "{label}");
+                let phases = z["parallel_phases"].as_u64().unwrap();
+                assert_eq!(phases > 0, threads > 1, "{label}: {phases} parallel phases");
+            }
             let (border, steps, events) = (
                 z["border_events"].as_u64().unwrap(),
                 z["supersteps"].as_u64().unwrap(),
@@ -341,10 +349,14 @@ fn the_zones_give_the_serial_events_on_every_sector_count() {
             );
             assert_eq!(key(&s), key(&serial), "{label}");
             eprintln!(
-                "{label}: {events} events, {:.1}% border, {:.1} events per superstep, {} late",
+                "{label}: {events} events, {:.1}% border, {:.1} events per superstep, {} late, \
+                 {} parallel phases, {} of {} waits parked",
                 100.0 * z["border_fraction"].as_f64().unwrap(),
                 z["events_per_superstep"].as_f64().unwrap(),
-                z["late_border_events"]
+                z["late_border_events"],
+                z["parallel_phases"],
+                z["parked_waits"],
+                z["waits"]
             );
         }
     }
