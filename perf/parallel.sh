@@ -6,15 +6,30 @@
 # border events, messages, undone events, undo episodes, late messages and their lag,
 # the load imbalance, and whether the hash is the serial loop's. Writes
 # target/parallel/parallel.csv; copying it over perf/parallel.csv is a deliberate step.
-#   usage: perf/parallel.sh [BINARY] [ROUNDS] [ONLY]   (from the repository root)
+# SCHEME=zones measures the zones instead (issue 30: target/parallel/zones.csv, with
+# their counts: border fraction, events per superstep, late entries, violations, waits,
+# parked waits and parallel phases), over the spans in LAB_SPAN and LARGE_SPAN
+# (run.equilibrate and run.duration of the laboratory and the large pan).
+#   usage: [SCHEME=zones] perf/parallel.sh [BINARY] [ROUNDS] [ONLY]   (from the repository root)
 set -euo pipefail
 bin=$(realpath "${1:-target/ci/panflow}")
 rounds=${2:-3}
 only=${3:-}
+scheme=${SCHEME:-optimistic}
 work=target/parallel
 mkdir -p "$work"
-csv=$work/parallel.csv
-[ -n "$only" ] || echo "workload,n,events,sectors,round,serial_wall,sectors1_wall,sectors2_wall,alone_wall,pair_wall_a,pair_wall_b,same_hash,border_events,messages,events_undone,undo_episodes,late_messages,gvt_lag_entries,load_imbalance" > "$csv"
+if [ "$scheme" = zones ]; then
+  csv=$work/zones.csv
+  engine="zones"
+  fields="border_fraction events_per_superstep late_border_events late_interior_events violations waits parked_waits parallel_phases border_pieces"
+  header="border_fraction,events_per_superstep,late_border_events,late_interior_events,violations,waits,parked_waits,parallel_phases,border_pieces"
+else
+  csv=$work/parallel.csv
+  engine="sector_engine"
+  fields="border_events messages events_undone undo_episodes late_messages gvt_lag_entries load_imbalance"
+  header="border_events,messages,events_undone,undo_episodes,late_messages,gvt_lag_entries,load_imbalance"
+fi
+[ -n "$only" ] || echo "workload,n,events,sectors,round,serial_wall,sectors1_wall,sectors2_wall,alone_wall,pair_wall_a,pair_wall_b,same_hash,$header" > "$csv"
 field() { python3 -c "import json,sys;d=json.load(open(sys.argv[1]));print(eval(sys.argv[2]))" "$1" "$2"; }
 run() { # out, args...
   local out=$1; shift
@@ -27,12 +42,11 @@ workload() { # name, sectors, args...
   local args=("$@")
   for r in $(seq 1 "$rounds"); do
     local s=$(run "$work/$name-s" "${args[@]}" --set engine.sectors=1)
-    local b=$(run "$work/$name-2" "${args[@]}" --set engine.sectors="$k" --set engine.threads=2)
-    local a=$(run "$work/$name-1" "${args[@]}" --set engine.sectors="$k" --set engine.threads=1)
+    local b=$(run "$work/$name-2" "${args[@]}" --set engine.sectors="$k" --set engine.threads=2 --set engine.scheme="$scheme")
+    local a=$(run "$work/$name-1" "${args[@]}" --set engine.sectors="$k" --set engine.threads=1 --set engine.scheme="$scheme")
     local d="$work/$name-2/summary.json"
     local same=$(python3 -c "import json;a=json.load(open('$work/$name-s/summary.json'));b=json.load(open('$d'));c=json.load(open('$work/$name-1/summary.json'));print(int(a['final_state_hash']==b['final_state_hash']==c['final_state_hash'] and a['events']==b['events']))")
-    local e="d['sector_engine']"
-    local counts=$(field "$d" "','.join(str(x) for x in [d['sector_engine'][k] for k in ['border_events','messages','events_undone','undo_episodes','late_messages','gvt_lag_entries','load_imbalance']])")
+    local counts=$(field "$d" "','.join(str(d['$engine'][k]) for k in '$fields'.split())")
     local n=$(field "$work/$name-s/summary.json" "d['n']")
     local events=$(field "$work/$name-s/summary.json" "d['events']")
     # The limit: one serial run alone, then two side by side.
@@ -50,5 +64,6 @@ box=(configs/box.toml --set init.kind=fcc --set run.equilibrate=1e9)
 workload box-256000-eta0.45 2 "${box[@]}" --set particles.n=256000 --set box.packing_fraction=0.45 --set run.max_events=4000000
 workload box-1000000-eta0.45 2 "${box[@]}" --set particles.n=1000000 --set box.packing_fraction=0.45 --set run.max_events=4000000
 workload box-32000-eta0.50 2 "${box[@]}" --set particles.n=32000 --set box.packing_fraction=0.50 --set run.max_events=2000000
-workload pan-experiment 2 configs/experiment.toml --set run.equilibrate=0.05 --set run.duration=0.01
-workload pan-large 2 configs/large.toml --set run.equilibrate=0.1 --set run.duration=0.1
+lab=(${LAB_SPAN:-0.05 0.01}); large=(${LARGE_SPAN:-0.1 0.1})
+workload pan-experiment 2 configs/experiment.toml --set run.equilibrate="${lab[0]}" --set run.duration="${lab[1]}"
+workload pan-large 2 configs/large.toml --set run.equilibrate="${large[0]}" --set run.duration="${large[1]}"

@@ -19,7 +19,7 @@ mkdir -p "$work"
 box=(configs/box.toml --set init.kind=fcc --set run.equilibrate=1e9 --set particles.n="$n"
      --set box.packing_fraction=0.45)
 serial=(--set engine.sectors=1)
-zones=(--set engine.sectors="$k" --set engine.scheme=zones)
+zones=(--set engine.sectors="$k" --set engine.scheme=zones --set engine.threads=1)
 field() { python3 -c "import json,sys;d=json.load(open(sys.argv[1]));print(eval(sys.argv[2]))" "$1" "$2"; }
 run() { # out, events, args...
   local out=$1 e=$2; shift 2

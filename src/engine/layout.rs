@@ -105,6 +105,47 @@ impl Layout {
         self.windows.len()
     }
 
+    /// The border zone (cells that another sector mirrors) in pieces that no event can
+    /// join: two zone cells belong to one piece when a chain of zone cells links them,
+    /// each within `2 HALO` cells of the next. An event reads and writes only within
+    /// `HALO` cells of its particle's cell, so events of different pieces touch disjoint
+    /// items (the zones run them at once, `zones/threads.rs`). Returns each cell's piece
+    /// (`None` outside the zone) and the number of pieces.
+    pub fn zone_pieces(&self) -> (Vec<Option<u16>>, usize) {
+        let n = self.owner.len();
+        let zone: Vec<bool> = self.holders.iter().map(|&h| h != 0).collect();
+        let mut piece = vec![None; n];
+        let mut count = 0u16;
+        for seed in 0..n {
+            if !zone[seed] || piece[seed].is_some() {
+                continue;
+            }
+            let mut mask = vec![false; n];
+            mask[seed] = true;
+            // Grow by the reach until no zone cell joins.
+            loop {
+                let grown = dilate(&mask, self.dims, self.periodic, 2 * HALO);
+                let mut joined = false;
+                for c in 0..n {
+                    if grown[c] && zone[c] && !mask[c] {
+                        mask[c] = true;
+                        joined = true;
+                    }
+                }
+                if !joined {
+                    break;
+                }
+            }
+            for c in 0..n {
+                if mask[c] {
+                    piece[c] = Some(count);
+                }
+            }
+            count += 1;
+        }
+        (piece, count as usize)
+    }
+
     /// The cells' coordinates from a global cell number.
     pub fn coords(&self, c: u32) -> [u32; 3] {
         let (nx, ny) = (self.dims[0], self.dims[1]);
@@ -218,10 +259,12 @@ fn cut_box(
             (lo[1]..hi[1]).flat_map(move |y| (lo[0]..hi[0]).map(move |x| [x, y, z]))
         })
     };
-    // The longest periodic axis that can still be cut.
+    // The longest periodic axis that can still be cut; of equal ones the slowest in the
+    // cells' numbering (z), so that a slab is one run of cells, and of the records
+    // sorted by cell: threads on two slabs then share fewer cache lines.
     let axis = (0..3)
         .filter(|&a| periodic[a] && hi[a] - lo[a] >= 2)
-        .max_by_key(|&a| (hi[a] - lo[a], std::cmp::Reverse(a)));
+        .max_by_key(|&a| (hi[a] - lo[a], a));
     let Some(a) = axis.filter(|_| count > 1) else {
         let s = *next;
         *next += 1;
@@ -298,18 +341,54 @@ mod tests {
         let l = Layout::cut(dims, [true; 3], &load, 2);
         let share = l.owner.iter().filter(|&&o| o == 0).count();
         assert_eq!(share, 6 * 12 * 12, "two slabs of six");
-        // Slab 0 is x in 0..6: its halo is x in 6..8 and, across the seam, 10..12.
-        for x in 0..12u32 {
-            let c = linear(dims, [x, 3, 4]);
+        // A cube is cut across its slowest axis (z), so that each slab's cells, and the
+        // records sorted by cell, lie in one run of memory. Slab 0 is z in 0..6: its halo
+        // is z in 6..8 and, across the seam, 10..12.
+        for z in 0..12u32 {
+            let c = linear(dims, [3, 4, z]);
             let held = l.holders[c] & 1 != 0;
             assert_eq!(
                 held,
-                (6..8).contains(&x) || (10..12).contains(&x),
-                "x = {x}"
+                (6..8).contains(&z) || (10..12).contains(&z),
+                "z = {z}"
             );
         }
-        // The window of slab 0 wraps over the seam: x from 10, ten cells long.
-        assert_eq!(l.windows[0], ([10, 0, 0], [10, 12, 12]));
+        // The window of slab 0 wraps over the seam: z from 10, ten cells long.
+        assert_eq!(l.windows[0], ([0, 0, 10], [12, 12, 10]));
+    }
+
+    #[test]
+    fn the_zone_falls_into_pieces_only_beyond_an_event_reach() {
+        // Two slabs of 12: seams at x = 0 and 12, zones x in 10..14 and 22..26 (mod 24),
+        // 9 cells apart: two pieces. Slabs of 6: zones 3 cells apart, one piece.
+        let whole = |nx: u32| {
+            let dims = [nx, 8, 8];
+            let load = vec![1.0; (nx * 64) as usize];
+            let l = Layout::cut(dims, [true; 3], &load, 2);
+            let (piece, count) = l.zone_pieces();
+            (l, piece, count)
+        };
+        let (l, piece, count) = whole(24);
+        assert_eq!(count, 2);
+        for x in 0..24u32 {
+            let p = piece[linear(l.dims, [x, 3, 5])];
+            let seam = if (10..14).contains(&x) {
+                Some(0)
+            } else if !(2..22).contains(&x) {
+                Some(1)
+            } else {
+                None
+            };
+            assert_eq!(p.is_some(), seam.is_some(), "x = {x}");
+            if seam == Some(1) {
+                assert_ne!(
+                    p,
+                    piece[linear(l.dims, [12, 0, 0])],
+                    "x = {x}: the other seam"
+                );
+            }
+        }
+        assert_eq!(whole(12).2, 1);
     }
 
     #[test]

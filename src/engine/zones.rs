@@ -11,7 +11,9 @@
 //! its shell moves to), so when `c` is not in the zone the event touches its own
 //! sector's items alone: two such events of different sectors commute. Those are the
 //! *interior* events; each sector keeps them in a calendar of its own. The events of
-//! particles in the zone are *border* events, in one border calendar.
+//! particles in the zone are *border* events, in the border calendar of their piece of
+//! the zone (`Layout::zone_pieces`: pieces lie more than four cells apart, so events of
+//! two pieces touch disjoint items and commute; two slabs of a periodic box have two).
 //!
 //! Each particle's one pending event lives in its home calendar, chosen by the zone test
 //! on its cell when it is scheduled (`home`); its cell changes only in its own shell
@@ -22,16 +24,20 @@
 //!
 //! The order is Marín's superstep (Comput. Phys. Commun. 102, 81, 1997): every sector
 //! runs its interior events up to the earliest border event (the bound follows the
-//! border calendar as entries move into it), then the border events run in time order
-//! until an interior event is the earliest again. Interior events of different sectors
-//! commute, so this is the serial history in another order of commuting steps, except
+//! border calendars as entries move into them), then each piece's border events run in
+//! time order until an interior event is the earliest again. Interior events of
+//! different sectors commute, and so do border events of different pieces, so this is
+//! the serial history in another order of commuting steps, except
 //! when an interior event predicts a border event earlier than what another sector has
 //! already run in the same superstep: such a *late* border event may read a state that
 //! the other sector has moved past. It is counted, and the border calendar then checks
 //! each event and what it read against the lazy clock (`HandOver::check_near`): a
 //! sphere past the event's time is a *violation*. Without a lag there is no checkpoint,
 //! and a violation is the engine's fault (none has been seen: late border events are
-//! about one in 10⁷ events and all have been harmless). Under the test lag
+//! about one in 10⁷ events and all have been harmless). Likewise a piece's border event
+//! may hand an interior calendar an entry earlier than what another piece already ran:
+//! a *late interior* entry, after which the interior calendars check in the same way.
+//! Under the test lag
 //! (`engine.zone_lag`) the interior runs past the bound on purpose; the state at each
 //! stretch's start is copied, and a violation is repaired by restoring it and redoing
 //! the span in the merged order past everything run since. After a complete superstep
@@ -90,6 +96,11 @@ pub struct ZoneStats {
     pub late_border_events: u64,
     /// Events run in the merged order (an event budget's last stretch).
     pub merged_events: u64,
+    /// Pieces of the border zone, each with its border calendar (`Layout::zone_pieces`).
+    pub border_pieces: usize,
+    /// Entries handed to an interior calendar by border events earlier than what
+    /// another piece's border events had run (checked as late border events are).
+    pub late_interior_events: u64,
     /// Violations found by the lazy clock in the border calendar: a border event whose
     /// particle or partner, or a re-prediction whose listed partner, is already past the
     /// event's time (an interior event ran ahead of it).
@@ -101,9 +112,10 @@ pub struct ZoneStats {
     pub repairs: u64,
     /// Events run and then undone by the repairs.
     pub events_undone: u64,
-    /// Threads the interior ran on (`threads.rs`; 1: the superstep on the caller's).
+    /// Threads the phases run on (`threads.rs`; 1: every calendar on the caller's).
     pub threads: usize,
-    /// Supersteps whose interior ran on more than one thread.
+    /// Phases (a group of calendars: the interiors, or the border pieces) that ran on
+    /// more than one thread.
     pub parallel_phases: u64,
     /// Waits of a thread for another (a helper for its share, the caller for the
     /// helpers), and of them the ones that outlasted the spin and parked.
@@ -114,9 +126,12 @@ pub struct ZoneStats {
 /// The sectors' calendars and the zone map over the one shared [`Sector`].
 pub(crate) struct Zones<Q: EventQueue> {
     /// Per global cell, the calendar its particles' events live in: the owning sector's,
-    /// or the border calendar (`sectors`) for a cell of the zone.
+    /// or for a cell of the zone the border calendar of its piece (`sectors + piece`).
     home: std::sync::Arc<[u16]>,
     sectors: usize,
+    /// Border calendars: one per piece of the zone (`Layout::zone_pieces`), whose events
+    /// touch disjoint items.
+    borders: usize,
     /// Every calendar, the sectors' and then the border's. The running one is lent to
     /// the [`Sector`]; an empty placeholder stands in its place here.
     queues: Vec<Q>,
@@ -127,6 +142,10 @@ pub(crate) struct Zones<Q: EventQueue> {
     /// Testing: how far past the earliest border event the interior runs, in events of
     /// one sector (0: to the border event, the superstep). Lets violations happen.
     lag: f64,
+    /// The interior calendars check against the lazy clock while their clock is below
+    /// this: the latest time a border calendar had run when another handed an interior
+    /// calendar an earlier entry (border pieces run apart, one after another or at once).
+    check_interior_until: f64,
     /// The border calendar checks against the lazy clock while its clock is below this:
     /// the latest time a sector had run when a late border event was predicted (with no
     /// lag, only a late border event can find a sphere ahead of it; always, with one).
@@ -139,12 +158,13 @@ pub(crate) struct Zones<Q: EventQueue> {
     pub(crate) how: &'static str,
     /// Threads for the interior (`threads.rs`); 1 runs every calendar on the caller's.
     threads: usize,
-    /// A helper thread's view (`threads.rs`): the border calendar stands for the entries
-    /// handed to the border, which the caller moves into the real one, and `handed`
-    /// names them.
+    /// A helper thread's view (`threads.rs`): entries it hands to a calendar it does not
+    /// hold go to `outbox`, and `handed` names them; the caller moves them home.
     view: bool,
+    outbox: Q,
     handed: Vec<ParticleId>,
-    /// The earliest entry handed to the border calendar in this superstep's interior.
+    /// The earliest entry handed from one group of calendars (interior, border) to the
+    /// other in the phase that runs.
     earliest_handed: f64,
     /// CPU seconds of the helper threads.
     pub(crate) cpu: f64,
@@ -161,37 +181,55 @@ impl<Q: EventQueue> Zones<Q> {
         threads: usize,
     ) -> Self {
         let sectors = layout.count();
+        let (piece, pieces) = layout.zone_pieces();
+        // Threads take the phases only without the test lag (whose repair is the one
+        // thread's), and never more than there are sectors.
+        let threads = if lag > 0.0 {
+            1
+        } else {
+            threads.clamp(1, sectors)
+        };
+        // Pieces run at once on threads; on one they would only add calendars to switch
+        // between (+2.3% instructions per event on the 256 000 box, perf/zones.md). The
+        // calendars are named by a 64-bit mask: past it the zone is one piece.
+        let borders = if threads > 1 && sectors + pieces <= 64 {
+            pieces
+        } else {
+            1
+        };
         let home: std::sync::Arc<[u16]> = layout
             .owner
             .iter()
-            .zip(&layout.holders)
-            .map(|(&o, &h)| if h != 0 { sectors as u16 } else { o })
+            .zip(&piece)
+            .map(|(&o, p)| match p {
+                Some(p) if borders > 1 => (sectors + *p as usize) as u16,
+                Some(_) => sectors as u16,
+                None => o,
+            })
             .collect();
         let mut zones = Zones {
             home,
             sectors,
+            borders: borders.max(1),
             queues: Vec::new(),
-            clocks: vec![sector.time; sectors + 1],
+            clocks: vec![sector.time; sectors + borders.max(1)],
             running: 0,
             params,
             lag,
+            check_interior_until: f64::NEG_INFINITY,
             check_until: f64::NEG_INFINITY,
             violated: false,
             fault: None,
             stats: ZoneStats {
                 sectors,
-                threads: 1,
+                border_pieces: borders.max(1),
+                threads,
                 ..ZoneStats::default()
             },
             how: layout.how,
-            // Threads take the interior only without the test lag (whose repair is the
-            // one thread's), and never more than there are sectors.
-            threads: if lag > 0.0 {
-                1
-            } else {
-                threads.clamp(1, sectors)
-            },
+            threads,
             view: false,
+            outbox: Q::laid_out(0, params, sector.time, 1.0),
             handed: Vec::new(),
             earliest_handed: f64::INFINITY,
             cpu: 0.0,
@@ -205,7 +243,7 @@ impl<Q: EventQueue> Zones<Q> {
     pub(crate) fn lay_out(&mut self, sector: &mut Sector<Q>) {
         let params = self.params;
         let n = sector.store.len();
-        let count = self.sectors + 1;
+        let count = self.calendars();
         let mut held = vec![0usize; count];
         let mut spans = vec![(0.0, 0usize); count];
         for i in 0..n as u32 {
@@ -259,6 +297,33 @@ impl<Q: EventQueue> Zones<Q> {
     /// Threads the interior runs on.
     pub(crate) fn threads(&self) -> usize {
         self.threads
+    }
+
+    /// Every calendar: the sectors' (interior), then the borders'.
+    fn calendars(&self) -> usize {
+        self.sectors + self.borders
+    }
+
+    fn is_border(&self, c: usize) -> bool {
+        c >= self.sectors
+    }
+
+    /// The interior calendars as a mask.
+    fn interior_mask(&self) -> u64 {
+        low_bits(self.sectors)
+    }
+
+    /// The border calendars as a mask.
+    fn border_mask(&self) -> u64 {
+        low_bits(self.calendars()) & !low_bits(self.sectors)
+    }
+
+    /// The earliest head of the calendars in `mask`.
+    fn earliest(&mut self, sector: &mut Sector<Q>, mask: u64) -> Key {
+        (0..self.calendars())
+            .filter(|&c| mask >> c & 1 == 1)
+            .map(|c| self.head(sector, c))
+            .fold(NO_KEY, min_key)
     }
 
     /// The calendar particle `i`'s events live in.
@@ -417,7 +482,6 @@ impl<Q: EventQueue> Zones<Q> {
         W: Walls,
         O: Observer,
     {
-        let border = self.sectors;
         if left < MERGED_TAIL {
             return Some(self.run_merged(sector, k, obs, t_end, left));
         }
@@ -428,10 +492,11 @@ impl<Q: EventQueue> Zones<Q> {
         let mut ahead = f64::NEG_INFINITY;
         self.stats.supersteps += 1;
         let lead = self.lead(sector);
+        let borders = self.border_mask();
         for s in 0..self.sectors {
             // Bounded by the stretch's end too, so that a calendar's clock is never set
             // to `t_end` while another may still hand it an earlier entry.
-            let bound = self.head(sector, border);
+            let bound = self.earliest(sector, borders);
             let bound = min_key((bound.0 + lead, bound.1), (t_end, u64::MAX));
             if self.head(sector, s) >= bound {
                 continue; // nothing to run: no calendar is lent
@@ -440,7 +505,7 @@ impl<Q: EventQueue> Zones<Q> {
                 calendar: s,
                 bound,
                 lead,
-                watched: 1 << border,
+                watched: borders,
                 ahead,
             };
             let (halt, n) = self.phase(sector, k, obs, t_end, budget, stretch);
@@ -455,19 +520,43 @@ impl<Q: EventQueue> Zones<Q> {
                 _ => {}
             }
         }
-        let bound = (0..self.sectors)
-            .map(|s| self.head(sector, s))
-            .fold((t_end, u64::MAX), min_key);
-        if self.head(sector, border) < bound && !self.violated {
-            let stretch = Stretch::after(border, bound, (1 << self.sectors) - 1);
+        // The border pieces in turn, each up to the earliest interior event (which the
+        // pieces before it may have moved earlier). A piece that hands an interior
+        // calendar an entry earlier than what a piece before it ran is late.
+        let interior = self.interior_mask();
+        let mut ran = f64::NEG_INFINITY;
+        for b in self.sectors..self.calendars() {
+            let bound = min_key(self.earliest(sector, interior), (t_end, u64::MAX));
+            if self.violated || self.head(sector, b) >= bound {
+                continue;
+            }
+            self.earliest_handed = f64::INFINITY;
+            let stretch = Stretch::after(b, bound, interior);
             let (halt, n) = self.phase(sector, k, obs, t_end, budget, stretch);
             self.stats.border_events += n;
             progress += n;
-            if halt == Halt::Stop(Stop::Runaway) {
-                return Some(Stop::Runaway);
+            budget -= n;
+            self.note_late_interior(ran);
+            if n > 0 {
+                ran = ran.max(sector.time);
+            }
+            match halt {
+                Halt::Stop(Stop::Runaway) => return Some(Stop::Runaway),
+                Halt::Stop(Stop::Events) => break,
+                _ => {}
             }
         }
         (progress == 0).then(|| self.finish(sector, t_end))
+    }
+
+    /// After border events ran: an entry they handed an interior calendar earlier than
+    /// `ran` (what another piece had run) is late, and the interior calendars check their
+    /// events against the lazy clock until they pass `ran`.
+    fn note_late_interior(&mut self, ran: f64) {
+        if self.earliest_handed < ran {
+            self.stats.late_interior_events += 1;
+            self.check_interior_until = self.check_interior_until.max(ran);
+        }
     }
 
     /// The latest clock of any calendar.
@@ -494,6 +583,7 @@ impl<Q: EventQueue> Zones<Q> {
             clocks: self.clocks.clone(),
             running: self.running,
             check_until: self.check_until,
+            check_interior_until: self.check_interior_until,
             observer: obs.clone(),
         }
     }
@@ -510,6 +600,7 @@ impl<Q: EventQueue> Zones<Q> {
         self.clocks.clone_from(&cp.clocks);
         self.running = cp.running;
         self.check_until = cp.check_until;
+        self.check_interior_until = cp.check_interior_until;
         obs.clone_from(&cp.observer);
     }
 
@@ -549,8 +640,15 @@ impl<Q: EventQueue> Zones<Q> {
     {
         let c = stretch.calendar;
         self.lend(sector, c);
-        let check = c == self.sectors && (self.lag > 0.0 || sector.time < self.check_until);
-        let overtakes = c != self.sectors && self.lag > 0.0;
+        // Under the test lag every calendar checks (the interior's check is the one a late
+        // interior entry turns on, tested there).
+        let check = self.lag > 0.0
+            || if self.is_border(c) {
+                sector.time < self.check_until
+            } else {
+                sector.time < self.check_interior_until
+            };
+        let overtakes = !self.is_border(c) && self.lag > 0.0;
         let mut hook = HandOver {
             zones: self,
             bound: stretch.bound,
@@ -580,7 +678,7 @@ impl<Q: EventQueue> Zones<Q> {
         W: Walls,
         O: Observer,
     {
-        let count = self.sectors + 1;
+        let count = self.calendars();
         loop {
             let heads: Vec<Key> = (0..count).map(|c| self.head(sector, c)).collect();
             let c = (0..count).fold(0, |b, c| if heads[c] < heads[b] { c } else { b });
@@ -595,10 +693,10 @@ impl<Q: EventQueue> Zones<Q> {
                 .filter(|&o| o != c)
                 .map(|o| heads[o])
                 .fold(NO_KEY, min_key);
-            let stretch = Stretch::after(c, bound, ((1u64 << count) - 1) & !(1 << c));
+            let stretch = Stretch::after(c, bound, low_bits(count) & !(1 << c));
             let (halt, n) = self.phase(sector, k, obs, t_end, left, stretch);
             self.stats.merged_events += n;
-            if c == self.sectors {
+            if self.is_border(c) {
                 self.stats.border_events += n;
             }
             left -= n;
@@ -615,7 +713,7 @@ impl<Q: EventQueue> Zones<Q> {
 
     /// Every calendar's head lies past `t_end` (or none is left): the clocks to `t_end`.
     fn finish(&mut self, sector: &mut Sector<Q>, t_end: f64) -> Stop {
-        let any = (0..=self.sectors).any(|c| self.head(sector, c) != NO_KEY);
+        let any = (0..self.calendars()).any(|c| self.head(sector, c) != NO_KEY);
         let stop = if any { Stop::Time } else { Stop::Exhausted };
         let end = if stop == Stop::Time || t_end.is_finite() {
             Some(t_end)
@@ -653,6 +751,7 @@ struct Checkpoint<Q, O> {
     clocks: Vec<f64>,
     running: usize,
     check_until: f64,
+    check_interior_until: f64,
     observer: O,
 }
 
@@ -682,6 +781,11 @@ impl Stretch {
             ahead: f64::NEG_INFINITY,
         }
     }
+}
+
+/// The lowest `n` bits (`n` ≤ 64).
+fn low_bits(n: usize) -> u64 {
+    if n >= 64 { u64::MAX } else { (1u64 << n) - 1 }
 }
 
 fn min_key(a: Key, b: Key) -> Key {
@@ -722,19 +826,22 @@ impl<Q: EventQueue> HandOver<'_, Q> {
     fn hand_over(&mut self, sector: &mut Sector<Q>, i: ParticleId, home: usize) {
         let key = Zones::key_in(&sector.queue, i);
         sector.queue.remove(i);
-        self.zones.queues[home].schedule_ranked(i, key.0, key.1);
-        self.zones.stats.handovers += 1;
-        if home == self.zones.sectors {
-            self.zones.earliest_handed = self.zones.earliest_handed.min(key.0);
-            if self.zones.view {
-                self.zones.handed.push(i);
-            }
+        let zones = &mut *self.zones;
+        if zones.view {
+            zones.outbox.schedule_ranked(i, key.0, key.1);
+            zones.handed.push(i);
+        } else {
+            zones.queues[home].schedule_ranked(i, key.0, key.1);
+        }
+        zones.stats.handovers += 1;
+        if zones.is_border(home) != zones.is_border(zones.running) {
+            zones.earliest_handed = zones.earliest_handed.min(key.0);
         }
         let bounds = (key.0 + self.lead, key.1);
         if self.watched >> home & 1 == 1 && bounds < self.bound {
             self.bound = bounds;
         }
-        if home == self.zones.sectors && key.0 < self.ahead {
+        if self.zones.is_border(home) && key.0 < self.ahead {
             self.zones.stats.late_border_events += 1;
             self.zones.check_until = self.zones.check_until.max(self.ahead);
         }
@@ -752,7 +859,7 @@ impl<Q: EventQueue> HandOver<'_, Q> {
         self.zones.violated = true;
         self.bound = (f64::NEG_INFINITY, 0);
         self.zones.stats.violations += 1;
-        if self.zones.home_of(sector, i) != self.zones.sectors {
+        if !self.zones.is_border(self.zones.home_of(sector, i)) {
             self.zones.stats.violations_interior += 1;
         }
     }
@@ -777,12 +884,10 @@ impl<Q: EventQueue> HandOver<'_, Q> {
         }
         // Under a lag, an interior event may reach a zone partner whose own border event
         // comes first in the serial order: it would overtake it.
-        let border = self.zones.sectors;
-        if self.overtakes
-            && pair
-            && self.zones.home_of(sector, j) == border
-            && self.zones.queues[border].time_of(j) < t
-        {
+        if self.overtakes && pair && {
+            let home = self.zones.home_of(sector, j);
+            self.zones.is_border(home) && self.zones.queues[home].time_of(j) < t
+        } {
             self.violation(sector, j);
         }
         self.zones.violated

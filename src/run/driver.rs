@@ -252,13 +252,16 @@ pub(crate) fn drive<R: Protocol>(
                 && let Some((z, _)) = e.zone_stats()
             {
                 progress.detail(format!(
-                    "; zones: {:.1}% border, {:.1} events per superstep, {} late, {} violations, \
-                     {} repairs",
+                    "; zones on {} thread(s): {:.1}% border, {:.1} events per superstep, {} late, \
+                     {} violations, {} repairs, {} of {} waits parked",
+                    z.threads,
                     100.0 * z.border_events as f64 / z.events.max(1) as f64,
                     z.events as f64 / z.supersteps.max(1) as f64,
-                    z.late_border_events,
+                    z.late_border_events + z.late_interior_events,
                     z.violations,
-                    z.repairs
+                    z.repairs,
+                    z.parked_waits,
+                    z.waits
                 ));
             }
             progress.at(e.time(), e.counters().events);
@@ -369,7 +372,8 @@ pub fn path_choice(cfg: &Config) -> &'static str {
         }
         1 => "set: the serial loop (engine.sectors = 1)",
         _ if cfg.engine.scheme == crate::config::SectorScheme::Zones => {
-            "set: the zones on one thread (engine.sectors >= 2, engine.scheme = zones)"
+            "set: the zones (engine.sectors >= 2, engine.scheme = zones), their interiors on \
+             engine.threads threads"
         }
         _ => "set: the sector engine (engine.sectors >= 2)",
     }

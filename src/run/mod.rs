@@ -289,13 +289,21 @@ pub fn human_summary(s: &Value) -> String {
     } else if s["engine_path"] == "zones" {
         let z = &s["zones"];
         out += &format!(
-            "\n  zones: {} sectors ({}) on one thread; border events {:.1}%, {:.1} events per \
-             superstep, {} late border events",
+            "\n  zones: {} sectors ({}), {} border pieces, on {} thread(s), {:.2} M events/wall-s; \
+             border events {:.1}%, {:.1} events per superstep, {} late border and {} late \
+             interior entries, {} violations; {} of {} waits parked",
             z["sectors"],
             z["layout"].as_str().unwrap_or("?"),
+            z["border_pieces"],
+            z["threads"],
+            f("events_per_wall_second") / 1e6,
             100.0 * z["border_fraction"].as_f64().unwrap_or(f64::NAN),
             z["events_per_superstep"].as_f64().unwrap_or(f64::NAN),
             z["late_border_events"],
+            z["late_interior_events"],
+            z["violations"],
+            z["parked_waits"],
+            z["waits"],
         );
     } else if let Some(why) = s["engine_path_choice"].as_str() {
         out += &format!("\n  engine path: {why}");

@@ -333,10 +333,13 @@ fn the_zones_give_the_serial_events_on_every_sector_count() {
             let z = &s["zones"];
             assert_eq!(z["sectors"], sectors, "{label}");
             let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-            if threads <= cores {
+            let phases = z["parallel_phases"].as_u64().unwrap();
+            if threads == 1 {
+                assert_eq!(phases, 0, "{label}");
+            } else if threads <= cores && sectors == 2 {
+                // Two sectors have an interior on every system: both threads ran in it.
                 assert_eq!(s["threads"], threads, "{label}");
-                let phases = z["parallel_phases"].as_u64().unwrap();
-                assert_eq!(phases > 0, threads > 1, "{label}: {phases} parallel phases");
+                assert!(phases > 0, "{label}: no phase ran on two threads");
             }
             let (border, steps, events) = (
                 z["border_events"].as_u64().unwrap(),
@@ -349,11 +352,14 @@ fn the_zones_give_the_serial_events_on_every_sector_count() {
             );
             assert_eq!(key(&s), key(&serial), "{label}");
             eprintln!(
-                "{label}: {events} events, {:.1}% border, {:.1} events per superstep, {} late, \
-                 {} parallel phases, {} of {} waits parked",
+                "{label}: {events} events, {:.1}% border in {} pieces, {:.1} events per \
+                 superstep, {} late border and {} late interior entries, {} parallel phases, \
+                 {} of {} waits parked",
                 100.0 * z["border_fraction"].as_f64().unwrap(),
+                z["border_pieces"],
                 z["events_per_superstep"].as_f64().unwrap(),
                 z["late_border_events"],
+                z["late_interior_events"],
                 z["parallel_phases"],
                 z["parked_waits"],
                 z["waits"]

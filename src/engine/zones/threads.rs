@@ -1,34 +1,37 @@
-//! The zones on threads: the superstep of `zones.rs` with the sectors' interiors run at
-//! once, one share of the sectors per thread, and the border events on the caller's
-//! thread between them.
+//! The zones on threads: the superstep of `zones.rs` in two phases, each run at once on
+//! the threads that have work in it: the sectors' interiors (each thread a share of the
+//! sectors), then the border zone's pieces (each thread a share of the pieces).
 //!
-//! **Why the threads may share one store.** During the interior phase a thread runs
-//! only interior events of its own sectors. Such an event of a particle in cell `c`
-//! reads and writes only items within two cells of `c` (the module header of
-//! `zones.rs`), and every cell within two cells of an interior cell is its sector's.
-//! So each thread writes only records, lists, cell rows and calendar entries of its own
-//! sectors' cells, and reads only those: no location written by one thread is read or
-//! written by another in the same phase. An interior event may hand a zone particle's
-//! entry to the border calendar; a helper puts it into a calendar of its own instead
-//! (`Zones::view`), and the caller moves it into the border calendar after the phase.
-//! The tables of rows are pinned for the phase (`slots.rs`), so none moves under
-//! another thread, and the gates order every write of a phase before every read of the
-//! next (release and acquire). Each helper works on a copy of the store's and the
-//! neighbourhood's headers (`alias`): the same buffers, never reallocated nor freed
-//! through the copy, with counts, tallies, scratch space and an observer of its own that
-//! the caller merges.
+//! **Why the threads may share one store.** An event of a particle in cell `c` reads and
+//! writes only items within two cells of `c` (the module header of `zones.rs`). In the
+//! interior phase every cell within two cells of an interior cell is its sector's, so
+//! each thread reads and writes only records, lists, cell rows and calendar entries of
+//! its own sectors' cells. In the border phase the pieces lie more than four cells apart
+//! (`Layout::zone_pieces`), so the items within two cells of one piece's cells are never
+//! within two cells of another's. Either way no location written by one thread is read
+//! or written by another in the same phase. An entry handed to a calendar of the other
+//! group goes, on a helper, to an outbox of its own (`Zones::view`), and the caller
+//! moves it home after the phase. The tables of rows are pinned for the phase
+//! (`slots.rs`), so none moves under another thread, and the gates order every write of
+//! a phase before every read of the next (release and acquire). Each helper works on a
+//! copy of the store's and the neighbourhood's headers (`alias`): the same buffers,
+//! never reallocated nor freed through the copy, with counts, tallies, scratch space and
+//! an observer of its own that the caller merges.
 //!
-//! **Why the order is the serial one.** As on one thread, with one difference: a sector
-//! cannot see, while it runs, an entry that another thread hands to the border calendar
-//! earlier than the bound it runs to. The caller finds that at the end of the phase
-//! (the earliest entry handed over, against the latest clock any sector reached) and
-//! counts it as a late border event: the border calendar then checks its events against
-//! the lazy clock, as it does on one thread, and a sphere past an event's time is a
-//! violation (the run's fault: there is no checkpoint on threads).
+//! **Why the order is the serial one.** As on one thread, where sectors (and border
+//! pieces) already run one after another, each up to the other group's earliest event:
+//! a calendar may be handed an entry earlier than what another of its group has run. The
+//! caller finds that at the end of the phase (the earliest entry handed over, against the
+//! latest clock of the group) and counts it late: the calendars that may have been
+//! overtaken (the border's after the interior phase, the interiors' after the border
+//! phase) then check their events against the lazy clock, as the border calendar does on
+//! one thread, and a sphere past an event's time is a violation (the run's fault: there
+//! is no checkpoint on threads).
 //!
 //! **Waits** spin for about the time of a few events, then park (`Gate`): on these
 //! 2-core machines a thread descheduled while another spins for it stalls both, and the
-//! threads are never more than the cores.
+//! threads are never more than the cores. A phase in which one thread alone has work
+//! runs on the caller's: handing it over would cost more than it runs.
 
 use std::mem::ManuallyDrop;
 use std::sync::atomic::Ordering::{Acquire, SeqCst};
@@ -103,11 +106,33 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().expect("a zones thread panicked")
 }
 
-/// A share of one interior phase: the sectors, the bound, the budget.
+/// The two groups of calendars a superstep runs in turn, each group's at once.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Group {
+    /// The sectors' interiors.
+    Interior = 0,
+    /// The border zone's pieces.
+    Border = 1,
+}
+
+impl Group {
+    /// A calendar of the other group, which a thread keeps lent while the group's run
+    /// elsewhere (the first border calendar, or sector 0's).
+    fn keep(self, sectors: usize) -> usize {
+        match self {
+            Group::Interior => sectors,
+            Group::Border => 0,
+        }
+    }
+}
+
+/// A thread's share of one phase: which group, up to where, watching which calendars
+/// (the other group's: an entry handed to one of them bounds the share), and its budget.
 #[derive(Clone, Debug)]
 struct Share {
-    calendars: Vec<usize>,
+    group: Group,
     bound: Key,
+    watched: u64,
     t_end: f64,
     budget: u64,
 }
@@ -120,6 +145,8 @@ pub(super) struct Helper<Q: EventQueue, O> {
     /// The store and the neighbourhood are the caller's (`alias`); the rest is its own.
     sector: ManuallyDrop<Sector<Q>>,
     obs: O,
+    /// Its calendars of each group (`own_calendars`).
+    own: [Vec<usize>; 2],
     share: Share,
     halt: Option<Stop>,
     events: u64,
@@ -147,6 +174,8 @@ impl<Q: EventQueue, O> Team<Q, O> {
 /// The caller's side of a team: the team and the phases opened so far.
 pub(super) struct Crew<'t, Q: EventQueue, O> {
     team: &'t Team<Q, O>,
+    /// The caller's calendars of each group.
+    own: [Vec<usize>; 2],
     phases: u64,
     /// Waits of the caller for its helpers, and those that parked.
     waits: u64,
@@ -226,19 +255,20 @@ fn retire<Q: EventQueue>(sector: ManuallyDrop<Sector<Q>>) {
 }
 
 impl<Q: EventQueue> Zones<Q> {
-    /// A helper's view: the zone map, its clocks, empty calendars where the caller's
-    /// will be lent, and a calendar for what it hands to the border.
-    fn helper_view(&self, now: f64) -> Zones<Q> {
-        let count = self.sectors + 1;
+    /// A helper's view: the zone map, empty calendars where the caller's will be lent,
+    /// and an outbox for what it hands to calendars it does not hold.
+    fn helper_view(&self, n: usize, now: f64) -> Zones<Q> {
         let empty = || Q::laid_out(0, self.params, now, 1.0);
         Zones {
             home: self.home.clone(),
             sectors: self.sectors,
-            queues: (0..count).map(|_| empty()).collect(),
+            borders: self.borders,
+            queues: (0..self.calendars()).map(|_| empty()).collect(),
             clocks: self.clocks.clone(),
-            running: self.sectors,
+            running: 0,
             params: self.params,
             lag: 0.0,
+            check_interior_until: f64::NEG_INFINITY,
             check_until: f64::NEG_INFINITY,
             violated: false,
             fault: None,
@@ -246,13 +276,23 @@ impl<Q: EventQueue> Zones<Q> {
             how: self.how,
             threads: 1,
             view: true,
+            outbox: Q::laid_out(n, self.params, now, 1.0),
             handed: Vec::new(),
             earliest_handed: f64::INFINITY,
             cpu: 0.0,
         }
     }
 
-    /// `run_repaired` with a team of `threads − 1` helpers for the interior phases.
+    /// Thread `t`'s calendars of a group: every `threads`-th of it, from its `t`-th.
+    fn own_calendars(&self, group: Group, t: usize) -> Vec<usize> {
+        let range = match group {
+            Group::Interior => 0..self.sectors,
+            Group::Border => self.sectors..self.calendars(),
+        };
+        range.skip(t).step_by(self.threads).collect()
+    }
+
+    /// `run_repaired` with a team of `threads − 1` helpers for the phases.
     pub(super) fn run_on_threads<F, P, W, O>(
         &mut self,
         sector: &mut Sector<Q>,
@@ -269,16 +309,20 @@ impl<Q: EventQueue> Zones<Q> {
     {
         let n = sector.store.len();
         let helpers = (1..self.threads)
-            .map(|_| {
-                // The helper's running calendar is its outbox (the border's place).
-                let outbox = Q::laid_out(n, self.params, sector.time, 1.0);
+            .map(|t| {
+                let placeholder = Q::laid_out(0, self.params, sector.time, 1.0);
                 Mutex::new(Helper {
-                    view: self.helper_view(sector.time),
-                    sector: alias(sector, outbox),
+                    view: self.helper_view(n, sector.time),
+                    sector: alias(sector, placeholder),
                     obs: obs.fork(),
+                    own: [
+                        self.own_calendars(Group::Interior, t),
+                        self.own_calendars(Group::Border, t),
+                    ],
                     share: Share {
-                        calendars: Vec::new(),
+                        group: Group::Interior,
                         bound: super::NO_KEY,
+                        watched: 0,
                         t_end,
                         budget: 0,
                     },
@@ -297,6 +341,10 @@ impl<Q: EventQueue> Zones<Q> {
             quit: AtomicBool::new(false),
         };
         let account = crate::resources::account();
+        let own = [
+            self.own_calendars(Group::Interior, 0),
+            self.own_calendars(Group::Border, 0),
+        ];
         let stop = std::thread::scope(|sc| {
             for h in 0..team.helpers.len() {
                 let team = &team;
@@ -305,6 +353,7 @@ impl<Q: EventQueue> Zones<Q> {
             let _dismissal = Dismissal(&team);
             let mut crew = Crew {
                 team: &team,
+                own,
                 phases: 0,
                 waits: 0,
                 parked: 0,
@@ -321,11 +370,10 @@ impl<Q: EventQueue> Zones<Q> {
             self.cpu += h.cpu;
             retire(h.sector);
         }
-        self.stats.threads = self.threads;
         stop
     }
 
-    /// One superstep whose interior runs on the crew's threads (see the module's header):
+    /// One superstep whose phases run on the crew's threads (see the module's header):
     /// `None` to go on, or why the run stops.
     pub(super) fn superstep_on_threads<F, P, W, O>(
         &mut self,
@@ -342,131 +390,177 @@ impl<Q: EventQueue> Zones<Q> {
         W: Walls,
         O: Observer,
     {
-        let border = self.sectors;
         if left < MERGED_TAIL {
             return Some(self.run_merged(sector, k, obs, t_end, left));
         }
         let budget = left - MERGED_TAIL / 2;
         self.stats.supersteps += 1;
-        // The caller keeps the border calendar lent while its helpers hold theirs.
-        self.lend(sector, border);
-        let bound = min_key(self.head(sector, border), (t_end, u64::MAX));
-        let (threads, sectors) = (self.threads, self.sectors);
-        let mut busy = 0u64;
-        for s in 0..self.sectors {
-            if self.head(sector, s) < bound {
-                busy |= 1 << (s % threads);
-            }
-        }
-        let mut progress = 0u64;
-        let mut halt = None;
-        self.earliest_handed = f64::INFINITY;
-        let share = |t: usize| Share {
-            calendars: (t..sectors).step_by(threads).collect(),
-            bound,
-            t_end,
-            budget: (budget / threads as u64).max(1),
-        };
-        if busy & !1 != 0 {
-            self.stats.parallel_phases += 1;
-            sector.nbhd.pin();
-            for (h, helper) in crew.team.helpers.iter().enumerate() {
-                let mut helper = lock(helper);
-                let helper = &mut *helper;
-                helper.share = share(h + 1);
-                for &s in &helper.share.calendars {
-                    std::mem::swap(&mut self.queues[s], &mut helper.view.queues[s]);
-                    helper.view.clocks[s] = self.clocks[s];
-                }
-                helper.view.clocks[border] = self.clocks[border];
-                refresh(&mut helper.sector, sector);
-                helper.sector.watch = Watch {
-                    events: 0,
-                    time: self.clocks[border],
-                    start: self.clocks[border],
-                };
-            }
-            crew.phases += 1;
-            crew.team.go.open();
-            let (own, n) = self.run_share(sector, k, obs, &share(0));
-            halt = halt.or(own);
-            progress += n;
-            crew.waits += 1;
-            if crew
-                .team
-                .done
-                .wait_for(crew.phases * crew.team.helpers.len() as u64)
-            {
-                crew.parked += 1;
-            }
-            let mut fullest = sector.nbhd.fullest();
-            for helper in &crew.team.helpers {
-                let mut helper = lock(helper);
-                let helper = &mut *helper;
-                for &s in &helper.share.calendars {
-                    std::mem::swap(&mut self.queues[s], &mut helper.view.queues[s]);
-                    self.clocks[s] = helper.view.clocks[s];
-                }
-                self.take_handed(sector, helper);
-                let theirs = helper.sector.nbhd.fullest();
-                fullest = [fullest[0].max(theirs[0]), fullest[1].max(theirs[1])];
-                sector.tallies.merge(&helper.sector.tallies);
-                helper.sector.tallies = Tallies::default();
-                if let Some(f) = helper.sector.fault.take() {
-                    sector.fault.get_or_insert(f);
-                }
-                obs.absorb(&mut helper.obs);
-                halt = halt.or(helper.halt.take());
-                progress += helper.events;
-            }
-            sector.nbhd.unpin(fullest);
-        } else if busy & 1 != 0 {
-            let (own, n) = self.run_share(sector, k, obs, &share(0));
-            halt = halt.or(own);
-            progress += n;
+        let end = (t_end, u64::MAX);
+        let bound = min_key(self.earliest(sector, self.border_mask()), end);
+        let (halt, mut progress) =
+            self.phase_on_threads(crew, sector, k, obs, Group::Interior, bound, t_end, budget);
+        if halt == Some(Stop::Runaway) {
+            return Some(Stop::Runaway);
         }
         // A sector may have run past an entry another handed to the border.
-        let latest = (0..self.sectors)
-            .map(|s| self.clocks[s])
-            .fold(f64::NEG_INFINITY, f64::max);
+        let latest = self.latest_of(0..self.sectors);
         if self.earliest_handed < latest {
             self.stats.late_border_events += 1;
             self.check_until = self.check_until.max(latest);
         }
-        if halt == Some(Stop::Runaway) {
-            return Some(Stop::Runaway);
-        }
-        let bound = (0..self.sectors)
-            .map(|s| self.head(sector, s))
-            .fold((t_end, u64::MAX), min_key);
-        if self.head(sector, border) < bound && !self.violated {
+        if !self.violated {
+            let bound = min_key(self.earliest(sector, self.interior_mask()), end);
             let left = budget.saturating_sub(progress).max(1);
-            let stretch = Stretch::after(border, bound, (1 << self.sectors) - 1);
-            let (halt, n) = self.phase(sector, k, obs, t_end, left, stretch);
+            let (halt, n) =
+                self.phase_on_threads(crew, sector, k, obs, Group::Border, bound, t_end, left);
             self.stats.border_events += n;
             progress += n;
-            if halt == Halt::Stop(Stop::Runaway) {
+            if halt == Some(Stop::Runaway) {
                 return Some(Stop::Runaway);
             }
+            let latest = self.latest_of(self.sectors..self.calendars());
+            self.note_late_interior(latest);
         }
         (progress == 0).then(|| self.finish(sector, t_end))
     }
 
-    /// Move what a helper handed to the border into the border calendar (lent to the
-    /// caller's sector), with its counts and findings.
-    fn take_handed<O>(&mut self, sector: &mut Sector<Q>, helper: &mut Helper<Q, O>) {
-        let view = &mut helper.view;
-        debug_assert_eq!(
-            view.running, view.sectors,
-            "the outbox is the helper's lent calendar"
-        );
-        let outbox = &mut helper.sector.queue;
+    /// The latest clock of some calendars (none lent).
+    fn latest_of(&self, calendars: std::ops::Range<usize>) -> f64 {
+        calendars
+            .map(|c| self.clocks[c])
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// One phase: a group's calendars up to `bound`, on the threads that hold any with
+    /// an earlier head (on the caller's alone if only it does). Returns a stop of the
+    /// run, if one came, and the events run.
+    #[allow(clippy::too_many_arguments)]
+    fn phase_on_threads<F, P, W, O>(
+        &mut self,
+        crew: &mut Crew<'_, Q, O>,
+        sector: &mut Sector<Q>,
+        k: &Kernels<F, P, W>,
+        obs: &mut O,
+        group: Group,
+        bound: Key,
+        t_end: f64,
+        budget: u64,
+    ) -> (Option<Stop>, u64)
+    where
+        F: FreeFlight,
+        P: PairLaw,
+        W: Walls,
+        O: Observer,
+    {
+        let keep = group.keep(self.sectors);
+        let (first, watched) = match group {
+            Group::Interior => (0, self.border_mask()),
+            Group::Border => (self.sectors, self.interior_mask()),
+        };
+        let count = match group {
+            Group::Interior => self.sectors,
+            Group::Border => self.borders,
+        };
+        let mut busy = 0u64;
+        for j in 0..count {
+            if self.head(sector, first + j) < bound {
+                busy |= 1 << (j % self.threads);
+            }
+        }
+        self.earliest_handed = f64::INFINITY;
+        let g = group as usize;
+        if busy.count_ones() < 2 {
+            // One thread has work (mostly: a border phase holds one or two events): the
+            // caller runs it, since handing it over and waiting costs more (perf/zones.md).
+            let all: Vec<usize> = (first..first + count).collect();
+            let share = Share {
+                group,
+                bound,
+                watched,
+                t_end,
+                budget,
+            };
+            return self.run_share(sector, k, obs, &share, &all, keep);
+        }
+        self.stats.parallel_phases += 1;
+        let share = Share {
+            group,
+            bound,
+            watched,
+            t_end,
+            budget: (budget / self.threads as u64).max(1),
+        };
+        // The caller keeps a calendar of the other group lent while its helpers hold
+        // theirs, and the tables stay where they are.
+        self.lend(sector, keep);
+        sector.nbhd.pin();
+        for helper in &crew.team.helpers {
+            let mut helper = lock(helper);
+            let helper = &mut *helper;
+            helper.share = share.clone();
+            for &c in &helper.own[g] {
+                std::mem::swap(&mut self.queues[c], &mut helper.view.queues[c]);
+            }
+            helper.view.clocks.copy_from_slice(&self.clocks);
+            helper.view.check_until = self.check_until;
+            helper.view.check_interior_until = self.check_interior_until;
+            refresh(&mut helper.sector, sector);
+            helper.sector.watch = Watch {
+                events: 0,
+                time: sector.time,
+                start: sector.time,
+            };
+        }
+        crew.phases += 1;
+        crew.team.go.open();
+        let (mut halt, mut events) = self.run_share(sector, k, obs, &share, &crew.own[g], keep);
+        crew.waits += 1;
+        if crew
+            .team
+            .done
+            .wait_for(crew.phases * crew.team.helpers.len() as u64)
+        {
+            crew.parked += 1;
+        }
+        let mut fullest = sector.nbhd.fullest();
+        for helper in &crew.team.helpers {
+            let mut helper = lock(helper);
+            let helper = &mut *helper;
+            for &c in &helper.own[g] {
+                std::mem::swap(&mut self.queues[c], &mut helper.view.queues[c]);
+                self.clocks[c] = helper.view.clocks[c];
+            }
+            self.take_handed(sector, &mut helper.view);
+            let theirs = helper.sector.nbhd.fullest();
+            fullest = [fullest[0].max(theirs[0]), fullest[1].max(theirs[1])];
+            sector.tallies.merge(&helper.sector.tallies);
+            helper.sector.tallies = Tallies::default();
+            if let Some(f) = helper.sector.fault.take() {
+                sector.fault.get_or_insert(f);
+            }
+            obs.absorb(&mut helper.obs);
+            halt = halt.or(helper.halt.take());
+            events += helper.events;
+        }
+        sector.nbhd.unpin(fullest);
+        (halt, events)
+    }
+
+    /// Move what a helper handed to calendars it did not hold into them, with its counts
+    /// and findings.
+    fn take_handed(&mut self, sector: &mut Sector<Q>, view: &mut Zones<Q>) {
         for i in view.handed.drain(..) {
-            let t = outbox.time_of(i);
+            let t = view.outbox.time_of(i);
             if t.is_finite() {
-                let rank = outbox.rank_of(i);
-                outbox.remove(i);
-                sector.queue.schedule_ranked(i, t, rank);
+                let rank = view.outbox.rank_of(i);
+                view.outbox.remove(i);
+                let home = self.home_of(sector, i);
+                let q = if home == self.running {
+                    &mut sector.queue
+                } else {
+                    &mut self.queues[home]
+                };
+                q.schedule_ranked(i, t, rank);
             }
         }
         self.earliest_handed = self.earliest_handed.min(view.earliest_handed);
@@ -479,16 +573,18 @@ impl<Q: EventQueue> Zones<Q> {
         self.violated |= std::mem::take(&mut view.violated);
     }
 
-    /// A thread's share of the interior: each of its calendars in turn up to the bound
-    /// (and the earliest entry it handed to the border). Returns a stop of the run, if
-    /// one came, and the events run. Ends with the border's place lent again, so that
-    /// its sectors' calendars are back in `queues`.
+    /// A thread's share of a phase: each of `calendars` in turn up to the bound (and
+    /// the earliest entry it handed to a watched calendar). Returns a stop of the run, if
+    /// one came, and the events run. Ends with `keep` lent, so that the calendars run
+    /// are back in `queues`.
     fn run_share<F, P, W, O>(
         &mut self,
         sector: &mut Sector<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         share: &Share,
+        calendars: &[usize],
+        keep: usize,
     ) -> (Option<Stop>, u64)
     where
         F: FreeFlight,
@@ -496,16 +592,20 @@ impl<Q: EventQueue> Zones<Q> {
         W: Walls,
         O: Observer,
     {
-        let border = self.sectors;
         let mut budget = share.budget;
         let mut events = 0;
         let mut stop = None;
-        for &s in &share.calendars {
-            let bound = min_key(share.bound, self.head(sector, border));
-            if self.head(sector, s) >= bound {
+        for &c in calendars {
+            let handed = match self.outbox.peek() {
+                Some((i, t)) => (t, self.outbox.rank_of(i)),
+                None => super::NO_KEY,
+            };
+            let bound = min_key(share.bound, self.earliest(sector, share.watched));
+            let bound = min_key(bound, handed);
+            if self.head(sector, c) >= bound {
                 continue;
             }
-            let stretch = Stretch::after(s, bound, 1 << border);
+            let stretch = Stretch::after(c, bound, share.watched);
             let (halt, n) = self.phase(sector, k, obs, share.t_end, budget, stretch);
             budget -= n;
             events += n;
@@ -514,7 +614,7 @@ impl<Q: EventQueue> Zones<Q> {
                 break;
             }
         }
-        self.lend(sector, border);
+        self.lend(sector, keep);
         (stop.filter(|&s| s == Stop::Runaway), events)
     }
 }
@@ -546,10 +646,16 @@ fn serve<F, P, W, Q, O>(
             let helper = &mut *helper;
             helper.waits += 1;
             helper.parked += parked as u64;
-            let (halt, n) =
-                helper
-                    .view
-                    .run_share(&mut helper.sector, k, &mut helper.obs, &helper.share);
+            let g = helper.share.group as usize;
+            let keep = helper.share.group.keep(helper.view.sectors);
+            let (halt, n) = helper.view.run_share(
+                &mut helper.sector,
+                k,
+                &mut helper.obs,
+                &helper.share,
+                &helper.own[g],
+                keep,
+            );
             helper.halt = halt;
             helper.events = n;
         });
