@@ -64,3 +64,30 @@ for name, p, e, b, v64, v256 in rows:
     z = min(1.0, 1.5 * b)
     mix = [p * eta / (c_i * (1 - z) + z * cj) for cj in (2.3, 1.3)]
     print(f"| {name} | {p} | {e:.1f} | {s_a:.2f} | {rb} | {sb} | {mix[0]:.2f} / {mix[1]:.2f} |")
+
+
+# --- After the threads were built (perf/zones.md, "On threads") --------------------------
+# Supersteps as measured on 2 threads, the 256 000 box: each parallel phase costs the
+# caller o serial events of hand-over (dispatch 0.40 us, collect 0.37 us, two gate
+# passes ~0.2 us each, at 1.67 us per event in that run), and a border event on the
+# caller costs c_b serial events (its zone spheres were last written on the other core).
+# With o = 0.7 and c_b = 1.5 the model gives 1.14 for that box, where 1.0-1.2 was
+# measured. Below: the same model over P threads and N spheres, the border fraction
+# scaled from the measured ones as the zone's surface over the sector's volume
+# (b ~ s(P) N^(-1/3), s from the k-d cut's seams: 2 slabs 1, 4 sectors 1.87, 8 2.6,
+# 16 about 3.4 by the same step), and E b ~ 1.2 border events per superstep (measured
+# 1.1-1.7).
+o, c_b = 0.7, 1.5
+seams = {2: 1.0, 4: 1.87, 8: 2.6, 16: 3.4}
+print("\nSupersteps on threads, as measured (o = 0.7, c_b = 1.5):\n")
+print("| N | " + " | ".join(f"P = {p}" for p in seams) + " |")
+print("|---|" + "---|" * len(seams))
+for n in (1e5, 1e6, 1e7):
+    cells = []
+    for p, s in seams.items():
+        b = min(0.95, 0.165 * s * (n / 256000) ** (-1 / 3))
+        e = 1.2 / b
+        lam = (1 - b) * e / p
+        t = expected_max_poisson(lam, p) * 1.0 + o + b * e * c_b
+        cells.append(f"{e / t:.2f} (b {b:.2f})")
+    print(f"| {n:.0e} | " + " | ".join(cells) + " |")

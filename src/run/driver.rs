@@ -362,13 +362,15 @@ pub(crate) fn drive<R: Protocol>(
 /// Why the run took the path it took (`engine.sectors`).
 pub fn path_choice(cfg: &Config) -> &'static str {
     match cfg.engine.sectors {
-        // The measured rule (perf/parallel.md): on every workload measured, the sector
-        // engine on 2 threads ran slower than the serial loop on one (0.22-0.52x: box
-        // N = 256 000 best, the pans 0.38-0.50), so the rule picks the serial loop for
-        // every N, scene and core count until a measurement says otherwise.
+        // The measured rule: on 2 threads the optimistic sector engine ran at 0.22-0.52x
+        // the serial loop (perf/parallel.md) and the zones at 0.89-1.02x on every
+        // workload but the large pan (1.29x, rounds 0.98-1.52; perf/zones.md), so the
+        // rule picks the serial loop for every N, scene and core count until a
+        // measurement says otherwise.
         0 => {
-            "chosen: the serial loop (the sector engine ran slower than the serial loop \
-             on every workload measured, 0.52x at best on 2 threads, perf/parallel.md)"
+            "chosen: the serial loop (on 2 threads the zones ran at 0.89-1.29x the serial \
+             loop and the optimistic sector engine at 0.22-0.52x, no workload reliably \
+             faster: perf/zones.md, perf/parallel.md)"
         }
         1 => "set: the serial loop (engine.sectors = 1)",
         _ if cfg.engine.scheme == crate::config::SectorScheme::Zones => {
