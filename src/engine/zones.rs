@@ -553,7 +553,7 @@ impl<Q: EventQueue> Zones<Q> {
     /// `ran` (what another piece had run) is late, and the interior calendars check their
     /// events against the lazy clock until they pass `ran`.
     fn note_late_interior(&mut self, ran: f64) {
-        if self.earliest_handed < ran {
+        if self.earliest_handed <= ran {
             self.stats.late_interior_events += 1;
             self.check_interior_until = self.check_interior_until.max(ran);
         }
@@ -841,7 +841,7 @@ impl<Q: EventQueue> HandOver<'_, Q> {
         if self.watched >> home & 1 == 1 && bounds < self.bound {
             self.bound = bounds;
         }
-        if self.zones.is_border(home) && key.0 < self.ahead {
+        if self.zones.is_border(home) && key.0 <= self.ahead {
             self.zones.stats.late_border_events += 1;
             self.zones.check_until = self.zones.check_until.max(self.ahead);
         }
@@ -878,7 +878,10 @@ impl<Q: EventQueue> HandOver<'_, Q> {
             if parts[i as usize].time > t {
                 self.violation(sector, i);
             }
-            if pair && parts[j as usize].time > t {
+            // A stale pair event does not touch its old partner (which may have moved far
+            // off, into another thread's cells): only a live partner is tested.
+            if pair && parts[j as usize].counter == ev.partner_counter && parts[j as usize].time > t
+            {
                 self.violation(sector, j);
             }
         }

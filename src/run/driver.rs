@@ -374,7 +374,7 @@ pub fn path_choice(cfg: &Config) -> &'static str {
         }
         1 => "set: the serial loop (engine.sectors = 1)",
         _ if cfg.engine.scheme == crate::config::SectorScheme::Zones => {
-            "set: the zones (engine.sectors >= 2, engine.scheme = zones), their interiors on \
+            "set: the zones (engine.sectors >= 2, engine.scheme = zones), their phases on \
              engine.threads threads"
         }
         _ => "set: the sector engine (engine.sectors >= 2)",

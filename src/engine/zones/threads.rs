@@ -18,6 +18,15 @@
 //! never reallocated nor freed through the copy, with counts, tallies, scratch space and
 //! an observer of its own that the caller merges.
 //!
+//! **One read crosses, and is noted.** A stale pair event (its partner's counter changed
+//! since the prediction, so the partner may have moved off into another thread's cells)
+//! reads the old partner's counter, and the loop prefetches its list. Whichever value
+//! the read sees differs from the stored counter, so the event is stale either way and
+//! the outcome cannot depend on the other thread; the lazy-clock test skips a stale
+//! partner. It is still a read racing a write on plain memory, which Rust's model does
+//! not allow, as are the whole-slice borrows of the shared records while another thread
+//! writes other elements: a known gap, benign on the targets built for.
+//!
 //! **Why the order is the serial one.** As on one thread, where sectors (and border
 //! pieces) already run one after another, each up to the other group's earliest event:
 //! a calendar may be handed an entry earlier than what another of its group has run. The
@@ -346,11 +355,12 @@ impl<Q: EventQueue> Zones<Q> {
             self.own_calendars(Group::Border, 0),
         ];
         let stop = std::thread::scope(|sc| {
+            // Before any spawn: a spawn that fails must not leave the others waiting.
+            let _dismissal = Dismissal(&team);
             for h in 0..team.helpers.len() {
                 let team = &team;
                 sc.spawn(move || serve(team, h, k, account));
             }
-            let _dismissal = Dismissal(&team);
             let mut crew = Crew {
                 team: &team,
                 own,
@@ -403,8 +413,9 @@ impl<Q: EventQueue> Zones<Q> {
             return Some(Stop::Runaway);
         }
         // A sector may have run past an entry another handed to the border.
+        // At the same time too: the lazy clock cannot order ties by rank.
         let latest = self.latest_of(0..self.sectors);
-        if self.earliest_handed < latest {
+        if self.earliest_handed <= latest {
             self.stats.late_border_events += 1;
             self.check_until = self.check_until.max(latest);
         }
@@ -549,19 +560,20 @@ impl<Q: EventQueue> Zones<Q> {
     /// Move what a helper handed to calendars it did not hold into them, with its counts
     /// and findings.
     fn take_handed(&mut self, sector: &mut Sector<Q>, view: &mut Zones<Q>) {
+        // Each id once (a sphere handed twice holds its last entry), and every one moved,
+        // a re-prediction to no event (∞) too: it must replace the entry left at home.
+        view.handed.sort_unstable();
+        view.handed.dedup();
         for i in view.handed.drain(..) {
-            let t = view.outbox.time_of(i);
-            if t.is_finite() {
-                let rank = view.outbox.rank_of(i);
-                view.outbox.remove(i);
-                let home = self.home_of(sector, i);
-                let q = if home == self.running {
-                    &mut sector.queue
-                } else {
-                    &mut self.queues[home]
-                };
-                q.schedule_ranked(i, t, rank);
-            }
+            let (t, rank) = (view.outbox.time_of(i), view.outbox.rank_of(i));
+            view.outbox.remove(i);
+            let home = self.home_of(sector, i);
+            let q = if home == self.running {
+                &mut sector.queue
+            } else {
+                &mut self.queues[home]
+            };
+            q.schedule_ranked(i, t, rank);
         }
         self.earliest_handed = self.earliest_handed.min(view.earliest_handed);
         view.earliest_handed = f64::INFINITY;
