@@ -317,8 +317,10 @@ fn the_zones_give_the_serial_events_on_every_sector_count() {
             config,
             &with(&["engine.sectors=1".into()]),
         );
-        // Each count on one thread and on two (the interior phases on both).
-        for (sectors, threads) in [(2, 1), (2, 2), (3, 2), (4, 1), (4, 2), (8, 2)] {
+        // Each count on two threads (the phases on both: even shares, 2 + 1 and 4 + 4
+        // sectors), and two sectors on one (the one-thread superstep; the long set's
+        // resumed checkpoints run four sectors on one, two and three threads).
+        for (sectors, threads) in [(2, 1), (2, 2), (3, 2), (4, 2), (8, 2)] {
             let label = format!("{name}: zones, {sectors} sectors, {threads} threads");
             let s = run(
                 &format!("zones-{name}-{sectors}-{threads}"),
