@@ -57,11 +57,13 @@ use super::pair_law::PairLaw;
 use super::prediction::Kernels;
 use super::queue::EventQueue;
 use super::sector::{Halt, LoopHook, Sector};
+use super::shell_lists;
 use super::store::ParticleId;
 use super::store::Store;
 use super::tallies::Tallies;
 use super::walls::Walls;
 use super::{QueueParams, Stop, Watch};
+use std::sync::atomic::Ordering::Relaxed;
 
 mod threads;
 
@@ -168,6 +170,10 @@ pub(crate) struct Zones<Q: EventQueue> {
     earliest_handed: f64,
     /// CPU seconds of the helper threads.
     pub(crate) cpu: f64,
+    /// Per cell, the time of the latest rebuild that changed its row (`f64` bits; -∞
+    /// before any): the lazy clock of what a rebuild reads (`HandOver::check_near`).
+    /// Shared with the helpers' views; each thread writes only its own cells' clocks.
+    row_clock: std::sync::Arc<[std::sync::atomic::AtomicU64]>,
 }
 
 impl<Q: EventQueue> Zones<Q> {
@@ -233,6 +239,9 @@ impl<Q: EventQueue> Zones<Q> {
             handed: Vec::new(),
             earliest_handed: f64::INFINITY,
             cpu: 0.0,
+            row_clock: (0..layout.owner.len())
+                .map(|_| std::sync::atomic::AtomicU64::new(f64::NEG_INFINITY.to_bits()))
+                .collect(),
         };
         zones.lay_out(sector);
         zones
@@ -584,6 +593,7 @@ impl<Q: EventQueue> Zones<Q> {
             running: self.running,
             check_until: self.check_until,
             check_interior_until: self.check_interior_until,
+            row_clock: self.row_clock.iter().map(|c| c.load(Relaxed)).collect(),
             observer: obs.clone(),
         }
     }
@@ -601,6 +611,9 @@ impl<Q: EventQueue> Zones<Q> {
         self.running = cp.running;
         self.check_until = cp.check_until;
         self.check_interior_until = cp.check_interior_until;
+        for (c, &t) in self.row_clock.iter().zip(&cp.row_clock) {
+            c.store(t, Relaxed);
+        }
         obs.clone_from(&cp.observer);
     }
 
@@ -658,6 +671,7 @@ impl<Q: EventQueue> Zones<Q> {
             check,
             overtakes,
             checks: check || overtakes,
+            before: 0,
         };
         sector.run_loop::<F, P, W, O, _, false>(k, obs, t_end, budget, &mut hook)
     }
@@ -752,6 +766,7 @@ struct Checkpoint<Q, O> {
     running: usize,
     check_until: f64,
     check_interior_until: f64,
+    row_clock: Vec<u64>,
     observer: O,
 }
 
@@ -809,6 +824,9 @@ struct HandOver<'a, Q: EventQueue> {
     overtakes: bool,
     /// Either of the two: the one test the loop makes of them on each event.
     checks: bool,
+    /// The cell of the particle whose event runs, before it ran (a rebuild changes the
+    /// rows of this cell and of the new one).
+    before: u32,
 }
 
 impl<Q: EventQueue> HandOver<'_, Q> {
@@ -896,22 +914,33 @@ impl<Q: EventQueue> HandOver<'_, Q> {
         self.zones.violated
     }
 
-    /// The lazy clock's test of what an event of `i` at `t` read: no sphere whose shell
-    /// centre lies within two cells of `i`'s may be past `t`. That covers its listed
-    /// partners (which its re-prediction read), and the spheres whose rebuild after `t`
-    /// took them off its list or out of a cell row its own rebuild read (such a sphere
-    /// moved by at most a cell, and its clock is that rebuild's time).
+    /// The lazy clock's test of what an event of `i` at `t` read, with a few loads: no
+    /// listed partner of `i` (its re-prediction read their records) and no cell row
+    /// within a cell of `i`'s (what a rebuild of `i` read, and where every sphere it
+    /// lists has its shell centre) may be past `t`. A sphere whose rebuild after `t` took
+    /// it off `i`'s list, or moved it into or out of a row `i`'s rebuild read, set that
+    /// row's clock (its old row lies within a cell of `i`'s: their shells touched). So
+    /// this sees what the scan of every sphere within two cells saw (80 500 instructions
+    /// per border event, `perf/zones.md`), at the cost of one list and 27 clocks.
     fn check_near(&mut self, sector: &Sector<Q>, i: ParticleId, t: f64) {
-        let cells = &sector.nbhd.cells;
         let parts = sector.store.particles.as_slice();
-        let mut ahead = None;
-        cells.for_each_neighbour_row_of(parts[i as usize].cell, |c, _, _, _| {
-            cells.for_each_neighbour(c, |m, _, _| {
-                if ahead.is_none() && parts[m.id as usize].time > t {
-                    ahead = Some(m.id);
+        let mut ahead = sector
+            .nbhd
+            .lists
+            .of(i)
+            .iter()
+            .map(|&e| shell_lists::unpack(e).0)
+            .find(|&p| parts[p as usize].time > t);
+        if ahead.is_none() {
+            let cells = &sector.nbhd.cells;
+            let clocks = &self.zones.row_clock;
+            cells.for_each_neighbour_row_of(parts[i as usize].cell, |c, _, _, _| {
+                let g = cells.global_cell(c) as usize;
+                if f64::from_bits(clocks[g].load(Relaxed)) > t {
+                    ahead = Some(i);
                 }
             });
-        });
+        }
         if let Some(j) = ahead {
             self.violation(sector, j);
         }
@@ -929,17 +958,24 @@ impl<Q: EventQueue> LoopHook<Q> for HandOver<'_, Q> {
                 t > self.bound.0 || (t == self.bound.0 && sector.queue.rank_of(i) > self.bound.1)
             }
         };
-        if self.checks
-            && !beyond
-            && let Some((i, t)) = head
-        {
-            return self.check_before(sector, i, t);
+        if !beyond && let Some((i, t)) = head {
+            self.before = sector.store.particles[i as usize].cell;
+            if self.checks {
+                return self.check_before(sector, i, t);
+            }
         }
         beyond
     }
 
     #[inline(always)]
     fn after(&mut self, sector: &mut Sector<Q>, what: Option<Processed>) {
+        if let Some(Processed::Shell(i)) = what {
+            // The rows the rebuild changed (the cells are the global grid's, as `home`).
+            let t = sector.time.to_bits();
+            let now = sector.store.particles[i as usize].cell;
+            self.zones.row_clock[self.before as usize].store(t, Relaxed);
+            self.zones.row_clock[now as usize].store(t, Relaxed);
+        }
         if self.check {
             let t = sector.time;
             match what {

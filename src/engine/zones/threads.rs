@@ -289,6 +289,7 @@ impl<Q: EventQueue> Zones<Q> {
             handed: Vec::new(),
             earliest_handed: f64::INFINITY,
             cpu: 0.0,
+            row_clock: self.row_clock.clone(),
         }
     }
 
