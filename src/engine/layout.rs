@@ -259,12 +259,12 @@ fn cut_box(
             (lo[1]..hi[1]).flat_map(move |y| (lo[0]..hi[0]).map(move |x| [x, y, z]))
         })
     };
-    // The longest periodic axis that can still be cut; of equal ones the slowest in the
-    // cells' numbering (z), so that a slab is one run of cells, and of the records
-    // sorted by cell: threads on two slabs then share fewer cache lines.
+    // The longest periodic axis that can still be cut (of equal ones, x). Cutting across
+    // z instead, the slowest axis of the cells' numbering, would make a slab one run of
+    // records; on the zones' threads its effect was within noise (perf/zones.md).
     let axis = (0..3)
         .filter(|&a| periodic[a] && hi[a] - lo[a] >= 2)
-        .max_by_key(|&a| (hi[a] - lo[a], a));
+        .max_by_key(|&a| (hi[a] - lo[a], std::cmp::Reverse(a)));
     let Some(a) = axis.filter(|_| count > 1) else {
         let s = *next;
         *next += 1;
@@ -341,20 +341,18 @@ mod tests {
         let l = Layout::cut(dims, [true; 3], &load, 2);
         let share = l.owner.iter().filter(|&&o| o == 0).count();
         assert_eq!(share, 6 * 12 * 12, "two slabs of six");
-        // A cube is cut across its slowest axis (z), so that each slab's cells, and the
-        // records sorted by cell, lie in one run of memory. Slab 0 is z in 0..6: its halo
-        // is z in 6..8 and, across the seam, 10..12.
-        for z in 0..12u32 {
-            let c = linear(dims, [3, 4, z]);
+        // Slab 0 is x in 0..6: its halo is x in 6..8 and, across the seam, 10..12.
+        for x in 0..12u32 {
+            let c = linear(dims, [x, 3, 4]);
             let held = l.holders[c] & 1 != 0;
             assert_eq!(
                 held,
-                (6..8).contains(&z) || (10..12).contains(&z),
-                "z = {z}"
+                (6..8).contains(&x) || (10..12).contains(&x),
+                "x = {x}"
             );
         }
-        // The window of slab 0 wraps over the seam: z from 10, ten cells long.
-        assert_eq!(l.windows[0], ([0, 0, 10], [12, 12, 10]));
+        // The window of slab 0 wraps over the seam: x from 10, ten cells long.
+        assert_eq!(l.windows[0], ([10, 0, 0], [10, 12, 12]));
     }
 
     #[test]
