@@ -272,7 +272,7 @@ fn a_damaged_or_missing_checkpoint_is_refused_by_name() {
 /// count decides nothing the checkpoint or the events depend on. Both schemes: the
 /// optimistic engine and the zones (issue 30).
 #[test]
-#[ignore = "long (kills and resumes on the sector engine): cargo test --profile ci --test suite -- --ignored"]
+#[ignore = "long (kills and resumes on the sector engine and on the zones): cargo test --profile ci --test suite -- --ignored"]
 fn checkpoints_resume_with_any_thread_count() {
     for scheme in ["optimistic", "zones"] {
         resume_on_any_thread_count(scheme);
