@@ -9,7 +9,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use panflow::collide::Tangential;
 use panflow::collide::restitution::Constant;
 use panflow::config::Config;
-use panflow::engine::{Elastic, EngineParams, PairLaw, Rough, SectorScheme, Smooth, State};
+use panflow::engine::{Elastic, EngineParams, PairLaw, Rough, Smooth, State};
 use panflow::scene::periodic_box;
 
 fn start(n: usize, eta: f64) -> (Vec<State>, f64) {
@@ -71,7 +71,7 @@ fn engine(c: &mut Criterion) {
         b.iter(|| events(law, black_box(&states), l, 100_000))
     });
     g.finish();
-    // The sector path's per-event overhead: its scheduler on one thread and on two,
+    // The sector engine's per-event overhead: two sectors on one thread and on two,
     // against the serial loop, the same 100k events (the results are bit for bit equal).
     let mut g = c.benchmark_group("sector path, box N=4000 eta=0.45, 100k events");
     g.sample_size(10);
@@ -79,16 +79,14 @@ fn engine(c: &mut Criterion) {
         sigma: 1.0,
         restitution: Elastic,
     };
-    for (name, sectors, threads, scheme) in [
-        ("serial loop", 1, 1, SectorScheme::Optimistic),
-        ("sector path, 1 thread", 4, 1, SectorScheme::Optimistic),
-        ("sector path, 2 threads", 4, 2, SectorScheme::Optimistic),
-        ("zones, 2 sectors, 1 thread", 2, 1, SectorScheme::Zones),
+    for (name, sectors, threads) in [
+        ("serial loop", 1, 1),
+        ("sector engine, 2 sectors, 1 thread", 2, 1),
+        ("sector engine, 2 sectors, 2 threads", 2, 2),
     ] {
         let params = EngineParams {
             sectors,
             threads,
-            scheme,
             ..EngineParams::default()
         };
         g.bench_function(name, |b| {

@@ -26,15 +26,6 @@ pub enum EngineKind {
     Reference,
 }
 
-/// `engine.scheme`: how a run with sectors keeps the serial order. `run::params`
-/// translates it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SectorScheme {
-    Optimistic,
-    Zones,
-}
-
 /// `output.trajectory_format`: the trajectory's file format. `run::params` translates it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -354,14 +345,9 @@ pub struct EngineConfig {
     pub root_tolerance: f64,
     /// Threads of one run's event loop (0: all cores).
     pub threads: usize,
-    /// Sector engine: 0 chooses, 1 is the serial loop, k ≥ 2 forces at least k sectors.
+    /// Sector engine: 0 chooses, 1 is the serial loop, k ≥ 2 runs k sectors.
     pub sectors: usize,
-    /// Testing: a seed for a schedule that holds one sector back (0: off).
-    pub hold_back: u64,
-    /// How sectors keep the serial order: the optimistic engine, or the zones (one
-    /// thread so far).
-    pub scheme: SectorScheme,
-    /// Testing the zones: events of one sector by which the interior runs past the
+    /// Testing the sector engine: events of one sector by which the interior runs past the
     /// earliest border event (0: up to it).
     pub zone_lag: f64,
 }
@@ -466,8 +452,6 @@ impl Default for EngineConfig {
             root_tolerance: 1e-12,
             threads: 0,
             sectors: 0,
-            hold_back: 0,
-            scheme: SectorScheme::Optimistic,
             zone_lag: 0.0,
         }
     }

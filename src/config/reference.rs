@@ -450,48 +450,30 @@ pub const FIELDS: &[Field] = &[
         name: "engine.threads",
         unit: "threads",
         allowed: int(0, 1024),
-        doc: "Threads of the sector engine and of the zones (0: all cores; more than the \
-              cores run as the cores, since a descheduled thread's messages would arrive \
-              late and undo work, and a zones thread would stall the superstep it is \
-              waited for in; the zones use at most one per sector, and one under \
-              engine.zone_lag). The results do not depend on it: the same events, bit \
-              for bit, on any number of threads.",
+        doc: "Threads of the sector engine (0: all cores; more than the cores run as the \
+              cores, since a descheduled thread would stall the superstep it is waited \
+              for in; at most one per sector, and one under engine.zone_lag). The results \
+              do not depend on it: the same events, bit for bit, on any number of threads.",
     },
     Field {
         name: "engine.sectors",
         unit: "sectors",
         allowed: int(0, 4096),
         doc: "0: the run chooses between the serial loop and the sector engine by the \
-              measured rule of perf/parallel.md (printed, and in summary.json); 1: the \
-              serial loop; k >= 2: the sector engine with k sectors (slabs or a k-d split \
-              of the box, wedges of equal load in the pan), whatever the thread count. \
-              Every sector count gives the serial loop's events, bit for bit.",
-    },
-    Field {
-        name: "engine.hold_back",
-        unit: "seed",
-        allowed: int(0, 1 << 40),
-        doc: "Testing: a seed for a schedule of the sector engine that holds sector 0 back \
-              and delays border messages, so that much work is undone and redone (0: \
-              off). The results do not depend on it.",
-    },
-    Field {
-        name: "engine.scheme",
-        unit: "",
-        allowed: Allowed::Choice(&["optimistic", "zones"]),
-        doc: "How a run with engine.sectors >= 2 keeps the serial loop's order: \
-              optimistic (the sector engine: sectors run ahead on their threads and undo \
-              what a border message proves wrong) or zones (issue 30's first step: each \
-              sector's interior events run on the serial loop's own code from a calendar \
-              of its own, up to the earliest border-zone event, the sectors' interiors on \
-              engine.threads threads at once; then the border events on one thread; \
-              perf/zones.md).",
+              measured rule of perf/zones.md (printed, and in summary.json); 1: the \
+              serial loop; k >= 2: the sector engine with k sectors (at most 63; slabs or \
+              a k-d split of the box, wedges of equal load in the pan), whatever the \
+              thread count: each sector's interior events run on the serial loop's own \
+              code from a calendar of its own, up to the earliest border-zone event, the \
+              sectors' interiors on engine.threads threads at once, then the border \
+              zone's pieces (perf/zones.md). Every sector count gives the serial loop's \
+              events, bit for bit.",
     },
     Field {
         name: "engine.zone_lag",
         unit: "events",
         allowed: closed(0.0, 1e9),
-        doc: "Testing the zones: how far the interior of a sector runs past the earliest \
+        doc: "Testing the sector engine: how far the interior of a sector runs past the earliest \
               border event, in events of one sector (0: up to it, which keeps the serial \
               order). A lag lets border events find spheres that ran ahead of them: the \
               violations, counted in summary.json, each repaired from a checkpoint taken \

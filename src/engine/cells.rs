@@ -299,17 +299,6 @@ impl CellGrid {
             .remove_where(c, |m| m.id == id, "particle not in its cell");
     }
 
-    /// Remove `id` from cell `c` if it is there.
-    pub fn try_remove(&mut self, c: u32, id: u32) -> bool {
-        self.members.try_remove_where(c, |m| m.id == id)
-    }
-
-    /// Move `id`'s centre within cell `c` if it is there.
-    pub fn try_recentre(&mut self, c: u32, id: u32, centre: DVec3) -> bool {
-        self.members
-            .try_replace_where(c, |m| m.id == id, Member { centre, id })
-    }
-
     /// Whether cell `c` lists `id`.
     pub fn contains(&self, c: u32, id: u32) -> bool {
         self.members(c).iter().any(|m| m.id == id)

@@ -15,23 +15,18 @@
 //! engine (the paper's footnote 17) runs the same loop but advances every particle at
 //! every event; it exists to check the lazy one and to measure what laziness buys.
 
-pub mod border;
 pub mod calendar;
 pub mod cells;
 pub mod error;
 pub mod event;
 pub mod flight;
-pub mod journal;
 pub mod layout;
 pub mod neighbourhood;
 pub mod observer;
 pub mod pair_law;
-pub mod parallel;
 pub mod prediction;
 pub mod queue;
 pub(crate) mod sector;
-pub(crate) mod sectored;
-pub(crate) mod shard;
 pub mod shell_lists;
 pub mod slots;
 pub mod store;
@@ -39,8 +34,6 @@ pub mod tallies;
 pub mod trace;
 pub mod walls;
 pub mod zones;
-
-use std::sync::Arc;
 
 use glam::DVec3;
 
@@ -70,17 +63,6 @@ use sector::Sector;
 pub enum EngineKind {
     Lazy,
     Reference,
-}
-
-/// How a run with sectors keeps the serial loop's order: the optimistic sector engine
-/// (`parallel.rs`: run ahead, undo what a border message proves wrong), or the zones of
-/// `zones.rs` (interior events on the serial loop's code, border events apart; one
-/// thread so far, the first step of issue 30).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum SectorScheme {
-    #[default]
-    Optimistic,
-    Zones,
 }
 
 /// Tuning of the calendar; zero means "choose from the initial state".
@@ -125,19 +107,14 @@ pub struct EngineParams {
     /// TC model (Luding & McNamara 1998): a contact within this time of a participant's
     /// previous contact conserves energy (0: off). See [`Store::recent_contact`].
     pub contact_duration: f64,
-    /// The sector engine: 0 or 1 runs the serial loop, k ≥ 2 the sector engine over at
-    /// least k sectors (`parallel.rs`); the run's rule for 0 is the driver's.
+    /// The sector engine: 0 or 1 runs the serial loop, k ≥ 2 the sector engine with k
+    /// sectors (`zones.rs`); the run's rule for 0 is the driver's.
     pub sectors: usize,
     /// Threads of the sector engine (0: all cores).
     pub threads: usize,
-    /// How the sectors keep the serial order.
-    pub scheme: SectorScheme,
-    /// Testing the zones: how far, in events of one sector, the interior runs past the
-    /// earliest border event (0: up to it). A lag lets violations happen.
+    /// Testing the sector engine: how far, in events of one sector, the interior runs
+    /// past the earliest border event (0: up to it). A lag lets violations happen.
     pub zone_lag: f64,
-    /// Testing: a seed for a schedule that holds sector 0 back and delays messages, so
-    /// that the undo runs heavily (0: off). The results do not depend on it.
-    pub hold_back: u64,
 }
 
 impl Default for EngineParams {
@@ -149,9 +126,7 @@ impl Default for EngineParams {
             contact_duration: 0.0,
             sectors: 0,
             threads: 0,
-            scheme: SectorScheme::Optimistic,
             zone_lag: 0.0,
-            hold_back: 0,
         }
     }
 }
@@ -213,11 +188,9 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls, O: Observer = (), Q: Even
     pub walls: W,
     kind: EngineKind,
     observer: O,
-    /// The parts of space that own the particles: one on the serial path.
-    sectors: Vec<Sector<Q>>,
-    /// The sector engine's shared parts, with two or more sectors.
-    parallel: Option<Box<parallel::Parallel>>,
-    /// The zones' calendars over the one sector (`SectorScheme::Zones`).
+    /// The serial loop's state: every particle, the cells, the lists, the calendar.
+    world: Sector<Q>,
+    /// The sector engine's calendars over the one sector (two or more sectors).
     zones: Option<Box<zones::Zones<Q>>>,
 }
 
@@ -240,21 +213,30 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         };
         let n = states.len();
         let mut whole = Sector::build(&k, geometry, states, t0, &params)?;
-        let mut engine = Engine {
+        let count = params.sectors.min(layout::MAX_SECTORS);
+        let zones = if count < 2 || params.kind == EngineKind::Reference || n < 2 {
+            None
+        } else {
+            Some(Box::new(Self::cut(&mut whole, geometry, count, &params)))
+        };
+        Ok(Engine {
             flight,
             law,
             walls,
             kind: params.kind,
             observer: O::default(),
-            sectors: Vec::new(),
-            parallel: None,
-            zones: None,
-        };
-        let count = params.sectors.min(layout::MAX_SECTORS);
-        if count < 2 || params.kind == EngineKind::Reference || n < 2 {
-            engine.sectors.push(whole);
-            return Ok(engine);
-        }
+            world: whole,
+            zones,
+        })
+    }
+
+    /// The sector engine's calendars over `whole`, cut into `count` sectors.
+    fn cut(
+        whole: &mut Sector<Q>,
+        geometry: Geometry,
+        count: usize,
+        params: &EngineParams,
+    ) -> zones::Zones<Q> {
         // Sectors of equal load, the load being particles (events follow them).
         let grid = &whole.nbhd.cells;
         let dims = grid.dims();
@@ -262,84 +244,37 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         for p in &whole.store.particles {
             load[p.cell as usize] += 1.0;
         }
-        let zoned = params.scheme == SectorScheme::Zones;
-        // More threads than cores only adds waits (see the sector engine's note below).
+        // More threads than cores only adds waits: a descheduled thread stalls whoever
+        // waits for it at the next phase.
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let threads = if params.threads == 0 {
             cores
         } else {
             params.threads.min(cores)
         };
-        // The zones' calendars (the sectors' and the border's) are named by a 64-bit mask.
-        let count = if zoned { count.min(63) } else { count };
-        let lay = Layout::cut(dims, geometry.periodic, &load, count);
-        if zoned {
-            engine.zones = Some(Box::new(zones::Zones::split(
-                &mut whole,
-                &lay,
-                params.queue,
-                params.zone_lag,
-                threads,
-            )));
-            engine.sectors.push(whole);
-            return Ok(engine);
-        }
-        let lay = Arc::new(lay);
-        let want = [O::PAIRS, O::WALLS, O::LOGS];
-        let (sum, finite) = whole
-            .store
-            .events
-            .iter()
-            .map(|e| e.time - t0)
-            .filter(|d| d.is_finite())
-            .fold((0.0, 0usize), |(s, c), d| (s + d, c + 1));
-        let rate = if sum > 0.0 {
-            finite as f64 * finite as f64 / sum
-        } else {
-            1.0
-        };
-        // More threads than cores only adds lag: a descheduled thread's messages reach
-        // sectors that ran on meanwhile, and nearly every one is undone work (4 sectors
-        // of the paper's pan: 34 000 events undone on 2 threads, 832 000 on 4 threads
-        // over 2 cores, 9x slower; perf/parallel.md). The results do not depend on the
-        // count, so the threads run are at most the cores.
-        engine.sectors = shard::shard(&whole, lay.clone(), want);
-        engine.parallel = Some(Box::new(parallel::Parallel::new(
-            lay,
-            threads,
-            rate,
-            n,
-            whole.watch,
-            params.hold_back,
-        )));
-        Ok(engine)
+        // The calendars (the sectors' and the border's) are named by a 64-bit mask.
+        let lay = Layout::cut(dims, geometry.periodic, &load, count.min(63));
+        zones::Zones::split(whole, &lay, params.queue, params.zone_lag, threads)
     }
 
-    /// The scene's kernels as the sectors' rules read them, the sectors and the
-    /// observer, borrowed apart.
-    pub(crate) fn parts(&mut self) -> (Kernels<'_, F, P, W>, &mut [Sector<Q>], &mut O) {
+    /// The scene's kernels as the loop's rules read them, the world and the observer,
+    /// borrowed apart.
+    pub(crate) fn parts(&mut self) -> (Kernels<'_, F, P, W>, &mut Sector<Q>, &mut O) {
         let k = Kernels {
             flight: self.flight,
             law: self.law,
             walls: &self.walls,
         };
-        (k, &mut self.sectors, &mut self.observer)
-    }
-
-    /// The serial path's one sector.
-    fn serial(&self) -> &Sector<Q> {
-        &self.sectors[0]
+        (k, &mut self.world, &mut self.observer)
     }
 
     /// Re-predict every event and lay out a fresh queue (after velocities were changed
     /// from outside, e.g. by a thermostat or a restart).
     pub fn rebuild_queue(&mut self) {
-        let (k, sectors, _) = self.parts();
-        for s in sectors.iter_mut() {
-            s.rebuild_queue(&k);
-        }
+        let (k, world, _) = self.parts();
+        world.rebuild_queue(&k);
         if let Some(z) = self.zones.as_deref_mut() {
-            z.lay_out(&mut self.sectors[0]);
+            z.lay_out(&mut self.world);
         }
     }
 
@@ -347,13 +282,10 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         self.kind
     }
     pub fn time(&self) -> f64 {
-        self.serial().time
+        self.world.time
     }
     pub fn len(&self) -> usize {
-        match &self.parallel {
-            None => self.serial().store.len(),
-            Some(p) => p.n,
-        }
+        self.world.store.len()
     }
     pub fn is_empty(&self) -> bool {
         self.len() == 0
@@ -362,23 +294,12 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         self.tallies().counters
     }
     pub fn tallies(&self) -> Tallies {
-        match &self.parallel {
-            None => self.serial().tallies,
-            Some(p) => {
-                let mut t = p.base;
-                for s in &self.sectors {
-                    if let Some(b) = s.border.as_deref() {
-                        t.merge(&b.committed);
-                    }
-                }
-                t
-            }
-        }
+        self.world.tallies
     }
-    /// The queue of the first sector (its layout and statistics; with zones, the
-    /// calendar that ran last).
+    /// The serial loop's queue (its layout and statistics; with sectors, the calendar
+    /// that ran last).
     pub fn queue(&self) -> &Q {
-        &self.serial().queue
+        &self.world.queue
     }
     pub fn observer(&self) -> &O {
         &self.observer
@@ -393,39 +314,24 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
 
     /// Heap bytes held by the engine's tables.
     pub fn bytes(&self) -> usize {
-        self.sectors.iter().map(|s| s.bytes()).sum()
+        self.world.bytes()
     }
 
     /// Every particle's state at time `t ≥` each particle's own time, in external id
     /// order, without changing the engine (observers must not perturb the dynamics).
     pub fn states_at(&self, t: f64) -> Vec<State> {
-        if self.parallel.is_none() {
-            return self.serial().store.states_at(&self.flight, t);
-        }
-        let zero = State {
-            pos: DVec3::ZERO,
-            vel: DVec3::ZERO,
-            spin: DVec3::ZERO,
-        };
-        let mut out = vec![zero; self.len()];
-        for s in &self.sectors {
-            s.states_into(&self.flight, t, &mut out);
-        }
-        out
+        self.world.store.states_at(&self.flight, t)
     }
 
     /// Each particle's TC memory by stable id (empty without the TC model).
     fn last_contacts(&self) -> Vec<f64> {
-        if self.serial().store.last_contact.is_empty() {
+        let store = &self.world.store;
+        if store.last_contact.is_empty() {
             return Vec::new();
         }
         let mut out = vec![0.0; self.len()];
-        for s in &self.sectors {
-            for (i, (&t, &id)) in s.store.last_contact.iter().zip(&s.store.ids).enumerate() {
-                if s.is_own(i as u32) {
-                    out[id as usize] = t;
-                }
-            }
+        for (&t, &id) in store.last_contact.iter().zip(&store.ids) {
+            out[id as usize] = t;
         }
         out
     }
@@ -433,9 +339,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// Bring every particle to the current time (changes the stored state, not the physics).
     pub fn sync_all(&mut self) {
         let t = self.time();
-        for s in &mut self.sectors {
-            s.sync_to(&self.flight, t);
-        }
+        self.world.sync_to(&self.flight, t);
     }
 
     /// Bring every particle to the current time and take what a checkpoint keeps.
@@ -446,10 +350,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             states: self.states_at(self.time()),
             last_contact: self.last_contacts(),
             tallies: self.tallies(),
-            watch: self
-                .parallel
-                .as_ref()
-                .map_or(self.serial().watch, |p| p.watch),
+            watch: self.world.watch,
             observer: self.observer.clone(),
         }
     }
@@ -457,7 +358,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// Give an engine just built from `s.states` at `s.time` the snapshot's tallies, TC
     /// memory and observer. Refuses a snapshot of another size, time or TC setting.
     pub fn restore(&mut self, s: &Snapshot<O>) -> Result<(), EngineError> {
-        let tc = if self.serial().store.last_contact.is_empty() {
+        let tc = if self.world.store.last_contact.is_empty() {
             0
         } else {
             self.len()
@@ -468,25 +369,12 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
                 engine: (self.len(), self.time(), tc),
             });
         }
-        // Every slot of a particle, own or mirrored, by its id.
-        for sector in &mut self.sectors {
-            let store = &mut sector.store;
-            for (t, &id) in store.last_contact.iter_mut().zip(&store.ids) {
-                if let Some(&v) = s.last_contact.get(id as usize) {
-                    *t = v;
-                }
-            }
+        let store = &mut self.world.store;
+        for (t, &id) in store.last_contact.iter_mut().zip(&store.ids) {
+            *t = s.last_contact[id as usize];
         }
-        match self.parallel.as_deref_mut() {
-            None => {
-                self.sectors[0].tallies = s.tallies;
-                self.sectors[0].watch = s.watch;
-            }
-            Some(p) => {
-                p.base = s.tallies;
-                p.watch = s.watch;
-            }
-        }
+        self.world.tallies = s.tallies;
+        self.world.watch = s.watch;
         self.observer = s.observer.clone();
         // The TC memory enters resolutions only, never predictions: the queue stands.
         Ok(())
@@ -496,20 +384,17 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// Velocities and spins are given in external id order.
     pub fn set_velocities(&mut self, vel: &[DVec3], spin: Option<&[DVec3]>) {
         self.sync_all();
-        // Own particles and their mirrors alike (free slots carry no id).
-        for sector in &mut self.sectors {
-            let store = &mut sector.store;
-            for (p, &id) in store.particles.iter_mut().zip(&store.ids) {
-                if let Some(&v) = vel.get(id as usize) {
-                    p.vel = v;
-                    p.counter = p.counter.wrapping_add(1);
-                }
+        let store = &mut self.world.store;
+        for (p, &id) in store.particles.iter_mut().zip(&store.ids) {
+            if let Some(&v) = vel.get(id as usize) {
+                p.vel = v;
+                p.counter = p.counter.wrapping_add(1);
             }
-            if let (true, Some(s)) = (P::SPIN, spin) {
-                for (w, &id) in store.spins.iter_mut().zip(&store.ids) {
-                    if let Some(&v) = s.get(id as usize) {
-                        *w = v;
-                    }
+        }
+        if let (true, Some(s)) = (P::SPIN, spin) {
+            for (w, &id) in store.spins.iter_mut().zip(&store.ids) {
+                if let Some(&v) = s.get(id as usize) {
+                    *w = v;
                 }
             }
         }
@@ -520,43 +405,21 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// the engine's clock is set to `t_end` (no event lies in between).
     pub fn run_until(&mut self, t_end: f64, max_events: u64) -> Stop {
         let kind = self.kind;
-        if let Some(par) = self.parallel.as_deref_mut() {
-            let k = Kernels {
-                flight: self.flight,
-                law: self.law,
-                walls: &self.walls,
-            };
-            return parallel::run_until(
-                par,
-                &k,
-                &mut self.sectors,
-                &mut self.observer,
-                t_end,
-                max_events,
-            );
-        }
+        let k = Kernels {
+            flight: self.flight,
+            law: self.law,
+            walls: &self.walls,
+        };
+        let (world, obs) = (&mut self.world, &mut self.observer);
         if let Some(z) = self.zones.as_deref_mut() {
-            let k = Kernels {
-                flight: self.flight,
-                law: self.law,
-                walls: &self.walls,
-            };
-            return z.run_until(
-                &mut self.sectors[0],
-                &k,
-                &mut self.observer,
-                t_end,
-                max_events,
-            );
+            return z.run_until(world, &k, obs, t_end, max_events);
         }
-        let (k, sectors, obs) = self.parts();
-        let sector = &mut sectors[0];
         let (halt, _) = match kind {
             EngineKind::Lazy => {
-                sector.run_loop::<F, P, W, O, (), false>(&k, obs, t_end, max_events, &mut ())
+                world.run_loop::<F, P, W, O, (), false>(&k, obs, t_end, max_events, &mut ())
             }
             EngineKind::Reference => {
-                sector.run_loop::<F, P, W, O, (), true>(&k, obs, t_end, max_events, &mut ())
+                world.run_loop::<F, P, W, O, (), true>(&k, obs, t_end, max_events, &mut ())
             }
         };
         match halt {
@@ -569,7 +432,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// the clock, and the particles most involved in them (external ids, with their pair
     /// and wall events).
     pub fn runaway_report(&mut self) -> String {
-        if self.parallel.is_some() || self.zones.is_some() {
+        if self.zones.is_some() {
             let (t, events) = (self.time(), self.counters().events);
             self.run_until(f64::INFINITY, 10_000);
             let span = self.time() - t;
@@ -581,8 +444,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             );
         }
         let kind = self.kind;
-        let (k, sectors, obs) = self.parts();
-        let sector = &mut sectors[0];
+        let (k, sector, obs) = self.parts();
         let (t, events) = (sector.time, sector.tallies.counters.events);
         let mut count: std::collections::HashMap<u32, (u32, u32)> = Default::default();
         for _ in 0..10_000 {
@@ -618,14 +480,13 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     }
 
     /// One serial event. Returns what it did (`None` when nothing is left, and on the
-    /// sector engine, whose events are committed in rounds).
+    /// sector engine, whose calendars take their events in supersteps).
     pub fn step(&mut self) -> Option<Processed> {
-        if self.parallel.is_some() || self.zones.is_some() {
+        if self.zones.is_some() {
             return None;
         }
         let kind = self.kind;
-        let (k, sectors, obs) = self.parts();
-        let sector = &mut sectors[0];
+        let (k, sector, obs) = self.parts();
         match kind {
             EngineKind::Lazy => sector.step::<F, P, W, O, false>(&k, obs),
             EngineKind::Reference => sector.step::<F, P, W, O, true>(&k, obs),
@@ -640,7 +501,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         if let Some(f) = self.zones.as_deref().and_then(|z| z.fault.as_ref()) {
             return Some(f.clone());
         }
-        if let Some(f) = self.sectors.iter().find_map(|s| s.fault()) {
+        if let Some(f) = self.world.fault() {
             return Some(f.clone());
         }
         let t = self.tallies();
@@ -658,26 +519,21 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// event and not in the past; no pair closer than `1 − overlap_tol` contact distances.
     /// The first violation, named by particles (external ids) and time.
     pub fn check_invariants(&self, overlap_tol: f64) -> Result<(), Fault> {
-        for s in &self.sectors {
-            match self.zones.as_deref() {
-                None => s.check_invariants(&self.flight, &self.law, overlap_tol, |i| {
-                    s.queue.time_of(i)
-                })?,
-                Some(z) => s.check_invariants(&self.flight, &self.law, overlap_tol, |i| {
-                    z.queued_time(s, i)
-                })?,
+        let w = &self.world;
+        match self.zones.as_deref() {
+            None => {
+                w.check_invariants(&self.flight, &self.law, overlap_tol, |i| w.queue.time_of(i))
             }
+            Some(z) => w.check_invariants(&self.flight, &self.law, overlap_tol, |i| {
+                z.queued_time(w, i)
+            }),
         }
-        Ok(())
     }
 
     /// Largest overlap depth between any two particles now, in units of the contact
     /// distance (a scan over the neighbour lists; for checks, not for the hot loop).
     pub fn overlap_scan(&self) -> f64 {
-        self.sectors
-            .iter()
-            .map(|s| s.deepest_overlap(&self.flight, &self.law).0)
-            .fold(0.0, f64::max)
+        self.world.deepest_overlap(&self.flight, &self.law).0
     }
 
     /// Translational and rotational kinetic energy per unit mass at the current time:
@@ -701,36 +557,23 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
 
     /// Sectors the engine runs (1 on the serial path).
     pub fn sectors(&self) -> usize {
-        self.sectors.len()
+        self.zones.as_deref().map_or(1, |z| z.sectors())
     }
 
     /// Threads the loop runs on: those asked for, at most the sectors and the cores.
     pub fn threads(&self) -> usize {
-        if let Some(z) = self.zones.as_deref() {
-            return z.threads();
-        }
-        self.parallel
-            .as_ref()
-            .map_or(1, |p| p.threads.min(self.sectors.len()))
+        self.zones.as_deref().map_or(1, |z| z.threads())
     }
 
     /// CPU seconds of the engine's own threads since it was built (0 on the serial path,
     /// where the caller's thread does the work).
     pub fn pool_cpu_seconds(&self) -> f64 {
-        let zones = self.zones.as_deref().map_or(0.0, |z| z.cpu);
-        self.parallel.as_ref().map_or(zones, |p| p.cpu)
+        self.zones.as_deref().map_or(0.0, |z| z.cpu)
     }
 
-    /// What the zones did (`None` without them), with how the cut was made.
-    pub fn zone_stats(&self) -> Option<(ZoneStats, &'static str)> {
+    /// What the sector engine did (`None` on the serial path), with how the cut was made.
+    pub fn sector_stats(&self) -> Option<(ZoneStats, &'static str)> {
         self.zones.as_deref().map(|z| (z.stats, z.how))
-    }
-
-    /// What the sector engine did (`None` on the serial path).
-    pub fn sector_stats(&self) -> Option<parallel::EngineStats> {
-        self.parallel
-            .as_deref()
-            .map(|p| parallel::stats(p, &self.sectors))
     }
 }
 

@@ -290,36 +290,21 @@ impl Neighbourhood {
     }
 
     /// Apply a planned rebuild of `i`: move its centre (and cell), write its list, edit
-    /// its partners' lists. `STRICT`: a row or list that lacks what the plan removes is a
-    /// broken table and panics; the sector engine's speculative states can lack it (what
-    /// made them so is undone before anything is committed), so its rebuilds skip it.
-    pub fn apply_rebuild<const STRICT: bool>(&mut self, i: u32, r: Rebuild, s: &RebuildScratch) {
+    /// its partners' lists. A row or list that lacks what the plan removes is a broken
+    /// table and panics.
+    pub fn apply_rebuild(&mut self, i: u32, r: Rebuild, s: &RebuildScratch) {
         self.centres[i as usize] = r.centre;
         if r.to != r.from {
-            if STRICT {
-                self.cells.remove(r.from, i);
-            } else {
-                self.cells.try_remove(r.from, i);
-            }
+            self.cells.remove(r.from, i);
             self.cells.insert(r.to, i, r.centre);
-        } else if STRICT {
+        } else {
             self.cells.recentre(r.to, i, r.centre);
-        } else if !self.cells.try_recentre(r.to, i, r.centre) {
-            self.cells.insert(r.to, i, r.centre);
         }
         for &c in &s.changes {
             match c {
                 ListChange::Gained { partner, entry } => self.lists.push(partner, entry),
-                ListChange::Reimaged { partner, entry } if STRICT => {
-                    self.lists.replace(partner, i, entry)
-                }
-                ListChange::Reimaged { partner, entry } => {
-                    self.lists.try_replace(partner, i, entry);
-                }
-                ListChange::Lost { partner } if STRICT => self.lists.remove(partner, i),
-                ListChange::Lost { partner } => {
-                    self.lists.try_remove(partner, i);
-                }
+                ListChange::Reimaged { partner, entry } => self.lists.replace(partner, i, entry),
+                ListChange::Lost { partner } => self.lists.remove(partner, i),
             }
         }
         self.lists.set(i, s.list());

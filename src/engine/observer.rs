@@ -21,8 +21,8 @@ pub trait Observer: Clone + Default + Send + Serialize + DeserializeOwned {
     /// Every processed event (in external ids).
     #[inline(always)]
     fn processed(&mut self, _entry: &LogEntry) {}
-    /// An empty observer that records what this one does (the zones' threads each hear
-    /// their own events, `zones.rs`).
+    /// An empty observer that records what this one does (the sector engine's threads
+    /// each hear their own events, `zones.rs`).
     fn fork(&self) -> Self {
         Self::default()
     }
@@ -32,10 +32,6 @@ pub trait Observer: Clone + Default + Send + Serialize + DeserializeOwned {
     fn absorb(&mut self, fork: &mut Self);
     /// Whether `processed` is wanted (the loop skips building the entry otherwise).
     const LOGS: bool = false;
-    /// Whether `pair` and `wall` are wanted (the sector engine keeps their records until
-    /// it commits them in the serial order; otherwise it keeps none).
-    const PAIRS: bool = false;
-    const WALLS: bool = false;
 }
 
 impl Observer for () {
@@ -56,7 +52,6 @@ impl Observer for Virial {
     fn absorb(&mut self, fork: &mut Self) {
         self.sum += std::mem::take(&mut fork.sum);
     }
-    const PAIRS: bool = true;
 }
 
 /// Resolved wall hits, kept from when a run switches it on (a momentum map, an impact
@@ -93,7 +88,6 @@ impl Observer for WallLog {
     fn absorb(&mut self, fork: &mut Self) {
         self.hits.append(&mut fork.hits);
     }
-    const WALLS: bool = true;
 }
 
 /// Every processed event, in order (the engines' equality tests).

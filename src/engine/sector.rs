@@ -14,7 +14,7 @@ use glam::DVec3;
 use super::error::{EngineError, Fault};
 use super::event::{Cause, Event, LogEntry, NO_PARTNER, Processed};
 use super::flight::FreeFlight;
-use super::neighbourhood::{Neighbourhood, Rebuild, RebuildScratch};
+use super::neighbourhood::{Neighbourhood, RebuildScratch};
 use super::observer::Observer;
 use super::pair_law::PairLaw;
 use super::prediction::{self, Kernels, prefetch_partners};
@@ -48,8 +48,6 @@ pub(crate) struct Sector<Q: EventQueue> {
     pub(crate) fault: Option<Fault>,
     /// The generation of the event being processed (see [`Sector::rank_for`]).
     pub(crate) generation: u32,
-    /// The sector engine's state (ghosts, journal, messages); none on the serial path.
-    pub(crate) border: Option<Box<super::sectored::Border>>,
 }
 
 /// Why [`Sector::run_loop`] returned: a stop of the run, or the hook's bound (another
@@ -167,7 +165,6 @@ impl<Q: EventQueue> Sector<Q> {
             },
             fault: None,
             generation: 0,
-            border: None,
         }
     }
 
@@ -179,13 +176,10 @@ impl<Q: EventQueue> Sector<Q> {
     ) {
         let n = self.store.len();
         for i in 0..n as u32 {
-            if self.is_own(i) {
-                let ev = self.predict(k, i);
-                self.store.events[i as usize] = ev;
-            }
+            let ev = self.predict(k, i);
+            self.store.events[i as usize] = ev;
         }
         let (sum, count) = (0..n as u32)
-            .filter(|&i| self.is_own(i))
             .map(|i| self.store.events[i as usize].time - self.time)
             .filter(|d| d.is_finite())
             .fold((0.0, 0usize), |(s, c), d| (s + d, c + 1));
@@ -194,40 +188,8 @@ impl<Q: EventQueue> Sector<Q> {
         self.queue = Q::laid_out(0, self.queue_params, self.time, 1.0);
         self.queue = Q::laid_out(n, self.queue_params, self.time, mean);
         for i in 0..n as u32 {
-            let id = self.store.ids[i as usize];
-            self.queue
-                .set_rank(i, if id == u32::MAX { i as u64 } else { id as u64 });
-        }
-        for i in 0..n as u32 {
-            if self.is_own(i) {
-                self.queue.schedule(i, self.store.events[i as usize].time);
-            }
-        }
-    }
-
-    /// Whether slot `i` holds a particle of this sector (every slot, on the serial path).
-    #[inline(always)]
-    pub(crate) fn is_own(&self, i: u32) -> bool {
-        self.border
-            .as_deref()
-            .is_none_or(|b| b.kinds[i as usize] == super::border::OWN)
-    }
-
-    /// Live own events in the journal (0 on the serial path).
-    pub(crate) fn count_own_entries(&self) -> u64 {
-        self.border.as_deref().map_or(0, |b| b.journal.own_live)
-    }
-
-    /// Each own particle's state at `t`, by stable id, into `out`.
-    pub(crate) fn states_into<F: FreeFlight>(&self, flight: &F, t: f64, out: &mut [State]) {
-        for i in 0..self.store.len() as u32 {
-            if self.is_own(i) {
-                out[self.store.ids[i as usize] as usize] = State {
-                    pos: self.store.position_at(flight, i, t),
-                    vel: self.store.velocity_at(flight, i, t),
-                    spin: self.store.spin(i),
-                };
-            }
+            self.queue.set_rank(i, self.store.ids[i as usize] as u64);
+            self.queue.schedule(i, self.store.events[i as usize].time);
         }
     }
 
@@ -354,15 +316,12 @@ impl<Q: EventQueue> Sector<Q> {
     {
         let (i, t) = self.queue.pop()?;
         self.generation = (self.queue.rank_of(i) >> 32) as u32;
-        Some(self.process::<F, P, W, O, REFERENCE, false>(k, obs, i, t))
+        Some(self.process::<F, P, W, O, REFERENCE>(k, obs, i, t))
     }
 
     /// The event of `i` at `t`, just popped from the queue: the rules of the four kinds.
-    /// `SECTORED`: the sector engine's hooks (`sectored.rs`): a ghost partner's event is
-    /// its owner's to reschedule, and a rebuild saves what it writes and tells the
-    /// neighbours; the journal entry around the event is the caller's.
     #[inline(always)]
-    pub(crate) fn process<F, P, W, O, const REFERENCE: bool, const SECTORED: bool>(
+    pub(crate) fn process<F, P, W, O, const REFERENCE: bool>(
         &mut self,
         k: &Kernels<F, P, W>,
         obs: &mut O,
@@ -375,8 +334,7 @@ impl<Q: EventQueue> Sector<Q> {
         W: Walls,
         O: Observer,
     {
-        // The sector engine orders its items by stamp and redoes undone ones out of order.
-        if !SECTORED && t < self.time {
+        if t < self.time {
             self.note_time_reversal(i, t);
         }
         self.time = t;
@@ -412,23 +370,14 @@ impl<Q: EventQueue> Sector<Q> {
                         prefetch_partners(&self.store.particles, self.nbhd.lists.of(j));
                     }
                     self.schedule(k, i);
-                    if !(SECTORED && self.is_ghost(j)) {
-                        self.schedule(k, j);
-                    }
+                    self.schedule(k, j);
                     Processed::Pair(i, j)
                 }
             }
             Cause::Shell => {
                 self.store.advance(&k.flight, i, t);
-                let plan = self.rebuild_shell::<SECTORED>(i);
-                // A shell that moves into another sector's cell hands its particle over;
-                // the new owner predicts it.
-                if !(SECTORED && self.migrates(plan)) {
-                    self.schedule(k, i);
-                }
-                if SECTORED {
-                    self.after_rebuild(i, plan);
-                }
+                self.rebuild_shell(i);
+                self.schedule(k, i);
                 Processed::Shell(i)
             }
             Cause::Wall => {
@@ -547,27 +496,18 @@ impl<Q: EventQueue> Sector<Q> {
 
     /// Re-center `i`'s shell on its current position and rebuild its list entries (and
     /// its entries in its partners' lists) from the grid: planned, then applied.
-    /// `SECTORED`: what the plan will write is saved first.
-    fn rebuild_shell<const SECTORED: bool>(&mut self, i: ParticleId) -> Rebuild {
+    fn rebuild_shell(&mut self, i: ParticleId) {
         let iu = i as usize;
         let was = self.store.particles[iu].cell;
         let pos = self.store.particles[iu].pos;
         let r = self
             .nbhd
             .plan_rebuild(i, pos, was, self.prefetch_partners, &mut self.scratch);
-        if SECTORED {
-            self.save_rebuild(i, r);
-        }
-        if SECTORED {
-            self.nbhd.apply_rebuild::<false>(i, r, &self.scratch);
-        } else {
-            self.nbhd.apply_rebuild::<true>(i, r, &self.scratch);
-        }
+        self.nbhd.apply_rebuild(i, r, &self.scratch);
         let p = &mut self.store.particles[iu];
         p.pos = r.centre;
         p.cell = r.to;
         self.tallies.counters.shell += 1;
-        r
     }
 
     fn collide_pair<F, P, W, O>(
@@ -704,9 +644,6 @@ impl<Q: EventQueue> Sector<Q> {
         let t = self.time;
         let store = &self.store;
         for (i, p) in store.particles.iter().enumerate() {
-            if !self.is_own(i as u32) {
-                continue;
-            }
             let id = store.ids[i];
             let spin = store.spins.get(i).copied().unwrap_or_default();
             if !(p.pos.is_finite() && p.vel.is_finite() && spin.is_finite() && p.time.is_finite()) {
@@ -765,19 +702,11 @@ impl<Q: EventQueue> Sector<Q> {
         let mut worst = (0.0, 0, 0);
         // Any two particles closer than d have touching shells, so they are listed.
         for i in 0..self.store.len() as u32 {
-            if !self.is_own(i) {
-                continue;
-            }
             let ri = self.store.position_at(flight, i, t);
             for &e in self.nbhd.lists.of(i) {
                 let (j, image) = shell_lists::unpack(e);
-                // Each pair once: by slot within the sector, by id across its border.
-                let first = if self.is_own(j) {
-                    j > i
-                } else {
-                    self.store.ids[j as usize] > self.store.ids[i as usize]
-                };
-                if first {
+                // Each pair once.
+                if j > i {
                     let dist = (self.store.position_at(flight, j, t) + self.nbhd.shifts[image]
                         - ri)
                         .length();

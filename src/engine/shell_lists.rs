@@ -101,16 +101,6 @@ impl NeighbourLists {
         );
     }
 
-    /// Remove partner `j` from `i`'s list if it is there.
-    pub fn try_remove(&mut self, i: u32, j: u32) -> bool {
-        self.0.try_remove_where(i, |&e| e & INDEX_MASK == j)
-    }
-
-    /// Replace the entry for partner `j` in `i`'s list if it is there.
-    pub fn try_replace(&mut self, i: u32, j: u32, e: u32) -> bool {
-        self.0.try_replace_where(i, |&x| x & INDEX_MASK == j, e)
-    }
-
     /// Whether `i` lists `j`.
     pub fn contains(&self, i: u32, j: u32) -> bool {
         self.0.row(i).iter().any(|&e| e & INDEX_MASK == j)

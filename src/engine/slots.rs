@@ -107,28 +107,6 @@ impl<T: Copy + Default> SlotTable<T> {
         self.len[r as usize] -= 1;
     }
 
-    /// Remove the first entry matching `pred`, if there is one (the sector engine's
-    /// speculative messages may name entries that are not there; their undo follows).
-    pub fn try_remove_where(&mut self, r: u32, pred: impl Fn(&T) -> bool) -> bool {
-        let Some(k) = self.row(r).iter().position(pred) else {
-            return false;
-        };
-        let base = r as usize * self.cap;
-        let n = self.len[r as usize] as usize;
-        self.entries[base + k] = self.entries[base + n - 1];
-        self.len[r as usize] -= 1;
-        true
-    }
-
-    /// Overwrite the first entry matching `pred`, if there is one.
-    pub fn try_replace_where(&mut self, r: u32, pred: impl Fn(&T) -> bool, e: T) -> bool {
-        let Some(k) = self.row(r).iter().position(pred) else {
-            return false;
-        };
-        self.entries[r as usize * self.cap + k] = e;
-        true
-    }
-
     /// Overwrite the first entry of row `r` matching `pred`.
     pub fn replace_where(&mut self, r: u32, pred: impl Fn(&T) -> bool, e: T, what: &str) {
         let k = self.find(r, pred, what);

@@ -44,19 +44,19 @@ pub struct Traced {
 impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, P, W, O, Q> {
     /// One serial event, traced into `out`. False when nothing is left.
     pub fn step_traced(&mut self, out: &mut Traced) -> bool {
-        let (k, sectors, obs) = self.parts();
-        sectors[0].step_traced(&k, obs, out)
+        let (k, world, obs) = self.parts();
+        world.step_traced(&k, obs, out)
     }
 
     /// A trace's start (the serial loop): each particle's cell by external id, and the
     /// grid the cells index.
     pub fn cells_by_id(&self) -> (Vec<u32>, &CellGrid) {
-        let store = &self.sectors[0].store;
+        let store = &self.world.store;
         let mut cells = vec![0; store.particles.len()];
         for (k, p) in store.particles.iter().enumerate() {
             cells[store.ids[k] as usize] = p.cell;
         }
-        (cells, &self.sectors[0].nbhd.cells)
+        (cells, &self.world.nbhd.cells)
     }
 }
 
@@ -84,7 +84,7 @@ impl<Q: EventQueue> Sector<Q> {
             .iter()
             .map(|&e| shell_lists::unpack(e).0)
             .collect();
-        let what = self.process::<F, P, W, O, false, false>(k, obs, i, t);
+        let what = self.process::<F, P, W, O, false>(k, obs, i, t);
         let id = |k: u32| self.store.ids[k as usize];
         let rec = |k: u32| item(RECORD, id(k));
         let predicted = |k: u32, reads: &mut Vec<Item>| {

@@ -303,6 +303,11 @@ impl<Q: EventQueue> Zones<Q> {
         std::mem::swap(&mut sector.queue, &mut self.queues[0]);
     }
 
+    /// Sectors of the cut.
+    pub(crate) fn sectors(&self) -> usize {
+        self.sectors
+    }
+
     /// Threads the interior runs on.
     pub(crate) fn threads(&self) -> usize {
         self.threads

@@ -241,18 +241,10 @@ pub(crate) fn drive<R: Protocol>(
                 break 'run;
             }
             if !progress.is_hidden()
-                && let Some(p) = e.sector_stats()
+                && let Some((z, _)) = e.sector_stats()
             {
                 progress.detail(format!(
-                    "; {} undone in {} episodes, {} border events, imbalance {:.2}",
-                    p.events_undone, p.undo_episodes, p.border_events, p.load_imbalance
-                ));
-            }
-            if !progress.is_hidden()
-                && let Some((z, _)) = e.zone_stats()
-            {
-                progress.detail(format!(
-                    "; zones on {} thread(s): {:.1}% border, {:.1} events per superstep, {} late, \
+                    "; sectors on {} thread(s): {:.1}% border, {:.1} events per superstep, {} late, \
                      {} violations, {} repairs, {} of {} waits parked",
                     z.threads,
                     100.0 * z.border_events as f64 / z.events.max(1) as f64,
@@ -362,22 +354,19 @@ pub(crate) fn drive<R: Protocol>(
 /// Why the run took the path it took (`engine.sectors`).
 pub fn path_choice(cfg: &Config) -> &'static str {
     match cfg.engine.sectors {
-        // The measured rule: on 2 threads the optimistic sector engine ran at 0.22-0.52x
-        // the serial loop (perf/parallel.md) and the zones at 0.89-1.02x on every
-        // workload but the large pan (1.29x, rounds 0.98-1.52; perf/zones.md), so the
-        // rule picks the serial loop for every N, scene and core count until a
-        // measurement says otherwise.
+        // The measured rule: on 2 threads the sector engine ran at 0.89-1.02x the serial
+        // loop on every workload but the large pan (1.29x, rounds 0.98-1.52;
+        // perf/zones.md), so the rule picks the serial loop for every N, scene and core
+        // count until a measurement says otherwise.
         0 => {
-            "chosen: the serial loop (on 2 threads the zones ran at 0.89-1.29x the serial \
-             loop and the optimistic sector engine at 0.22-0.52x, no workload reliably \
-             faster: perf/zones.md, perf/parallel.md)"
+            "chosen: the serial loop (on 2 threads the sector engine ran at 0.89-1.29x the \
+             serial loop, no workload reliably faster: perf/zones.md)"
         }
         1 => "set: the serial loop (engine.sectors = 1)",
-        _ if cfg.engine.scheme == crate::config::SectorScheme::Zones => {
-            "set: the zones (engine.sectors >= 2, engine.scheme = zones), their phases on \
-             engine.threads threads"
+        _ => {
+            "set: the sector engine (engine.sectors >= 2), its phases on engine.threads \
+             threads"
         }
-        _ => "set: the sector engine (engine.sectors >= 2)",
     }
 }
 

@@ -228,17 +228,14 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
         "overlap_max": overlap_max,
         "overlapped_collisions": c.overlapped_collisions,
         "roundoff_separations": c.roundoff_separations,
-        "engine_path": if e.sectors() > 1 {
+        "engine_path": if e.sector_stats().is_some() {
             "sectors"
-        } else if e.zone_stats().is_some() {
-            "zones"
         } else {
             "serial"
         },
         "threads": e.threads(),
         "sectors": e.sectors(),
-        "sector_engine": e.sector_stats(),
-        "zones": e.zone_stats().map(|(z, how)| zone_summary(&z, how)),
+        "sector_engine": e.sector_stats().map(|(z, how)| sector_summary(&z, how)),
         "final_state_hash": hash,
         "final_state": final_path.file_name().map(|s| s.to_string_lossy().to_string()),
         // The engine's own tables (particles, lists, grid, calendar); `finish` adds the
@@ -248,9 +245,9 @@ pub fn common_summary<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: Event
     v.as_object().expect("an object").clone()
 }
 
-/// The zones' part of `summary.json`: their counts (since the last checkpoint), the cut,
-/// and the border fraction and events per superstep that follow.
-fn zone_summary(z: &crate::engine::ZoneStats, how: &str) -> Value {
+/// The sector engine's part of `summary.json`: its counts (since the last checkpoint),
+/// the cut, and the border fraction and events per superstep that follow.
+fn sector_summary(z: &crate::engine::ZoneStats, how: &str) -> Value {
     let mut v = serde_json::to_value(z).expect("plain counts");
     v["layout"] = how.into();
     v["border_fraction"] = (z.border_events as f64 / z.events.max(1) as f64).into();
@@ -273,23 +270,9 @@ pub fn human_summary(s: &Value) -> String {
         f("overlap_max"),
     );
     if s["engine_path"] == "sectors" {
-        let p = &s["sector_engine"];
+        let z = &s["sector_engine"];
         out += &format!(
-            "\n  sector engine: {} sectors ({}) on {} thread(s), {:.2} M events/wall-s; {} \
-             border events, {} undone in {} episodes, load imbalance {:.2}",
-            s["sectors"],
-            p["layout"].as_str().unwrap_or("?"),
-            s["threads"],
-            f("events_per_wall_second") / 1e6,
-            p["border_events"],
-            p["events_undone"],
-            p["undo_episodes"],
-            p["load_imbalance"].as_f64().unwrap_or(f64::NAN),
-        );
-    } else if s["engine_path"] == "zones" {
-        let z = &s["zones"];
-        out += &format!(
-            "\n  zones: {} sectors ({}), {} border pieces, on {} thread(s), {:.2} M events/wall-s; \
+            "\n  sector engine: {} sectors ({}), {} border pieces, on {} thread(s), {:.2} M events/wall-s; \
              border events {:.1}%, {:.1} events per superstep, {} late border and {} late \
              interior entries, {} violations; {} of {} waits parked",
             z["sectors"],

@@ -2,7 +2,7 @@
 //! place where `config`, a leaf, meets `engine` and `io`.
 
 use crate::config::{self, Config};
-use crate::engine::{EngineKind, EngineParams, QueueParams, SectorScheme};
+use crate::engine::{EngineKind, EngineParams, QueueParams};
 use crate::io::trajectory::Format;
 
 /// What the engine is told of a config besides the physics.
@@ -21,11 +21,6 @@ pub fn engine_params(cfg: &Config) -> EngineParams {
         contact_duration: cfg.collisions.tc_time,
         sectors: cfg.engine.sectors,
         threads: cfg.engine.threads,
-        hold_back: cfg.engine.hold_back,
-        scheme: match cfg.engine.scheme {
-            config::SectorScheme::Optimistic => SectorScheme::Optimistic,
-            config::SectorScheme::Zones => SectorScheme::Zones,
-        },
         zone_lag: cfg.engine.zone_lag,
     }
 }

@@ -269,17 +269,10 @@ fn a_damaged_or_missing_checkpoint_is_refused_by_name() {
 
 /// A checkpoint written on the sector engine with 2 threads resumes with 3 threads, or on
 /// the serial loop, to the hash of the uninterrupted run (issues 16, 21): the thread
-/// count decides nothing the checkpoint or the events depend on. Both schemes: the
-/// optimistic engine and the zones (issue 30).
+/// count decides nothing the checkpoint or the events depend on.
 #[test]
-#[ignore = "long (kills and resumes on the sector engine and on the zones): cargo test --profile ci --test suite -- --ignored"]
+#[ignore = "long (kills and resumes on the sector engine): cargo test --profile ci --test suite -- --ignored"]
 fn checkpoints_resume_with_any_thread_count() {
-    for scheme in ["optimistic", "zones"] {
-        resume_on_any_thread_count(scheme);
-    }
-}
-
-fn resume_on_any_thread_count(scheme: &str) {
     let args = |threads: &str, out: &Path| -> Vec<String> {
         [
             "run",
@@ -296,8 +289,6 @@ fn resume_on_any_thread_count(scheme: &str) {
             "run.checkpoint_every=2",
             "--set",
             "engine.sectors=4",
-            "--set",
-            &format!("engine.scheme={scheme}"),
             "--threads",
             threads,
             "--out",
@@ -307,10 +298,10 @@ fn resume_on_any_thread_count(scheme: &str) {
         .chain([out.display().to_string()])
         .collect()
     };
-    let whole = scratch(&format!("threads-whole-{scheme}"));
+    let whole = scratch("threads-whole");
     finish(&args("2", &whole));
     let expected = summary(&whole)["final_state_hash"].clone();
-    let serial = scratch(&format!("threads-serial-{scheme}"));
+    let serial = scratch("threads-serial");
     let mut a = args("1", &serial);
     a.extend(["--set".into(), "engine.sectors=1".into()]);
     finish(&a);
@@ -321,12 +312,12 @@ fn resume_on_any_thread_count(scheme: &str) {
     );
     let span = {
         let t0 = Instant::now();
-        finish(&args("2", &scratch(&format!("threads-timing-{scheme}"))));
+        finish(&args("2", &scratch("threads-timing")));
         t0.elapsed()
     };
     let mut resumed = 0;
     for k in 1..=4 {
-        let dir = scratch(&format!("threads-kill{k}-{scheme}"));
+        let dir = scratch(&format!("threads-kill{k}"));
         if !kill_after_a_checkpoint(&args("2", &dir), &dir, span.mul_f64((k - 1) as f64 / 8.0)) {
             continue;
         }
@@ -337,15 +328,11 @@ fn resume_on_any_thread_count(scheme: &str) {
             "--threads".into(),
             (1 + k % 3).to_string(),
         ]);
-        assert_eq!(
-            summary(&dir)["final_state_hash"],
-            expected,
-            "{scheme}: kill {k}"
-        );
+        assert_eq!(summary(&dir)["final_state_hash"], expected, "kill {k}");
         resumed += 1;
     }
     assert!(
         resumed >= 2,
-        "{scheme}: only {resumed} kills landed after a checkpoint"
+        "only {resumed} kills landed after a checkpoint"
     );
 }

@@ -72,7 +72,7 @@ fn extreme_but_legal_parameters() {
     scene("fast-1kHz", &["forcing.frequency_hz=1000"]);
 }
 
-/// The pan scenes on the sector engine (issue 21), under the same full check, with the
+/// The pan scenes on the sector engine (issues 21, 30), under the same full check, with the
 /// serial loop's hash, on 2 and 4 threads (4 sectors).
 fn on_threads(threads: &[usize], scenes: &[(&str, &[&str])]) {
     for &(name, sets) in scenes {
@@ -93,7 +93,7 @@ fn on_threads(threads: &[usize], scenes: &[(&str, &[&str])]) {
 }
 
 #[test]
-#[ignore = "long (every stress scene on the sector engine; the zones run the 1 kHz pan under the full check in the default run): cargo test --profile ci --test suite -- --ignored"]
+#[ignore = "long (every stress scene on the sector engine; the default run keeps the 1 kHz pan under the full check): cargo test --profile ci --test suite -- --ignored"]
 fn stress_scenes_on_two_and_four_threads() {
     on_threads(
         &[2, 4],

@@ -225,7 +225,6 @@ fn alias<Q: EventQueue>(main: &Sector<Q>, queue: Q) -> ManuallyDrop<Sector<Q>> {
         watch: main.watch,
         fault: None,
         generation: 0,
-        border: None,
     })
 }
 
@@ -257,7 +256,6 @@ fn retire<Q: EventQueue>(sector: ManuallyDrop<Sector<Q>>) {
         watch: _,
         fault: _,
         generation: _,
-        border: _,
     } = ManuallyDrop::into_inner(sector);
     std::mem::forget(store);
     std::mem::forget(nbhd);
