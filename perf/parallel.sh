@@ -1,34 +1,25 @@
 #!/usr/bin/env bash
-# The sector engine's speed (issue 21), one sitting: for each workload, the serial loop,
-# the sector engine on 1 and on 2 threads (wall clock, the same start and events,
+# The sector engine's speed (issues 21, 30), one sitting: for each workload, the serial
+# loop, the sector engine on 1 and on 2 threads (wall clock, the same start and events,
 # alternated over ROUNDS rounds), and the machine's limit: two serial runs side by side
 # against one alone. Each row also carries the sector engine's own counts (2 threads):
-# border events, messages, undone events, undo episodes, late messages and their lag,
-# the load imbalance, and whether the hash is the serial loop's. Writes
-# target/parallel/parallel.csv; copying it over perf/parallel.csv is a deliberate step.
-# SCHEME=zones measures the zones instead (issue 30: target/parallel/zones.csv, with
-# their counts: border fraction, events per superstep, late entries, violations, waits,
-# parked waits and parallel phases), over the spans in LAB_SPAN and LARGE_SPAN
-# (run.equilibrate and run.duration of the laboratory and the large pan).
-#   usage: [SCHEME=zones] perf/parallel.sh [BINARY] [ROUNDS] [ONLY]   (from the repository root)
+# border fraction, events per superstep, late entries, violations, waits, parked waits,
+# parallel phases and border pieces, and whether the hash is the serial loop's. Spans:
+# LAB_SPAN and LARGE_SPAN (run.equilibrate and run.duration of the laboratory and the
+# large pan). Writes target/parallel/zones.csv; copying it over perf/zones_threads.csv
+# is a deliberate step. (Issue 21's optimistic engine, measured by this script's
+# earlier form into perf/parallel.csv, was removed in issue 30.)
+#   usage: perf/parallel.sh [BINARY] [ROUNDS] [ONLY]   (from the repository root)
 set -euo pipefail
 bin=$(realpath "${1:-target/ci/panflow}")
 rounds=${2:-3}
 only=${3:-}
-scheme=${SCHEME:-optimistic}
 work=target/parallel
 mkdir -p "$work"
-if [ "$scheme" = zones ]; then
-  csv=$work/zones.csv
-  engine="zones"
-  fields="border_fraction events_per_superstep late_border_events late_interior_events violations waits parked_waits parallel_phases border_pieces"
-  header="border_fraction,events_per_superstep,late_border_events,late_interior_events,violations,waits,parked_waits,parallel_phases,border_pieces"
-else
-  csv=$work/parallel.csv
-  engine="sector_engine"
-  fields="border_events messages events_undone undo_episodes late_messages gvt_lag_entries load_imbalance"
-  header="border_events,messages,events_undone,undo_episodes,late_messages,gvt_lag_entries,load_imbalance"
-fi
+csv=$work/zones.csv
+engine="sector_engine"
+fields="border_fraction events_per_superstep late_border_events late_interior_events violations waits parked_waits parallel_phases border_pieces"
+header="border_fraction,events_per_superstep,late_border_events,late_interior_events,violations,waits,parked_waits,parallel_phases,border_pieces"
 [ -n "$only" ] || echo "workload,n,events,sectors,round,serial_wall,sectors1_wall,sectors2_wall,alone_wall,pair_wall_a,pair_wall_b,same_hash,$header" > "$csv"
 field() { python3 -c "import json,sys;d=json.load(open(sys.argv[1]));print(eval(sys.argv[2]))" "$1" "$2"; }
 run() { # out, args...
@@ -42,8 +33,8 @@ workload() { # name, sectors, args...
   local args=("$@")
   for r in $(seq 1 "$rounds"); do
     local s=$(run "$work/$name-s" "${args[@]}" --set engine.sectors=1)
-    local b=$(run "$work/$name-2" "${args[@]}" --set engine.sectors="$k" --set engine.threads=2 --set engine.scheme="$scheme")
-    local a=$(run "$work/$name-1" "${args[@]}" --set engine.sectors="$k" --set engine.threads=1 --set engine.scheme="$scheme")
+    local b=$(run "$work/$name-2" "${args[@]}" --set engine.sectors="$k" --set engine.threads=2)
+    local a=$(run "$work/$name-1" "${args[@]}" --set engine.sectors="$k" --set engine.threads=1)
     local d="$work/$name-2/summary.json"
     local same=$(python3 -c "import json;a=json.load(open('$work/$name-s/summary.json'));b=json.load(open('$d'));c=json.load(open('$work/$name-1/summary.json'));print(int(a['final_state_hash']==b['final_state_hash']==c['final_state_hash'] and a['events']==b['events']))")
     local counts=$(field "$d" "','.join(str(d['$engine'][k]) for k in '$fields'.split())")

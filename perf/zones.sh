@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The gate of issue 30: what an event costs when the serial loop is cut into sectors with
-# calendars of their own over one shared store (`engine.scheme = "zones"`, one thread),
+# calendars of their own over one shared store (`engine.sectors = k`, one thread),
 # against the serial loop, on the same start and the same events.
 #   1. callgrind: instructions per event, from two runs of each side that differ only in
 #      their event budget (E1 and E2), so that the set-up cancels;
@@ -19,7 +19,7 @@ mkdir -p "$work"
 box=(configs/box.toml --set init.kind=fcc --set run.equilibrate=1e9 --set particles.n="$n"
      --set box.packing_fraction=0.45)
 serial=(--set engine.sectors=1)
-zones=(--set engine.sectors="$k" --set engine.scheme=zones --set engine.threads=1)
+zones=(--set engine.sectors="$k" --set engine.threads=1)
 field() { python3 -c "import json,sys;d=json.load(open(sys.argv[1]));print(eval(sys.argv[2]))" "$1" "$2"; }
 run() { # out, events, args...
   local out=$1 e=$2; shift 2
@@ -52,7 +52,7 @@ for r in $(seq 1 "$rounds"); do
   run "$work/z1" 1 "${zones[@]}"; zs=$(field "$work/z1/summary.json" "d['wall_seconds']")
   run "$work/z" "$events" "${zones[@]}"; zw=$(field "$work/z/summary.json" "d['wall_seconds']")
   same=$(python3 -c "import json;a=json.load(open('$work/s/summary.json'));b=json.load(open('$work/z/summary.json'));print(int(a['final_state_hash']==b['final_state_hash'] and a['events']==b['events'] and a['collisions']==b['collisions']))")
-  z=$(field "$work/z/summary.json" "','.join(str(d['zones'][k]) for k in ['border_fraction','events_per_superstep','late_border_events'])")
+  z=$(field "$work/z/summary.json" "','.join(str(d['sector_engine'][k]) for k in ['border_fraction','events_per_superstep','late_border_events'])")
   ratio=$(python3 -c "print(($zw - $zs) / ($sw - $ss))")
   echo "$r,$sw,$zw,$ss,$zs,$ratio,$same,$z" | tee -a "$csv"
 done

@@ -1,61 +1,45 @@
-//! The event-driven engine: particles with lazy local times, a cell grid, a queue of one
-//! event per particle, and the loop pop → advance the participants → resolve →
-//! re-predict.
-//!
-//! Its parts each own one thing: the particle store (`store.rs`: records, spins, TC
-//! memory, events, ids), the neighbourhood (`neighbourhood.rs`: cells, lists, centres;
-//! a rebuild is planned, then applied), the event queue behind a trait (`queue.rs`,
-//! the bucketed `Calendar` and an exact reference queue), prediction as a function of
-//! store, neighbourhood and time (`prediction.rs`), the tallies with their merge
-//! (`tallies.rs`) and the observers the loop reports to (`observer.rs`, `()` for none).
-//! The loop here composes them.
+//! The event-driven engine: what the scenes and runs see of it. [`Engine`] holds the
+//! scene's kernels, its observer and the serial core's [`World`] (`serial/`: the store,
+//! the neighbourhood, the calendar and the loop pop → advance the participants →
+//! resolve → re-predict), and with `engine.sectors ≥ 2` the sector engine
+//! (`sectors/`), which cuts the calendar by sectors and runs their interiors on threads
+//! through the loop's hook. The serial core never names the sector engine.
 //!
 //! The engine is generic over the scene's free flight, pair law and walls (and its
 //! observer and queue), so each scene gets its own monomorphised loop. The *reference*
 //! engine (the paper's footnote 17) runs the same loop but advances every particle at
 //! every event; it exists to check the lazy one and to measure what laziness buys.
 
-pub mod calendar;
-pub mod cells;
-pub mod error;
-pub mod event;
-pub mod flight;
-pub mod layout;
-pub mod neighbourhood;
-pub mod observer;
-pub mod pair_law;
-pub mod prediction;
-pub mod queue;
-pub(crate) mod sector;
-pub mod shell_lists;
-pub mod slots;
-pub mod store;
-pub mod tallies;
+pub mod sectors;
+pub mod serial;
 pub mod trace;
-pub mod walls;
-pub mod zones;
 
-use glam::DVec3;
+pub use serial::{
+    calendar, cells, error, event, flight, neighbourhood, observer, pair_law, prediction, queue,
+    shell_lists, slots, store, tallies, walls,
+};
 
 pub use crate::state::State;
 pub use calendar::{Calendar, CalendarStats};
 pub use cells::CellGrid;
 pub use error::{EngineError, Fault};
-pub use event::{Candidate, Cause, Event, LogEntry, NO_PARTNER, Processed};
+pub use event::{Candidate, Cause, Event, LogEntry, NO_PARTNER, ParticleId, Processed};
 pub use flight::{FreeFlight, Gravity, Straight};
 pub use neighbourhood::{ListChange, Neighbourhood, RebuildScratch};
 pub use observer::{EventLog, Observer, Virial, WallLog};
 pub use pair_law::{Elastic, Growing, PairLaw, Rough, Smooth};
 pub use queue::{EventQueue, ReferenceQueue};
+pub use sectors::ZoneStats;
+pub use serial::{DEFAULT_EVENTS_PER_BUCKET, Geometry, QueueParams, Stop};
 pub use shell_lists::NeighbourLists;
-pub use store::{Particle, ParticleId, Store};
+pub use store::{Particle, Store};
 pub use tallies::{Counters, Deepest, Tallies, WallTally};
 pub use walls::{NoWalls, RECHECK, WallEvent, WallHit, Walls};
-pub use zones::ZoneStats;
 
-use layout::Layout;
+use glam::DVec3;
 use prediction::Kernels;
-use sector::Sector;
+use sectors::layout::{self, Layout};
+use serial::{Watch, World, WorldParams};
 
 /// Lazy (Lubachevsky) or reference (advance everybody at every event).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -63,38 +47,6 @@ use sector::Sector;
 pub enum EngineKind {
     Lazy,
     Reference,
-}
-
-/// Tuning of the calendar; zero means "choose from the initial state".
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct QueueParams {
-    pub n_buckets: usize,
-    pub bucket_width: f64,
-    pub events_per_bucket: f64,
-}
-
-impl Default for QueueParams {
-    fn default() -> Self {
-        QueueParams {
-            n_buckets: 0,
-            bucket_width: 0.0,
-            events_per_bucket: DEFAULT_EVENTS_PER_BUCKET,
-        }
-    }
-}
-
-/// Events per calendar bucket, from the measurements in `perf/accuracy.md`: fewer mean
-/// smaller heaps (fewer instructions), and the calendar keeps two entries in its heap
-/// whatever the width, so the loop's guess of the next event holds at any setting.
-pub const DEFAULT_EVENTS_PER_BUCKET: f64 = 2.0;
-
-/// The region the particles live in: a grid over `[origin, origin + extent)`, periodic
-/// or bounded per axis.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Geometry {
-    pub origin: DVec3,
-    pub extent: DVec3,
-    pub periodic: [bool; 3],
 }
 
 /// Everything about the engine that is not physics.
@@ -108,7 +60,7 @@ pub struct EngineParams {
     /// previous contact conserves energy (0: off). See [`Store::recent_contact`].
     pub contact_duration: f64,
     /// The sector engine: 0 or 1 runs the serial loop, k ≥ 2 the sector engine with k
-    /// sectors (`zones.rs`); the run's rule for 0 is the driver's.
+    /// sectors (`sectors/`); the run's rule for 0 is the driver's.
     pub sectors: usize,
     /// Threads of the sector engine (0: all cores).
     pub threads: usize,
@@ -133,36 +85,6 @@ impl Default for EngineParams {
 
 /// Shell half-width chosen from the measurements in `perf/README.md`.
 pub const DEFAULT_SHELL: f64 = 0.2;
-
-/// Particle tables larger than this get their partners prefetched in `predict`.
-pub(crate) const PREFETCH_ABOVE_BYTES: usize = 1 << 20;
-
-/// Why `run_until` returned.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Stop {
-    Time,
-    Events,
-    /// Nothing left to happen.
-    Exhausted,
-    /// The event rate diverged in vanishing simulated time (inelastic collapse, a
-    /// particle chattering at rest): see [`Engine::runaway_report`].
-    Runaway,
-}
-
-/// Events between runaway checks (a power of two: the check is a mask).
-pub(crate) const RUNAWAY_WINDOW: u64 = 1 << 22;
-/// A window whose event rate exceeds the run's earlier mean rate by this factor is a
-/// runaway. Healthy runs change their rate by far less (a settling pour, the onset of
-/// a gas: factors of 10–100); a collapse or a stopped clock diverges without bound.
-pub(crate) const RUNAWAY_FACTOR: f64 = 1e6;
-
-/// Where the runaway watch last looked: event count and time, and the run's start time.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub(crate) struct Watch {
-    pub(crate) events: u64,
-    pub(crate) time: f64,
-    pub(crate) start: f64,
-}
 
 /// What a checkpoint keeps of an engine: the synchronised states, the tallies and the
 /// observer. An engine built from `states` at `time` and given the rest by
@@ -189,9 +111,9 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls, O: Observer = (), Q: Even
     kind: EngineKind,
     observer: O,
     /// The serial loop's state: every particle, the cells, the lists, the calendar.
-    world: Sector<Q>,
+    world: World<Q>,
     /// The sector engine's calendars over the one sector (two or more sectors).
-    zones: Option<Box<zones::Zones<Q>>>,
+    zones: Option<Box<sectors::Zones<Q>>>,
 }
 
 impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, P, W, O, Q> {
@@ -212,7 +134,12 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             walls: &walls,
         };
         let n = states.len();
-        let mut whole = Sector::build(&k, geometry, states, t0, &params)?;
+        let built = WorldParams {
+            queue: params.queue,
+            shell: params.shell,
+            contact_duration: params.contact_duration,
+        };
+        let mut whole = World::build(&k, geometry, states, t0, &built)?;
         let count = params.sectors.min(layout::MAX_SECTORS);
         let zones = if count < 2 || params.kind == EngineKind::Reference || n < 2 {
             None
@@ -232,11 +159,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
 
     /// The sector engine's calendars over `whole`, cut into `count` sectors.
     fn cut(
-        whole: &mut Sector<Q>,
+        whole: &mut World<Q>,
         geometry: Geometry,
         count: usize,
         params: &EngineParams,
-    ) -> zones::Zones<Q> {
+    ) -> sectors::Zones<Q> {
         // Sectors of equal load, the load being particles (events follow them).
         let grid = &whole.nbhd.cells;
         let dims = grid.dims();
@@ -254,12 +181,12 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         };
         // The calendars (the sectors' and the border's) are named by a 64-bit mask.
         let lay = Layout::cut(dims, geometry.periodic, &load, count.min(63));
-        zones::Zones::split(whole, &lay, params.queue, params.zone_lag, threads)
+        sectors::Zones::split(whole, &lay, params.queue, params.zone_lag, threads)
     }
 
     /// The scene's kernels as the loop's rules read them, the world and the observer,
     /// borrowed apart.
-    pub(crate) fn parts(&mut self) -> (Kernels<'_, F, P, W>, &mut Sector<Q>, &mut O) {
+    pub(crate) fn parts(&mut self) -> (Kernels<'_, F, P, W>, &mut World<Q>, &mut O) {
         let k = Kernels {
             flight: self.flight,
             law: self.law,
@@ -423,8 +350,8 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             }
         };
         match halt {
-            sector::Halt::Stop(stop) => stop,
-            sector::Halt::Bound => unreachable!("the serial loop has no bound"),
+            serial::Halt::Stop(stop) => stop,
+            serial::Halt::Bound => unreachable!("the serial loop has no bound"),
         }
     }
 
@@ -575,16 +502,4 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     pub fn sector_stats(&self) -> Option<(ZoneStats, &'static str)> {
         self.zones.as_deref().map(|z| (z.stats, z.how))
     }
-}
-
-/// Hint that `p` will be read soon (a no-op where the target has no prefetch instruction).
-#[inline(always)]
-pub(crate) fn prefetch<T>(p: *const T) {
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: prefetching is a hint; it never faults, whatever the address.
-    unsafe {
-        core::arch::x86_64::_mm_prefetch(p as *const i8, core::arch::x86_64::_MM_HINT_T0);
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = p;
 }

@@ -13,7 +13,7 @@ use super::observer::Observer;
 use super::pair_law::PairLaw;
 use super::prediction::Kernels;
 use super::queue::EventQueue;
-use super::sector::Sector;
+use super::serial::World;
 use super::shell_lists;
 use super::walls::Walls;
 
@@ -60,7 +60,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     }
 }
 
-impl<Q: EventQueue> Sector<Q> {
+impl<Q: EventQueue> World<Q> {
     fn step_traced<F: FreeFlight, P: PairLaw, W: Walls, O: Observer>(
         &mut self,
         k: &Kernels<F, P, W>,
@@ -105,8 +105,8 @@ impl<Q: EventQueue> Sector<Q> {
                 out.kind = 1;
                 out.writes.push(rec(a));
                 out.reads.extend([rec(a), rec(ev.partner)]);
-                if ev.alt.partner != NO_PARTNER {
-                    out.reads.push(rec(ev.alt.partner));
+                if ev.runner_up.partner != NO_PARTNER {
+                    out.reads.push(rec(ev.runner_up.partner));
                 }
                 if self.tallies.counters.stale_fallbacks == fallbacks {
                     predicted(a, &mut out.reads);

@@ -101,3 +101,115 @@ fn every_module_names_only_the_modules_below_it() {
         wrong.join("\n")
     );
 }
+
+/// The engine's own house (`docs/architecture.md`): the serial core (`engine/serial`)
+/// never names the sector engine or the engine above it, only its own files and the
+/// leaves below the engine; the sector engine (`engine/sectors`) may name the core.
+#[test]
+fn the_serial_core_never_names_the_sector_engine() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/engine/serial");
+    let mut files = Vec::new();
+    sources(&dir, &mut files);
+    assert!(files.len() > 10, "src/engine/serial: {} files", files.len());
+    let mut wrong = Vec::new();
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        for (k, line) in text.lines().enumerate() {
+            let code = line.split("//").next().unwrap_or("");
+            for above in ["super::super", "crate::engine", "sectors::", "trace::"] {
+                if code.contains(above) {
+                    wrong.push(format!("{}:{}: {above}", f.display(), k + 1));
+                }
+            }
+        }
+    }
+    assert!(
+        wrong.is_empty(),
+        "the serial core names what lies above it:\n{}",
+        wrong.join("\n")
+    );
+}
+
+/// No two files of the engine name each other, directly or around a circle: each
+/// `super::X` (or `super::super::X`) that a file of a folder names is an edge to the
+/// sibling file X, and the graph of every folder must have no cycle.
+#[test]
+fn the_engines_files_name_each_other_without_circles() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/engine");
+    for folder in ["serial", "sectors"] {
+        let dir = root.join(folder);
+        let mut files = Vec::new();
+        sources(&dir, &mut files);
+        let name = |p: &std::path::Path| p.file_stem().unwrap().to_string_lossy().to_string();
+        let names: Vec<String> = files.iter().map(|p| name(p)).collect();
+        // Edges: file → the siblings it names (mod.rs is the folder's own module and
+        // names its children; a child naming `super::X` for an item of mod.rs is an
+        // edge to mod).
+        let mut edges: Vec<(String, String)> = Vec::new();
+        for f in &files {
+            let from = name(f);
+            let text = std::fs::read_to_string(f).unwrap();
+            for line in text.lines() {
+                let code = line.split("//").next().unwrap_or("");
+                if from == "mod" {
+                    continue;
+                }
+                for (at, _) in code.match_indices("super::") {
+                    let rest: String = code[at + 7..]
+                        .chars()
+                        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+                        .collect();
+                    let to = if names.contains(&rest) && rest != "mod" {
+                        rest
+                    } else {
+                        "mod".to_string()
+                    };
+                    if to != from && !edges.contains(&(from.clone(), to.clone())) {
+                        edges.push((from.clone(), to));
+                    }
+                }
+            }
+        }
+        // mod.rs names its children only through `use child::…`; it is the root, so
+        // edges into it from children close no circle among the files but through
+        // mod itself: drop them and look for cycles among the children.
+        let edges: Vec<_> = edges.into_iter().filter(|(_, to)| to != "mod").collect();
+        let mut state = std::collections::HashMap::<String, u8>::new();
+        fn visit(
+            n: &str,
+            edges: &[(String, String)],
+            state: &mut std::collections::HashMap<String, u8>,
+            path: &mut Vec<String>,
+        ) -> Option<Vec<String>> {
+            match state.get(n) {
+                Some(1) => {
+                    let at = path.iter().position(|p| p == n).unwrap();
+                    let mut c = path[at..].to_vec();
+                    c.push(n.to_string());
+                    return Some(c);
+                }
+                Some(_) => return None,
+                None => {}
+            }
+            state.insert(n.to_string(), 1);
+            path.push(n.to_string());
+            for (_, to) in edges.iter().filter(|(f, _)| f == n) {
+                if let Some(c) = visit(to, edges, state, path) {
+                    return Some(c);
+                }
+            }
+            path.pop();
+            state.insert(n.to_string(), 2);
+            None
+        }
+        for n in &names {
+            let mut path = Vec::new();
+            if let Some(c) = visit(n, &edges, &mut state, &mut path) {
+                panic!(
+                    "src/engine/{folder}: files name each other in a circle: {}",
+                    c.join(" → ")
+                );
+            }
+        }
+    }
+}

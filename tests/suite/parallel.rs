@@ -310,3 +310,77 @@ fn a_lag_past_the_border_is_caught_and_repaired() {
     assert!(z["repairs"].as_u64().unwrap() > 0, "the pan: no repair");
     assert_eq!(key(&lagged), key(&serial), "the pan's repaired run");
 }
+
+/// The one statement of what each kind of event reads and writes is `engine/trace.rs`;
+/// the sector engine's cut rests on its reach (`layout::HALO`): an event touches no
+/// record, list or cell row farther than `HALO` cells from its particle's cell, so two
+/// events whose cells lie farther apart than that from each other's sector commute.
+/// Traced on a dense box, every item of every event lies within the reach.
+#[test]
+fn every_event_touches_only_what_lies_within_the_sectors_reach() {
+    use panflow::engine::sectors::layout::HALO;
+    use panflow::engine::trace::{CELL, LIST, RECORD, Traced};
+    use panflow::engine::{Elastic, Engine, EngineParams, Smooth};
+    use panflow::scene::periodic_box;
+    let cfg = Config::load(
+        Some(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/configs/box.toml"
+        ))),
+        &[
+            "particles.n=4000".into(),
+            "box.packing_fraction=0.45".into(),
+            "init.kind=fcc".into(),
+        ],
+    )
+    .unwrap();
+    let (states, l) = super::common::box_start(&cfg);
+    let law = Smooth {
+        sigma: 1.0,
+        restitution: Elastic,
+    };
+    let mut e: Engine<_, _, _> =
+        periodic_box::engine(law, states, l, EngineParams::default(), 0.0).unwrap();
+    let mut t = Traced::default();
+    let (mut kinds, mut farthest) = ([0u64; 4], 0u32);
+    for _ in 0..20_000 {
+        assert!(e.step_traced(&mut t));
+        let (cells, grid) = e.cells_by_id();
+        let dims = grid.dims();
+        // Cells apart along the worst axis, the box being periodic.
+        let apart = |a: u32, b: u32| {
+            let (ka, kb) = (grid.coords(a), grid.coords(b));
+            (0..3)
+                .map(|x| {
+                    let d = ka[x].abs_diff(kb[x]);
+                    d.min(dims[x] - d)
+                })
+                .max()
+                .unwrap()
+        };
+        for &item in t.reads.iter().chain(&t.writes) {
+            let (kind, x) = (item >> 32, item as u32);
+            let cell = match kind {
+                RECORD | LIST => cells[x as usize],
+                CELL => x,
+                _ => unreachable!("item kind {kind}"),
+            };
+            let d = apart(t.cell, cell);
+            farthest = farthest.max(d);
+            assert!(
+                d <= HALO,
+                "a {} event of id {} in cell {} touches item {item:#x} {d} cells away",
+                ["pair", "stale", "shell", "wall"][t.kind as usize],
+                t.who,
+                t.cell
+            );
+        }
+        kinds[t.kind as usize] += 1;
+    }
+    eprintln!("events by kind {kinds:?}; the farthest item {farthest} cells away");
+    assert!(kinds[0] > 0 && kinds[1] > 0 && kinds[2] > 0, "{kinds:?}");
+    assert_eq!(
+        farthest, HALO,
+        "the reach is exactly HALO: a rebuild's new rows"
+    );
+}

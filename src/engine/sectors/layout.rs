@@ -1,13 +1,13 @@
-//! How space is cut into sectors: which sector owns each cell of the global grid, which
-//! sectors mirror it, and the window of cells each sector holds.
+//! How space is cut into sectors: which sector owns each cell of the global grid, and
+//! which cells lie in the border zone, where another sector's events can reach.
 //!
-//! A sector owns the particles whose shell centre lies in its cells. It mirrors (holds a
-//! *ghost* of) every particle whose centre lies within [`HALO`] cells of its own: one cell
-//! is what a neighbour list can reach (shells touch only across adjacent cells), and the
-//! second lets a sector rebuild the shell of a particle that moves into a neighbour's
-//! cell, whose 27 cells are then all within two of the sector's own (a centre moves by
-//! less than a cell between rebuilds). So every event is computed by the sector that owns
-//! its particle, from what that sector holds.
+//! A sector owns the cells it is given. An event reads and writes only within one cell
+//! of its particle's cell (a shell touches only shells of adjacent cells, and a rebuild
+//! moves a shell into an adjacent cell, whose neighbours it then reads: `trace.rs` names
+//! what each kind of event touches, and its test checks this reach). So an event of a
+//! particle whose cell lies more than [`HALO`] = 2 cells from every other sector's cells
+//! touches nothing another sector's events touch: the sector's interior. The rest is
+//! the border zone.
 //!
 //! The cut depends on the system (its grid and its particles) and the number of sectors,
 //! never on the thread count. Periodic scenes are cut by recursive bisection along their
@@ -17,10 +17,11 @@
 //! turns about that axis and its bed is uneven (equal angles are 1.5× out of balance in
 //! the laboratory pan, `perf/sectors.md`).
 
-/// Cells of halo around a sector's own cells.
+/// Cells of reach around a sector's own cells: two events whose particles' cells are
+/// more than this apart touch disjoint items.
 pub const HALO: u32 = 2;
 
-/// The most sectors a layout can have (a cell's holders are a 64-bit mask).
+/// The most sectors a layout can have (the sectors that reach a cell are a 64-bit mask).
 pub const MAX_SECTORS: usize = 64;
 
 /// The cut of a grid into sectors.
@@ -30,14 +31,11 @@ pub struct Layout {
     pub periodic: [bool; 3],
     /// The owning sector of each global cell.
     pub owner: Vec<u16>,
-    /// Per global cell, the sectors other than its owner that mirror it.
-    pub holders: Vec<u64>,
-    /// Of those, the sectors with an own cell next to it: they read its particles'
-    /// records (their lists reach it); the others read only its row of centres.
-    pub near: Vec<u64>,
-    /// Per sector, its window of the grid: global coordinates of its first cell and the
-    /// cells along each axis.
-    pub windows: Vec<([u32; 3], [u32; 3])>,
+    /// Per global cell, the sectors other than its owner with a cell within [`HALO`]
+    /// cells of it (none: the cell is in its owner's interior).
+    pub reached_by: Vec<u64>,
+    /// Sectors cut.
+    pub count: usize,
     /// How the cut was made (`summary.json`).
     pub how: &'static str,
 }
@@ -61,7 +59,7 @@ impl Layout {
         Layout::from_owner(dims, periodic, owner, count, how)
     }
 
-    /// The layout of a given ownership: the halos and windows that follow from it.
+    /// The layout of a given ownership: the reach that follows from it.
     pub fn from_owner(
         dims: [u32; 3],
         periodic: [bool; 3],
@@ -70,50 +68,38 @@ impl Layout {
         how: &'static str,
     ) -> Layout {
         let n = owner.len();
-        let mut holders = vec![0u64; n];
-        let mut near = vec![0u64; n];
-        let mut windows = Vec::with_capacity(count);
+        let mut reached_by = vec![0u64; n];
         let mut mask = vec![false; n];
         for s in 0..count as u16 {
             for (m, &o) in mask.iter_mut().zip(&owner) {
                 *m = o == s;
             }
             let reach = dilate(&mask, dims, periodic, HALO);
-            let touch = dilate(&mask, dims, periodic, 1);
             for c in 0..n {
                 if reach[c] && owner[c] != s {
-                    holders[c] |= 1 << s;
-                }
-                if touch[c] && owner[c] != s {
-                    near[c] |= 1 << s;
+                    reached_by[c] |= 1 << s;
                 }
             }
-            windows.push(window(&reach, dims, periodic));
         }
         Layout {
             dims,
             periodic,
             owner,
-            holders,
-            near,
-            windows,
+            reached_by,
+            count,
             how,
         }
     }
 
-    pub fn count(&self) -> usize {
-        self.windows.len()
-    }
-
-    /// The border zone (cells that another sector mirrors) in pieces that no event can
+    /// The border zone (cells that another sector reaches) in pieces that no event can
     /// join: two zone cells belong to one piece when a chain of zone cells links them,
     /// each within `2 HALO` cells of the next. An event reads and writes only within
     /// `HALO` cells of its particle's cell, so events of different pieces touch disjoint
-    /// items (the zones run them at once, `zones/threads.rs`). Returns each cell's piece
+    /// items (the sector engine runs them at once, `sectors/threads.rs`). Returns each cell's piece
     /// (`None` outside the zone) and the number of pieces.
     pub fn zone_pieces(&self) -> (Vec<Option<u16>>, usize) {
         let n = self.owner.len();
-        let zone: Vec<bool> = self.holders.iter().map(|&h| h != 0).collect();
+        let zone: Vec<bool> = self.reached_by.iter().map(|&h| h != 0).collect();
         let mut piece = vec![None; n];
         let mut count = 0u16;
         for seed in 0..n {
@@ -187,49 +173,6 @@ fn dilate(mask: &[bool], dims: [u32; 3], periodic: [bool; 3], r: u32) -> Vec<boo
         cur = next;
     }
     cur
-}
-
-/// The smallest box of cells (cyclic on periodic axes) that holds every marked cell.
-fn window(mask: &[bool], dims: [u32; 3], periodic: [bool; 3]) -> ([u32; 3], [u32; 3]) {
-    let mut lo = [0u32; 3];
-    let mut len = [0u32; 3];
-    for a in 0..3 {
-        let n = dims[a] as usize;
-        let mut used = vec![false; n];
-        for (c, _) in mask.iter().enumerate().filter(|&(_, &m)| m) {
-            let k = [
-                c as u32 % dims[0],
-                (c as u32 / dims[0]) % dims[1],
-                c as u32 / (dims[0] * dims[1]),
-            ];
-            used[k[a] as usize] = true;
-        }
-        if used.iter().all(|&u| u) {
-            (lo[a], len[a]) = (0, dims[a]);
-            continue;
-        }
-        if !periodic[a] {
-            let first = used.iter().position(|&u| u).unwrap_or(0);
-            let last = used.iter().rposition(|&u| u).unwrap_or(0);
-            (lo[a], len[a]) = (first as u32, (last - first + 1) as u32);
-            continue;
-        }
-        // The longest cyclic run of unused coordinates: the window is the rest.
-        let (mut best, mut best_end, mut run) = (0usize, 0usize, 0usize);
-        for k in 0..2 * n {
-            if used[k % n] {
-                run = 0;
-            } else {
-                run += 1;
-                if run > best && run <= n {
-                    (best, best_end) = (run, k % n);
-                }
-            }
-        }
-        lo[a] = ((best_end + 1) % n) as u32;
-        len[a] = (n - best) as u32;
-    }
-    (lo, len)
 }
 
 /// Recursive bisection of the periodic axes: each box of cells is cut across its
@@ -335,24 +278,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn bisection_balances_and_halos_are_two_cells_deep() {
+    fn bisection_balances_and_the_reach_is_two_cells_deep() {
         let dims = [12, 12, 12];
         let load = vec![1.0; 12 * 12 * 12];
         let l = Layout::cut(dims, [true; 3], &load, 2);
         let share = l.owner.iter().filter(|&&o| o == 0).count();
         assert_eq!(share, 6 * 12 * 12, "two slabs of six");
-        // Slab 0 is x in 0..6: its halo is x in 6..8 and, across the seam, 10..12.
+        // Slab 0 is x in 0..6: it reaches x in 6..8 and, across the seam, 10..12.
         for x in 0..12u32 {
             let c = linear(dims, [x, 3, 4]);
-            let held = l.holders[c] & 1 != 0;
+            let held = l.reached_by[c] & 1 != 0;
             assert_eq!(
                 held,
                 (6..8).contains(&x) || (10..12).contains(&x),
                 "x = {x}"
             );
         }
-        // The window of slab 0 wraps over the seam: x from 10, ten cells long.
-        assert_eq!(l.windows[0], ([10, 0, 0], [10, 12, 12]));
     }
 
     #[test]
@@ -402,11 +343,5 @@ mod tests {
             per[o as usize] += load[c];
         }
         assert!((per[0] - per[1]).abs() <= 0.1 * per[0], "{per:?}");
-        // Bounded axes: windows never wrap.
-        for (lo, len) in &l.windows {
-            for a in 0..3 {
-                assert!(lo[a] + len[a] <= dims[a]);
-            }
-        }
     }
 }

@@ -1,6 +1,7 @@
 //! The one live event each particle carries, and what the loop reports having done.
 
-use super::store::ParticleId;
+/// Index of a particle in its engine.
+pub type ParticleId = u32;
 
 pub const NO_PARTNER: u32 = u32::MAX;
 
@@ -15,26 +16,27 @@ pub enum Cause {
     Wall,
 }
 
-/// A particle's earliest predicted event. `aux` is the face through which the shell is
-/// left (`2·axis + positive`) or the wall number; `partner_counter` is the partner's
-/// counter at prediction time.
+/// A particle's earliest predicted event. `face_or_wall` is the face through which the
+/// shell is left (`2·axis + positive`) or the wall number; `partner_counter` is the
+/// partner's counter at prediction time.
 ///
 /// Two fallbacks spare a full re-prediction when the partner turns out to have changed
-/// course (a stale event): `solo` is the earliest event without a partner (shell or wall),
-/// and `alt` the second-best partner. Every partner other than `partner` meets the
-/// particle no earlier than `alt.time` (a lower bound when `alt.partner` is `NO_PARTNER`),
-/// and partners that changed course have re-predicted against this particle themselves.
+/// course (a stale event): `unpaired_*` is the earliest event without a partner (shell or
+/// wall), and `runner_up` the second-best partner. Every partner other than `partner`
+/// meets the particle no earlier than `runner_up.time` (a lower bound when
+/// `runner_up.partner` is `NO_PARTNER`), and partners that changed course have
+/// re-predicted against this particle themselves.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Event {
     pub time: f64,
     pub partner: u32,
     pub partner_counter: u32,
     pub cause: Cause,
-    pub aux: u8,
-    pub solo_cause: Cause,
-    pub solo_aux: u8,
-    pub solo_time: f64,
-    pub alt: Candidate,
+    pub face_or_wall: u8,
+    pub unpaired_cause: Cause,
+    pub unpaired_face_or_wall: u8,
+    pub unpaired_time: f64,
+    pub runner_up: Candidate,
 }
 
 /// A possible pair event: when, with whom, against which counter of the partner.
@@ -51,11 +53,11 @@ impl Event {
         partner: NO_PARTNER,
         partner_counter: 0,
         cause: Cause::None,
-        aux: 0,
-        solo_cause: Cause::None,
-        solo_aux: 0,
-        solo_time: f64::INFINITY,
-        alt: Candidate {
+        face_or_wall: 0,
+        unpaired_cause: Cause::None,
+        unpaired_face_or_wall: 0,
+        unpaired_time: f64::INFINITY,
+        runner_up: Candidate {
             time: f64::INFINITY,
             partner: NO_PARTNER,
             partner_counter: 0,
@@ -65,27 +67,27 @@ impl Event {
     /// The event that replaces this one when its partner is found stale, if the
     /// fallbacks decide it without a new scan.
     #[inline]
-    pub fn fallback(&self, alt_counter_now: Option<u32>) -> Option<Event> {
-        if self.solo_time <= self.alt.time {
+    pub fn fallback(&self, runner_up_counter_now: Option<u32>) -> Option<Event> {
+        if self.unpaired_time <= self.runner_up.time {
             return Some(Event {
-                time: self.solo_time,
+                time: self.unpaired_time,
                 partner: NO_PARTNER,
                 partner_counter: 0,
-                cause: self.solo_cause,
-                aux: self.solo_aux,
+                cause: self.unpaired_cause,
+                face_or_wall: self.unpaired_face_or_wall,
                 ..*self
             });
         }
-        match alt_counter_now {
-            Some(c) if c == self.alt.partner_counter => Some(Event {
-                time: self.alt.time,
-                partner: self.alt.partner,
+        match runner_up_counter_now {
+            Some(c) if c == self.runner_up.partner_counter => Some(Event {
+                time: self.runner_up.time,
+                partner: self.runner_up.partner,
                 partner_counter: c,
                 cause: Cause::Pair,
-                aux: 0,
+                face_or_wall: 0,
                 // Nothing else is known before this time: a bound, no partner.
-                alt: Candidate {
-                    time: self.alt.time,
+                runner_up: Candidate {
+                    time: self.runner_up.time,
                     partner: NO_PARTNER,
                     partner_counter: 0,
                 },

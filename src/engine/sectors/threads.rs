@@ -1,14 +1,15 @@
-//! The zones on threads: the superstep of `zones.rs` in two phases, each run at once on
-//! the threads that have work in it: the sectors' interiors (each thread a share of the
-//! sectors), then the border zone's pieces (each thread a share of the pieces).
+//! The sector engine on threads: the superstep of `sectors/mod.rs` in two phases, each
+//! run at once on the threads that have work in it: the sectors' interiors (each thread
+//! a share of the sectors), then the border zone's pieces (each thread a share of the
+//! pieces).
 //!
 //! **Why the threads may share one store.** An event of a particle in cell `c` reads and
-//! writes only items within two cells of `c` (the module header of `zones.rs`). In the
-//! interior phase every cell within two cells of an interior cell is its sector's, so
-//! each thread reads and writes only records, lists, cell rows and calendar entries of
-//! its own sectors' cells. In the border phase the pieces lie more than four cells apart
-//! (`Layout::zone_pieces`), so the items within two cells of one piece's cells are never
-//! within two cells of another's. Either way no location written by one thread is read
+//! writes only items within two cells of `c` (the module header of `sectors/mod.rs`;
+//! `engine/trace.rs` names each item). In the interior phase every cell within two cells
+//! of an interior cell is its sector's, so each thread reads and writes only records,
+//! lists, cell rows and calendar entries of its own sectors' cells. In the border phase
+//! the pieces lie more than four cells apart (`Layout::zone_pieces`), so the items
+//! within two cells of one piece's cells are never within two cells of another's. Either way no location written by one thread is read
 //! or written by another in the same phase. An entry handed to a calendar of the other
 //! group goes, on a helper, to an outbox of its own (`Zones::view`), and the caller
 //! moves it home after the phase. The tables of rows are pinned for the phase
@@ -47,16 +48,16 @@ use std::sync::atomic::Ordering::{Acquire, SeqCst};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize};
 use std::sync::{Condvar, Mutex, MutexGuard};
 
-use super::super::flight::FreeFlight;
-use super::super::neighbourhood::RebuildScratch;
-use super::super::observer::Observer;
-use super::super::pair_law::PairLaw;
-use super::super::prediction::Kernels;
-use super::super::queue::EventQueue;
-use super::super::sector::{Halt, Sector};
-use super::super::tallies::Tallies;
-use super::super::walls::Walls;
-use super::super::{Stop, Watch};
+use super::super::serial::flight::FreeFlight;
+use super::super::serial::neighbourhood::RebuildScratch;
+use super::super::serial::observer::Observer;
+use super::super::serial::pair_law::PairLaw;
+use super::super::serial::prediction::Kernels;
+use super::super::serial::queue::EventQueue;
+use super::super::serial::tallies::Tallies;
+use super::super::serial::walls::Walls;
+use super::super::serial::{Halt, World};
+use super::super::serial::{Stop, Watch};
 use super::{Key, MERGED_TAIL, Stretch, ZoneStats, Zones, min_key};
 
 /// Spins of a wait before it parks: about 20 µs on this machine, some 15 events of the
@@ -152,7 +153,7 @@ pub(super) struct Helper<Q: EventQueue, O> {
     /// what it handed to the border.
     view: Zones<Q>,
     /// The store and the neighbourhood are the caller's (`alias`); the rest is its own.
-    sector: ManuallyDrop<Sector<Q>>,
+    world: ManuallyDrop<World<Q>>,
     obs: O,
     /// Its calendars of each group (`own_calendars`).
     own: [Vec<usize>; 2],
@@ -208,12 +209,12 @@ impl<Q: EventQueue, O> Drop for Dismissal<'_, Q, O> {
 /// never reallocate (the store's vectors never grow while running, the tables are
 /// pinned) and never free (`retire` forgets them); and within a phase the threads touch
 /// disjoint elements (the module's header).
-fn alias<Q: EventQueue>(main: &Sector<Q>, queue: Q) -> ManuallyDrop<Sector<Q>> {
+fn alias<Q: EventQueue>(main: &World<Q>, queue: Q) -> ManuallyDrop<World<Q>> {
     // SAFETY: bitwise copies of the headers; see above for why no buffer is freed or
     // written twice at once through them.
     let (store, mut nbhd) = unsafe { (std::ptr::read(&main.store), std::ptr::read(&main.nbhd)) };
     nbhd.pin_copy();
-    ManuallyDrop::new(Sector {
+    ManuallyDrop::new(World {
         store,
         nbhd,
         queue,
@@ -230,7 +231,7 @@ fn alias<Q: EventQueue>(main: &Sector<Q>, queue: Q) -> ManuallyDrop<Sector<Q>> {
 
 /// Point a helper's copies at the caller's buffers as they are now, if the tables moved
 /// since (the store's vectors never do).
-fn refresh<Q: EventQueue>(helper: &mut Sector<Q>, main: &mut Sector<Q>) {
+fn refresh<Q: EventQueue>(helper: &mut World<Q>, main: &mut World<Q>) {
     if helper.nbhd.place() == main.nbhd.place() {
         return;
     }
@@ -243,8 +244,8 @@ fn refresh<Q: EventQueue>(helper: &mut Sector<Q>, main: &mut Sector<Q>) {
 }
 
 /// Drop what a helper's sector owns and forget the copies of the caller's.
-fn retire<Q: EventQueue>(sector: ManuallyDrop<Sector<Q>>) {
-    let Sector {
+fn retire<Q: EventQueue>(world: ManuallyDrop<World<Q>>) {
+    let World {
         store,
         nbhd,
         queue: _,
@@ -256,7 +257,7 @@ fn retire<Q: EventQueue>(sector: ManuallyDrop<Sector<Q>>) {
         watch: _,
         fault: _,
         generation: _,
-    } = ManuallyDrop::into_inner(sector);
+    } = ManuallyDrop::into_inner(world);
     std::mem::forget(store);
     std::mem::forget(nbhd);
 }
@@ -303,7 +304,7 @@ impl<Q: EventQueue> Zones<Q> {
     /// `run_repaired` with a team of `threads − 1` helpers for the phases.
     pub(super) fn run_on_threads<F, P, W, O>(
         &mut self,
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         t_end: f64,
@@ -315,13 +316,13 @@ impl<Q: EventQueue> Zones<Q> {
         W: Walls,
         O: Observer,
     {
-        let n = sector.store.len();
+        let n = world.store.len();
         let helpers = (1..self.threads)
             .map(|t| {
-                let placeholder = Q::laid_out(0, self.params, sector.time, 1.0);
+                let placeholder = Q::laid_out(0, self.params, world.time, 1.0);
                 Mutex::new(Helper {
-                    view: self.helper_view(n, sector.time),
-                    sector: alias(sector, placeholder),
+                    view: self.helper_view(n, world.time),
+                    world: alias(world, placeholder),
                     obs: obs.fork(),
                     own: [
                         self.own_calendars(Group::Interior, t),
@@ -367,7 +368,7 @@ impl<Q: EventQueue> Zones<Q> {
                 waits: 0,
                 parked: 0,
             };
-            let stop = self.run_repaired(sector, k, obs, t_end, max_events, Some(&mut crew));
+            let stop = self.run_repaired(world, k, obs, t_end, max_events, Some(&mut crew));
             self.stats.waits += crew.waits;
             self.stats.parked_waits += crew.parked;
             stop
@@ -377,7 +378,7 @@ impl<Q: EventQueue> Zones<Q> {
             self.stats.waits += h.waits;
             self.stats.parked_waits += h.parked;
             self.cpu += h.cpu;
-            retire(h.sector);
+            retire(h.world);
         }
         stop
     }
@@ -387,7 +388,7 @@ impl<Q: EventQueue> Zones<Q> {
     pub(super) fn superstep_on_threads<F, P, W, O>(
         &mut self,
         crew: &mut Crew<'_, Q, O>,
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         t_end: f64,
@@ -400,14 +401,14 @@ impl<Q: EventQueue> Zones<Q> {
         O: Observer,
     {
         if left < MERGED_TAIL {
-            return Some(self.run_merged(sector, k, obs, t_end, left));
+            return Some(self.run_merged(world, k, obs, t_end, left));
         }
         let budget = left - MERGED_TAIL / 2;
         self.stats.supersteps += 1;
         let end = (t_end, u64::MAX);
-        let bound = min_key(self.earliest(sector, self.border_mask()), end);
+        let bound = min_key(self.earliest(world, self.border_mask()), end);
         let (halt, mut progress) =
-            self.phase_on_threads(crew, sector, k, obs, Group::Interior, bound, t_end, budget);
+            self.phase_on_threads(crew, world, k, obs, Group::Interior, bound, t_end, budget);
         if halt == Some(Stop::Runaway) {
             return Some(Stop::Runaway);
         }
@@ -419,10 +420,10 @@ impl<Q: EventQueue> Zones<Q> {
             self.check_until = self.check_until.max(latest);
         }
         if !self.violated {
-            let bound = min_key(self.earliest(sector, self.interior_mask()), end);
+            let bound = min_key(self.earliest(world, self.interior_mask()), end);
             let left = budget.saturating_sub(progress).max(1);
             let (halt, n) =
-                self.phase_on_threads(crew, sector, k, obs, Group::Border, bound, t_end, left);
+                self.phase_on_threads(crew, world, k, obs, Group::Border, bound, t_end, left);
             self.stats.border_events += n;
             progress += n;
             if halt == Some(Stop::Runaway) {
@@ -431,7 +432,7 @@ impl<Q: EventQueue> Zones<Q> {
             let latest = self.latest_of(self.sectors..self.calendars());
             self.note_late_interior(latest);
         }
-        (progress == 0).then(|| self.finish(sector, t_end))
+        (progress == 0).then(|| self.finish(world, t_end))
     }
 
     /// The latest clock of some calendars (none lent).
@@ -448,7 +449,7 @@ impl<Q: EventQueue> Zones<Q> {
     fn phase_on_threads<F, P, W, O>(
         &mut self,
         crew: &mut Crew<'_, Q, O>,
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         group: Group,
@@ -473,7 +474,7 @@ impl<Q: EventQueue> Zones<Q> {
         };
         let mut busy = 0u64;
         for j in 0..count {
-            if self.head(sector, first + j) < bound {
+            if self.head(world, first + j) < bound {
                 busy |= 1 << (j % self.threads);
             }
         }
@@ -490,7 +491,7 @@ impl<Q: EventQueue> Zones<Q> {
                 t_end,
                 budget,
             };
-            return self.run_share(sector, k, obs, &share, &all, keep);
+            return self.run_share(world, k, obs, &share, &all, keep);
         }
         self.stats.parallel_phases += 1;
         let share = Share {
@@ -502,8 +503,8 @@ impl<Q: EventQueue> Zones<Q> {
         };
         // The caller keeps a calendar of the other group lent while its helpers hold
         // theirs, and the tables stay where they are.
-        self.lend(sector, keep);
-        sector.nbhd.pin();
+        self.lend(world, keep);
+        world.nbhd.pin();
         for helper in &crew.team.helpers {
             let mut helper = lock(helper);
             let helper = &mut *helper;
@@ -514,16 +515,16 @@ impl<Q: EventQueue> Zones<Q> {
             helper.view.clocks.copy_from_slice(&self.clocks);
             helper.view.check_until = self.check_until;
             helper.view.check_interior_until = self.check_interior_until;
-            refresh(&mut helper.sector, sector);
-            helper.sector.watch = Watch {
+            refresh(&mut helper.world, world);
+            helper.world.watch = Watch {
                 events: 0,
-                time: sector.time,
-                start: sector.time,
+                time: world.time,
+                start: world.time,
             };
         }
         crew.phases += 1;
         crew.team.go.open();
-        let (mut halt, mut events) = self.run_share(sector, k, obs, &share, &crew.own[g], keep);
+        let (mut halt, mut events) = self.run_share(world, k, obs, &share, &crew.own[g], keep);
         crew.waits += 1;
         if crew
             .team
@@ -532,7 +533,7 @@ impl<Q: EventQueue> Zones<Q> {
         {
             crew.parked += 1;
         }
-        let mut fullest = sector.nbhd.fullest();
+        let mut fullest = world.nbhd.fullest();
         for helper in &crew.team.helpers {
             let mut helper = lock(helper);
             let helper = &mut *helper;
@@ -540,25 +541,25 @@ impl<Q: EventQueue> Zones<Q> {
                 std::mem::swap(&mut self.queues[c], &mut helper.view.queues[c]);
                 self.clocks[c] = helper.view.clocks[c];
             }
-            self.take_handed(sector, &mut helper.view);
-            let theirs = helper.sector.nbhd.fullest();
+            self.take_handed(world, &mut helper.view);
+            let theirs = helper.world.nbhd.fullest();
             fullest = [fullest[0].max(theirs[0]), fullest[1].max(theirs[1])];
-            sector.tallies.merge(&helper.sector.tallies);
-            helper.sector.tallies = Tallies::default();
-            if let Some(f) = helper.sector.fault.take() {
-                sector.fault.get_or_insert(f);
+            world.tallies.merge(&helper.world.tallies);
+            helper.world.tallies = Tallies::default();
+            if let Some(f) = helper.world.fault.take() {
+                world.fault.get_or_insert(f);
             }
             obs.absorb(&mut helper.obs);
             halt = halt.or(helper.halt.take());
             events += helper.events;
         }
-        sector.nbhd.unpin(fullest);
+        world.nbhd.unpin(fullest);
         (halt, events)
     }
 
     /// Move what a helper handed to calendars it did not hold into them, with its counts
     /// and findings.
-    fn take_handed(&mut self, sector: &mut Sector<Q>, view: &mut Zones<Q>) {
+    fn take_handed(&mut self, world: &mut World<Q>, view: &mut Zones<Q>) {
         // Each id once (a sphere handed twice holds its last entry), and every one moved,
         // a re-prediction to no event (∞) too: it must replace the entry left at home.
         view.handed.sort_unstable();
@@ -566,9 +567,9 @@ impl<Q: EventQueue> Zones<Q> {
         for i in view.handed.drain(..) {
             let (t, rank) = (view.outbox.time_of(i), view.outbox.rank_of(i));
             view.outbox.remove(i);
-            let home = self.home_of(sector, i);
+            let home = self.home_of(world, i);
             let q = if home == self.running {
-                &mut sector.queue
+                &mut world.queue
             } else {
                 &mut self.queues[home]
             };
@@ -590,7 +591,7 @@ impl<Q: EventQueue> Zones<Q> {
     /// are back in `queues`.
     fn run_share<F, P, W, O>(
         &mut self,
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         share: &Share,
@@ -611,13 +612,13 @@ impl<Q: EventQueue> Zones<Q> {
                 Some((i, t)) => (t, self.outbox.rank_of(i)),
                 None => super::NO_KEY,
             };
-            let bound = min_key(share.bound, self.earliest(sector, share.watched));
+            let bound = min_key(share.bound, self.earliest(world, share.watched));
             let bound = min_key(bound, handed);
-            if self.head(sector, c) >= bound {
+            if self.head(world, c) >= bound {
                 continue;
             }
             let stretch = Stretch::after(c, bound, share.watched);
-            let (halt, n) = self.phase(sector, k, obs, share.t_end, budget, stretch);
+            let (halt, n) = self.phase(world, k, obs, share.t_end, budget, stretch);
             budget -= n;
             events += n;
             if let Halt::Stop(s @ (Stop::Runaway | Stop::Events)) = halt {
@@ -625,7 +626,7 @@ impl<Q: EventQueue> Zones<Q> {
                 break;
             }
         }
-        self.lend(sector, keep);
+        self.lend(world, keep);
         (stop.filter(|&s| s == Stop::Runaway), events)
     }
 }
@@ -660,7 +661,7 @@ fn serve<F, P, W, Q, O>(
             let g = helper.share.group as usize;
             let keep = helper.share.group.keep(helper.view.sectors);
             let (halt, n) = helper.view.run_share(
-                &mut helper.sector,
+                &mut helper.world,
                 k,
                 &mut helper.obs,
                 &helper.share,

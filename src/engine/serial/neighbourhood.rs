@@ -177,20 +177,6 @@ impl Neighbourhood {
         &self.cells
     }
 
-    /// This neighbourhood's shell geometry over other cells, lists and centres (a
-    /// sector's part of the whole).
-    pub fn with_parts(&self, cells: CellGrid, lists: NeighbourLists, centres: Vec<DVec3>) -> Self {
-        Neighbourhood {
-            cells,
-            lists,
-            centres,
-            half_width: self.half_width,
-            shifts: self.shifts,
-            periodic: self.periodic,
-            contact: self.contact,
-        }
-    }
-
     #[inline(always)]
     pub fn list(&self, i: u32) -> &[u32] {
         self.lists.of(i)

@@ -1,5 +1,5 @@
-//! What a sector counts as it runs (the serial loop is one sector), with a `merge` that
-//! adds two tallies into the tally of both: event counts by kind (`Counters`, what every
+//! What the loop counts as it runs, with a `merge` that adds two tallies (say, those of
+//! two threads) into the tally of both: event counts by kind (`Counters`, what every
 //! run reports), the wall searches and hits, and the deepest overlapped collision.
 
 use serde::{Deserialize, Serialize};

@@ -21,8 +21,8 @@ pub trait Observer: Clone + Default + Send + Serialize + DeserializeOwned {
     /// Every processed event (in external ids).
     #[inline(always)]
     fn processed(&mut self, _entry: &LogEntry) {}
-    /// An empty observer that records what this one does (the sector engine's threads
-    /// each hear their own events, `zones.rs`).
+    /// An empty observer that records what this one does (for a thread that runs part
+    /// of the loop and hears its own events).
     fn fork(&self) -> Self {
         Self::default()
     }

@@ -1,8 +1,8 @@
 //! Short lists in one flat table: row `r` holds up to `cap` entries at
 //! `[r·cap, r·cap + len[r])`. Cell members and neighbour lists are both this shape; rows
 //! are contiguous so a scan touches one or two cache lines, and the capacity doubles for
-//! all rows on the rare overflow. While threads write rows of one table (the zones'
-//! interior, `zones.rs`) it is *pinned*: it must not move, so a row that would overflow
+//! all rows on the rare overflow. While threads write rows of one table (callers that
+//! run parts of the loop on threads) it is *pinned*: it must not move, so a row that would overflow
 //! stops the run rather than reallocate under another thread; pinning first doubles the
 //! capacity while the fullest row ever seen holds more than half of it.
 
@@ -76,7 +76,7 @@ impl<T: Copy + Default> SlotTable<T> {
     }
 
     /// Let the table move again; `fullest`: the longest row that copies of it saw while
-    /// pinned (see `zones.rs`).
+    /// pinned.
     pub fn unpin(&mut self, fullest: u16) {
         self.pinned = false;
         self.fullest = self.fullest.max(fullest);

@@ -1,37 +1,138 @@
-//! A sector: a part of space that owns its particles' records, its cells' rows and its
-//! particles' neighbour lists, its calendar and its tallies, and runs its events. The
-//! serial engine is one sector that owns everything; the sector engine (`parallel.rs`)
-//! runs several, each of which also mirrors the particles of its neighbours near its
-//! border (*ghosts*, `border.rs`).
+//! The serial core: particles with lazy local times, a cell grid, a queue of one event
+//! per particle, and the loop pop → advance the participants → resolve → re-predict.
 //!
-//! The rules of the four kinds of event (pair, stale, shell, wall) are written here once,
-//! in [`Sector::process`], and every path uses them: the serial loop directly, the sector
-//! engine with its journal and border hooks switched on (`SECTORED`), which save what an
-//! event is about to write and forward what its border neighbours must see.
+//! Its parts each own one thing: the particle store (`store.rs`: records, spins, TC
+//! memory, events, ids), the neighbourhood (`neighbourhood.rs`: cells, lists, centres;
+//! a rebuild is planned, then applied), the event queue behind a trait (`queue.rs`,
+//! the bucketed `Calendar` and an exact reference queue), prediction as a function of
+//! store, neighbourhood and time (`prediction.rs`), the tallies with their merge
+//! (`tallies.rs`) and the observers the loop reports to (`observer.rs`, `()` for none).
+//! [`World`] here holds them, and its [`World::process`] states the rules of the four
+//! kinds of event (pair, stale, shell, wall) once, for every caller of the loop.
+//!
+//! The core knows nothing of sectors: a caller that cuts the calendar (the sector engine
+//! of `engine/sectors`) bounds the loop and hears of each event through a [`LoopHook`];
+//! the serial path's hook is `()`, which inlines to nothing (`tests/suite/layers.rs`
+//! checks that nothing here names the sector engine or the engine above it).
+
+pub mod calendar;
+pub mod cells;
+pub mod error;
+pub mod event;
+pub mod flight;
+pub mod neighbourhood;
+pub mod observer;
+pub mod pair_law;
+pub mod prediction;
+pub mod queue;
+pub mod shell_lists;
+pub mod slots;
+pub mod store;
+pub mod tallies;
+pub mod walls;
 
 use glam::DVec3;
 
-use super::error::{EngineError, Fault};
-use super::event::{Cause, Event, LogEntry, NO_PARTNER, Processed};
-use super::flight::FreeFlight;
-use super::neighbourhood::{Neighbourhood, RebuildScratch};
-use super::observer::Observer;
-use super::pair_law::PairLaw;
-use super::prediction::{self, Kernels, prefetch_partners};
-use super::queue::EventQueue;
-use super::shell_lists;
-use super::store::Store;
-use super::store::{Particle, ParticleId};
-use super::tallies::{Deepest, Tallies};
-use super::walls::{WallEvent, Walls};
-use super::{
-    EngineParams, Geometry, PREFETCH_ABOVE_BYTES, QueueParams, RUNAWAY_FACTOR, RUNAWAY_WINDOW,
-    Stop, Watch, prefetch,
-};
 use crate::state::State;
+use error::{EngineError, Fault};
+use event::{Cause, Event, LogEntry, NO_PARTNER, ParticleId, Processed};
+use flight::FreeFlight;
+use neighbourhood::{Neighbourhood, RebuildScratch};
+use observer::Observer;
+use pair_law::PairLaw;
+use prediction::{Kernels, prefetch_partners};
+use queue::EventQueue;
+use store::{Particle, Store};
+use tallies::{Deepest, Tallies};
+use walls::{WallEvent, Walls};
 
-/// One part of the system with its own records, cells, lists, calendar and clock.
-pub(crate) struct Sector<Q: EventQueue> {
+/// Tuning of the calendar; zero means "choose from the initial state".
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QueueParams {
+    pub n_buckets: usize,
+    pub bucket_width: f64,
+    pub events_per_bucket: f64,
+}
+
+impl Default for QueueParams {
+    fn default() -> Self {
+        QueueParams {
+            n_buckets: 0,
+            bucket_width: 0.0,
+            events_per_bucket: DEFAULT_EVENTS_PER_BUCKET,
+        }
+    }
+}
+
+/// Events per calendar bucket, from the measurements in `perf/accuracy.md`: fewer mean
+/// smaller heaps (fewer instructions), and the calendar keeps two entries in its heap
+/// whatever the width, so the loop's guess of the next event holds at any setting.
+pub const DEFAULT_EVENTS_PER_BUCKET: f64 = 2.0;
+
+/// The region the particles live in: a grid over `[origin, origin + extent)`, periodic
+/// or bounded per axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Geometry {
+    pub origin: DVec3,
+    pub extent: DVec3,
+    pub periodic: [bool; 3],
+}
+
+/// Particle tables larger than this get their partners prefetched in `predict`.
+pub(crate) const PREFETCH_ABOVE_BYTES: usize = 1 << 20;
+
+/// Why `run_until` returned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    Time,
+    Events,
+    /// Nothing left to happen.
+    Exhausted,
+    /// The event rate diverged in vanishing simulated time (inelastic collapse, a
+    /// particle chattering at rest): see the engine's `runaway_report`.
+    Runaway,
+}
+
+/// Events between runaway checks (a power of two: the check is a mask).
+pub(crate) const RUNAWAY_WINDOW: u64 = 1 << 22;
+/// A window whose event rate exceeds the run's earlier mean rate by this factor is a
+/// runaway. Healthy runs change their rate by far less (a settling pour, the onset of
+/// a gas: factors of 10–100); a collapse or a stopped clock diverges without bound.
+pub(crate) const RUNAWAY_FACTOR: f64 = 1e6;
+
+/// Where the runaway watch last looked: event count and time, and the run's start time.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub(crate) struct Watch {
+    pub(crate) events: u64,
+    pub(crate) time: f64,
+    pub(crate) start: f64,
+}
+
+/// Hint that `p` will be read soon (a no-op where the target has no prefetch instruction).
+#[inline(always)]
+pub(crate) fn prefetch<T>(p: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetching is a hint; it never faults, whatever the address.
+    unsafe {
+        core::arch::x86_64::_mm_prefetch(p as *const i8, core::arch::x86_64::_MM_HINT_T0);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
+/// What a [`World`] is built with besides its states: the calendar's tuning, the
+/// neighbour shell's half-width (contact diameters) and the TC model's contact duration
+/// (0: off).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorldParams {
+    pub queue: QueueParams,
+    pub shell: f64,
+    pub contact_duration: f64,
+}
+
+/// Everything the serial loop runs over: the particles' records, the cells and lists,
+/// the calendar, the clock and the tallies.
+pub(crate) struct World<Q: EventQueue> {
     pub(crate) store: Store,
     pub(crate) nbhd: Neighbourhood,
     pub(crate) queue: Q,
@@ -44,13 +145,13 @@ pub(crate) struct Sector<Q: EventQueue> {
     pub(crate) tallies: Tallies,
     /// Runaway watch (see `runaway`).
     pub(crate) watch: Watch,
-    /// The first broken invariant seen inside the loop (see [`Sector::fault`]).
+    /// The first broken invariant seen inside the loop (see [`World::fault`]).
     pub(crate) fault: Option<Fault>,
-    /// The generation of the event being processed (see [`Sector::rank_for`]).
+    /// The generation of the event being processed (see [`World::rank_for`]).
     pub(crate) generation: u32,
 }
 
-/// Why [`Sector::run_loop`] returned: a stop of the run, or the hook's bound (another
+/// Why [`World::run_loop`] returned: a stop of the run, or the hook's bound (another
 /// calendar holds the earlier event).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Halt {
@@ -65,25 +166,25 @@ pub(crate) trait LoopHook<Q: EventQueue> {
     /// Whether the queue's head (`None`: empty) lies at or past the bound; a head that
     /// does not will run next.
     #[inline(always)]
-    fn beyond_bound(&mut self, _sector: &Sector<Q>, _head: Option<(ParticleId, f64)>) -> bool {
+    fn beyond_bound(&mut self, _world: &World<Q>, _head: Option<(ParticleId, f64)>) -> bool {
         false
     }
     /// After each event, with what it did.
     #[inline(always)]
-    fn after(&mut self, _sector: &mut Sector<Q>, _what: Option<Processed>) {}
+    fn after(&mut self, _world: &mut World<Q>, _what: Option<Processed>) {}
 }
 
 impl<Q: EventQueue> LoopHook<Q> for () {}
 
-impl<Q: EventQueue> Sector<Q> {
-    /// The whole system as one sector at time `t0`: every particle gets its shell, its
+impl<Q: EventQueue> World<Q> {
+    /// The whole system at time `t0`: every particle gets its shell, its
     /// neighbour list and its first event. Spins are dropped when the law has none.
     pub(crate) fn build<F: FreeFlight, P: PairLaw, W: Walls>(
         k: &Kernels<F, P, W>,
         geometry: Geometry,
         states: Vec<State>,
         t0: f64,
-        params: &EngineParams,
+        params: &WorldParams,
     ) -> Result<Self, EngineError> {
         let n = states.len();
         if n as u64 > shell_lists::INDEX_MASK as u64 {
@@ -124,7 +225,7 @@ impl<Q: EventQueue> Sector<Q> {
         drop(states);
         drop(grid);
         let nbhd = Neighbourhood::build(geometry, d, params.shell, centres, &cell_of)?;
-        let mut sector = Sector::assemble(
+        let mut world = World::assemble(
             Store {
                 particles,
                 spins,
@@ -137,18 +238,18 @@ impl<Q: EventQueue> Sector<Q> {
             params.queue,
             t0,
         );
-        sector.rebuild_queue(k);
-        Ok(sector)
+        world.rebuild_queue(k);
+        Ok(world)
     }
 
-    /// A sector from its parts, with an empty queue (`rebuild_queue` or the caller
+    /// A world from its parts, with an empty queue (`rebuild_queue` or the caller
     /// schedules) and fresh tallies.
     pub(crate) fn assemble(store: Store, nbhd: Neighbourhood, queue: QueueParams, t0: f64) -> Self {
         let n = store.len();
         // Prefetching partners pays only when their records do not stay in L2 (2 MiB per
         // core here, shared with the lists and the calendar): measured in perf/pan.md.
         let prefetch_partners = n * std::mem::size_of::<Particle>() > PREFETCH_ABOVE_BYTES;
-        Sector {
+        World {
             store,
             nbhd,
             // A placeholder without entries; rebuild_queue lays out the real one.
@@ -193,7 +294,7 @@ impl<Q: EventQueue> Sector<Q> {
         }
     }
 
-    /// Heap bytes held by the sector's tables.
+    /// Heap bytes held by the world's tables.
     pub(crate) fn bytes(&self) -> usize {
         self.store.bytes() + self.nbhd.bytes() + self.scratch.bytes() + self.queue.bytes()
     }
@@ -205,8 +306,8 @@ impl<Q: EventQueue> Sector<Q> {
 
     /// The serial loop: events with time ≤ `t_end`, at most `max_events` of them. On a
     /// time stop the clock is set to `t_end` (no event lies in between). The hook bounds
-    /// it and hears of each event (`()`: nothing, at no cost; the zones of `zones.rs`:
-    /// another calendar's head, and the hand-over of entries to it). Returns why it
+    /// it and hears of each event (`()`: nothing, at no cost; a caller that splits the
+    /// calendar: another calendar's head, and the hand-over of entries to it). Returns why it
     /// stopped and the events it ran.
     pub(crate) fn run_loop<F, P, W, O, H, const REFERENCE: bool>(
         &mut self,
@@ -268,12 +369,12 @@ impl<Q: EventQueue> Sector<Q> {
             {
                 prefetch_partners(&self.store.particles, self.nbhd.lists.of(n));
                 let ev = &self.store.events[n as usize];
-                let (j, alt) = (ev.partner, ev.alt.partner);
+                let (j, runner_up) = (ev.partner, ev.runner_up.partner);
                 if j != NO_PARTNER {
                     self.prefetch_records_of(j);
                 }
-                if alt != NO_PARTNER {
-                    prefetch(&self.store.particles[alt as usize]);
+                if runner_up != NO_PARTNER {
+                    prefetch(&self.store.particles[runner_up as usize]);
                 }
             }
             done += 1;
@@ -349,10 +450,10 @@ impl<Q: EventQueue> Sector<Q> {
                 if self.store.particles[j as usize].counter != ev.partner_counter {
                     self.tallies.counters.stale += 1;
                     self.store.advance(&k.flight, i, t);
-                    let alt = ev.alt.partner;
-                    let alt_counter =
-                        (alt != NO_PARTNER).then(|| self.store.particles[alt as usize].counter);
-                    match ev.fallback(alt_counter) {
+                    let runner_up = ev.runner_up.partner;
+                    let runner_up_counter = (runner_up != NO_PARTNER)
+                        .then(|| self.store.particles[runner_up as usize].counter);
+                    match ev.fallback(runner_up_counter) {
                         Some(next) => {
                             self.tallies.counters.stale_fallbacks += 1;
                             self.store.events[i as usize] = next;
@@ -382,9 +483,9 @@ impl<Q: EventQueue> Sector<Q> {
             }
             Cause::Wall => {
                 self.store.advance(&k.flight, i, t);
-                self.collide_wall(k, obs, i, ev.aux, t);
+                self.collide_wall(k, obs, i, ev.face_or_wall, t);
                 self.schedule(k, i);
-                Processed::Wall(i, ev.aux)
+                Processed::Wall(i, ev.face_or_wall)
             }
             Cause::None => unreachable!("a never-event was popped"),
         };
@@ -458,7 +559,7 @@ impl<Q: EventQueue> Sector<Q> {
     }
 
     /// A popped event earlier than the clock: a broken queue or prediction. The run
-    /// goes on to the end of its stretch, where [`Sector::fault`] stops it.
+    /// goes on to the end of its stretch, where [`World::fault`] stops it.
     #[cold]
     #[inline(never)]
     pub(crate) fn note_time_reversal(&mut self, i: ParticleId, t: f64) {
@@ -584,7 +685,8 @@ impl<Q: EventQueue> Sector<Q> {
     /// one time go by generation, then stable id. An event at the very time of the one
     /// that schedules it is one generation later, so it comes after it whatever its id,
     /// and the order of events is a fixed function of their times and ranks, which a
-    /// sector can test against without knowing the others' order of work.
+    /// caller that splits the calendar can test against without knowing its order of
+    /// work.
     #[inline(always)]
     pub(crate) fn rank_for(&self, i: ParticleId, t: f64) -> u64 {
         let generation = if t == self.time {

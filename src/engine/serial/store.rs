@@ -5,12 +5,9 @@
 
 use glam::DVec3;
 
-use super::event::Event;
+use super::event::{Event, ParticleId};
 use super::flight::FreeFlight;
 use crate::state::State;
-
-/// Index of a particle in its engine.
-pub type ParticleId = u32;
 
 /// One sphere: position and velocity *at its own time* `time`, its cell and its counter.
 ///

@@ -1,12 +1,12 @@
-//! Sectors whose interior runs the serial loop's own code (issue 30): the cut, the
-//! calendars and the order of events. On one thread here; the interior phases on
-//! threads in `threads.rs`.
+//! The sector engine: sectors whose interior runs the serial loop's own code (issue 30),
+//! the "zones" of this file: the cut, the calendars and the order of events. On one
+//! thread here; the phases on threads in `threads.rs`.
 //!
-//! The system stays one store, one neighbourhood and one [`Sector`] (the serial loop's).
+//! The system stays one store, one neighbourhood and one [`World`] (the serial loop's).
 //! Space is cut into sectors that own ranges of cells (`layout.rs`). A cell is in the
 //! *border zone* when another sector's cell lies within [`layout::HALO`] cells of it.
 //! An event of particle `p` predicted while `p`'s shell centre is in cell `c` touches
-//! only items within two cells of `c` (its partners' records, their lists and the rows
+//! only items within two cells of `c` (`engine/trace.rs` names them; its partners' records, their lists and the rows
 //! a rebuild reads and writes all lie in the 27 cells about `c` or about the next cell
 //! its shell moves to), so when `c` is not in the zone the event touches its own
 //! sector's items alone: two such events of different sectors commute. Those are the
@@ -47,24 +47,25 @@
 //! floating-point terms (the virial) may differ from the serial loop's in the last bits;
 //! the final state, the events and every count do not.
 
-use super::error::Fault;
-use super::event::Processed;
-use super::flight::FreeFlight;
-use super::layout::Layout;
-use super::neighbourhood::Neighbourhood;
-use super::observer::Observer;
-use super::pair_law::PairLaw;
-use super::prediction::Kernels;
-use super::queue::EventQueue;
-use super::sector::{Halt, LoopHook, Sector};
-use super::shell_lists;
-use super::store::ParticleId;
-use super::store::Store;
-use super::tallies::Tallies;
-use super::walls::Walls;
-use super::{QueueParams, Stop, Watch};
+use super::serial::error::Fault;
+use super::serial::event::ParticleId;
+use super::serial::event::Processed;
+use super::serial::flight::FreeFlight;
+use super::serial::neighbourhood::Neighbourhood;
+use super::serial::observer::Observer;
+use super::serial::pair_law::PairLaw;
+use super::serial::prediction::Kernels;
+use super::serial::queue::EventQueue;
+use super::serial::shell_lists;
+use super::serial::store::Store;
+use super::serial::tallies::Tallies;
+use super::serial::walls::Walls;
+use super::serial::{Halt, LoopHook, World};
+use super::serial::{QueueParams, Stop, Watch};
+use layout::Layout;
 use std::sync::atomic::Ordering::Relaxed;
 
+pub mod layout;
 mod threads;
 
 /// An event's place in the serial order: time, then rank (generation and stable id).
@@ -125,7 +126,7 @@ pub struct ZoneStats {
     pub parked_waits: u64,
 }
 
-/// The sectors' calendars and the zone map over the one shared [`Sector`].
+/// The sectors' calendars and the zone map over the one shared [`World`].
 pub(crate) struct Zones<Q: EventQueue> {
     /// Per global cell, the calendar its particles' events live in: the owning sector's,
     /// or for a cell of the zone the border calendar of its piece (`sectors + piece`).
@@ -135,7 +136,7 @@ pub(crate) struct Zones<Q: EventQueue> {
     /// touch disjoint items.
     borders: usize,
     /// Every calendar, the sectors' and then the border's. The running one is lent to
-    /// the [`Sector`]; an empty placeholder stands in its place here.
+    /// the [`World`]; an empty placeholder stands in its place here.
     queues: Vec<Q>,
     /// Each calendar's clock (the time of its last event), lent with it.
     clocks: Vec<f64>,
@@ -180,13 +181,13 @@ impl<Q: EventQueue> Zones<Q> {
     /// Split the whole sector's queue by the cut of `layout` into one calendar per sector
     /// and the border calendar, each laid out for the events it holds.
     pub(crate) fn split(
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         layout: &Layout,
         params: QueueParams,
         lag: f64,
         threads: usize,
     ) -> Self {
-        let sectors = layout.count();
+        let sectors = layout.count;
         let (piece, pieces) = layout.zone_pieces();
         // Threads take the phases only without the test lag (whose repair is the one
         // thread's), and never more than there are sectors.
@@ -218,7 +219,7 @@ impl<Q: EventQueue> Zones<Q> {
             sectors,
             borders: borders.max(1),
             queues: Vec::new(),
-            clocks: vec![sector.time; sectors + borders.max(1)],
+            clocks: vec![world.time; sectors + borders.max(1)],
             running: 0,
             params,
             lag,
@@ -235,7 +236,7 @@ impl<Q: EventQueue> Zones<Q> {
             how: layout.how,
             threads,
             view: false,
-            outbox: Q::laid_out(0, params, sector.time, 1.0),
+            outbox: Q::laid_out(0, params, world.time, 1.0),
             handed: Vec::new(),
             earliest_handed: f64::INFINITY,
             cpu: 0.0,
@@ -243,22 +244,22 @@ impl<Q: EventQueue> Zones<Q> {
                 .map(|_| std::sync::atomic::AtomicU64::new(f64::NEG_INFINITY.to_bits()))
                 .collect(),
         };
-        zones.lay_out(sector);
+        zones.lay_out(world);
         zones
     }
 
     /// Calendars from the sector's queue as it stands (at build, and after every
     /// `rebuild_queue`): each entry to its home, with its rank.
-    pub(crate) fn lay_out(&mut self, sector: &mut Sector<Q>) {
+    pub(crate) fn lay_out(&mut self, world: &mut World<Q>) {
         let params = self.params;
-        let n = sector.store.len();
+        let n = world.store.len();
         let count = self.calendars();
         let mut held = vec![0usize; count];
         let mut spans = vec![(0.0, 0usize); count];
         for i in 0..n as u32 {
-            let c = self.home_of(sector, i);
+            let c = self.home_of(world, i);
             held[c] += 1;
-            let d = sector.store.events[i as usize].time - sector.time;
+            let d = world.store.events[i as usize].time - world.time;
             if d.is_finite() {
                 spans[c].0 += d;
                 spans[c].1 += 1;
@@ -283,24 +284,24 @@ impl<Q: EventQueue> Zones<Q> {
                 },
                 ..params
             };
-            let mut q = Q::laid_out(n, p, sector.time, mean * n as f64 / own as f64);
+            let mut q = Q::laid_out(n, p, world.time, mean * n as f64 / own as f64);
             for i in 0..n as u32 {
-                q.set_rank(i, sector.queue.rank_of(i));
+                q.set_rank(i, world.queue.rank_of(i));
             }
             self.queues.push(q);
         }
         for i in 0..n as u32 {
-            let t = sector.queue.time_of(i);
+            let t = world.queue.time_of(i);
             if t.is_finite() {
-                let c = self.home_of(sector, i);
-                self.queues[c].schedule_ranked(i, t, sector.queue.rank_of(i));
+                let c = self.home_of(world, i);
+                self.queues[c].schedule_ranked(i, t, world.queue.rank_of(i));
             }
         }
-        self.clocks.iter_mut().for_each(|c| *c = sector.time);
+        self.clocks.iter_mut().for_each(|c| *c = world.time);
         // Lend calendar 0; a placeholder without entries stands in for it.
         self.running = 0;
-        sector.queue = Q::laid_out(0, params, sector.time, 1.0);
-        std::mem::swap(&mut sector.queue, &mut self.queues[0]);
+        world.queue = Q::laid_out(0, params, world.time, 1.0);
+        std::mem::swap(&mut world.queue, &mut self.queues[0]);
     }
 
     /// Sectors of the cut.
@@ -333,44 +334,44 @@ impl<Q: EventQueue> Zones<Q> {
     }
 
     /// The earliest head of the calendars in `mask`.
-    fn earliest(&mut self, sector: &mut Sector<Q>, mask: u64) -> Key {
+    fn earliest(&mut self, world: &mut World<Q>, mask: u64) -> Key {
         (0..self.calendars())
             .filter(|&c| mask >> c & 1 == 1)
-            .map(|c| self.head(sector, c))
+            .map(|c| self.head(world, c))
             .fold(NO_KEY, min_key)
     }
 
     /// The calendar particle `i`'s events live in.
     #[inline(always)]
-    fn home_of(&self, sector: &Sector<Q>, i: ParticleId) -> usize {
-        self.home[sector.store.particles[i as usize].cell as usize] as usize
+    fn home_of(&self, world: &World<Q>, i: ParticleId) -> usize {
+        self.home[world.store.particles[i as usize].cell as usize] as usize
     }
 
     /// Make calendar `c` the running one (the sector's queue and clock).
-    fn lend(&mut self, sector: &mut Sector<Q>, c: usize) {
+    fn lend(&mut self, world: &mut World<Q>, c: usize) {
         if c == self.running {
             return;
         }
         let r = self.running;
-        std::mem::swap(&mut sector.queue, &mut self.queues[r]);
-        self.clocks[r] = sector.time;
-        std::mem::swap(&mut sector.queue, &mut self.queues[c]);
-        sector.time = self.clocks[c];
+        std::mem::swap(&mut world.queue, &mut self.queues[r]);
+        self.clocks[r] = world.time;
+        std::mem::swap(&mut world.queue, &mut self.queues[c]);
+        world.time = self.clocks[c];
         self.running = c;
         // Under a test lag a border event may hand a calendar an entry earlier than its
         // clock (counted as a violation): its clock goes back to it rather than stop the
         // run as a time reversal. Without a lag that is a fault, and the loop says so.
         if self.lag > 0.0
-            && let Some((_, t)) = sector.queue.peek()
+            && let Some((_, t)) = world.queue.peek()
         {
-            sector.time = sector.time.min(t);
+            world.time = world.time.min(t);
         }
     }
 
     /// The head of calendar `c` (the running one included) as a key.
-    fn head(&mut self, sector: &mut Sector<Q>, c: usize) -> Key {
+    fn head(&mut self, world: &mut World<Q>, c: usize) -> Key {
         let q = if c == self.running {
-            &mut sector.queue
+            &mut world.queue
         } else {
             &mut self.queues[c]
         };
@@ -386,10 +387,10 @@ impl<Q: EventQueue> Zones<Q> {
     }
 
     /// The queued time of `i` in whichever calendar holds it (∞ if none does).
-    pub(crate) fn queued_time(&self, sector: &Sector<Q>, i: ParticleId) -> f64 {
-        let c = self.home_of(sector, i);
+    pub(crate) fn queued_time(&self, world: &World<Q>, i: ParticleId) -> f64 {
+        let c = self.home_of(world, i);
         if c == self.running {
-            sector.queue.time_of(i)
+            world.queue.time_of(i)
         } else {
             self.queues[c].time_of(i)
         }
@@ -403,7 +404,7 @@ impl<Q: EventQueue> Zones<Q> {
     /// no checkpoint, and a violation becomes the engine's fault.
     pub(crate) fn run_until<F, P, W, O>(
         &mut self,
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         t_end: f64,
@@ -415,19 +416,19 @@ impl<Q: EventQueue> Zones<Q> {
         W: Walls,
         O: Observer,
     {
-        let start = sector.tallies.counters.events;
+        let start = world.tallies.counters.events;
         let stop = if self.threads > 1 {
-            self.run_on_threads(sector, k, obs, t_end, max_events)
+            self.run_on_threads(world, k, obs, t_end, max_events)
         } else {
-            self.run_repaired(sector, k, obs, t_end, max_events, None)
+            self.run_repaired(world, k, obs, t_end, max_events, None)
         };
-        self.stats.events += sector.tallies.counters.events - start;
+        self.stats.events += world.tallies.counters.events - start;
         stop
     }
 
     fn run_repaired<F, P, W, O>(
         &mut self,
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         t_end: f64,
@@ -440,14 +441,14 @@ impl<Q: EventQueue> Zones<Q> {
         W: Walls,
         O: Observer,
     {
-        let start = sector.tallies.counters.events;
-        let mut saved = (self.lag > 0.0).then(|| self.checkpoint(sector, obs));
+        let start = world.tallies.counters.events;
+        let mut saved = (self.lag > 0.0).then(|| self.checkpoint(world, obs));
         loop {
-            let done = sector.tallies.counters.events - start;
+            let done = world.tallies.counters.events - start;
             let left = max_events - done;
             let stop = match crew.as_deref_mut() {
-                Some(crew) => self.superstep_on_threads(crew, sector, k, obs, t_end, left),
-                None => self.superstep(sector, k, obs, t_end, left),
+                Some(crew) => self.superstep_on_threads(crew, world, k, obs, t_end, left),
+                None => self.superstep(world, k, obs, t_end, left),
             };
             if !self.violated {
                 match stop {
@@ -459,7 +460,7 @@ impl<Q: EventQueue> Zones<Q> {
             let Some(cp) = saved.take() else {
                 self.fault.get_or_insert(Fault::OrderViolation {
                     count: self.stats.violations,
-                    time: sector.time,
+                    time: world.time,
                 });
                 match stop {
                     Some(stop) => return stop,
@@ -467,24 +468,24 @@ impl<Q: EventQueue> Zones<Q> {
                 }
             };
             // Redo from the checkpoint, in the serial order, past everything run since.
-            let reached = self.latest(sector);
-            let before = sector.tallies.counters.events;
-            self.restore(sector, obs, &cp);
+            let reached = self.latest(world);
+            let before = world.tallies.counters.events;
+            self.restore(world, obs, &cp);
             self.stats.repairs += 1;
-            self.stats.events_undone += before - sector.tallies.counters.events;
-            let done = sector.tallies.counters.events - start;
-            let stop = self.run_merged(sector, k, obs, reached.min(t_end), max_events - done);
+            self.stats.events_undone += before - world.tallies.counters.events;
+            let done = world.tallies.counters.events - start;
+            let stop = self.run_merged(world, k, obs, reached.min(t_end), max_events - done);
             if stop != Stop::Time || reached >= t_end {
                 return stop;
             }
-            saved = Some(self.checkpoint(sector, obs));
+            saved = Some(self.checkpoint(world, obs));
         }
     }
 
     /// One superstep with at most `left` events: `None` to go on, or why the run stops.
     fn superstep<F, P, W, O>(
         &mut self,
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         t_end: f64,
@@ -497,7 +498,7 @@ impl<Q: EventQueue> Zones<Q> {
         O: Observer,
     {
         if left < MERGED_TAIL {
-            return Some(self.run_merged(sector, k, obs, t_end, left));
+            return Some(self.run_merged(world, k, obs, t_end, left));
         }
         // Keep a merged tail's worth of budget for the cut (a superstep is far smaller: a
         // phase that spends its part ends the superstep early).
@@ -505,14 +506,14 @@ impl<Q: EventQueue> Zones<Q> {
         let mut progress = 0u64;
         let mut ahead = f64::NEG_INFINITY;
         self.stats.supersteps += 1;
-        let lead = self.lead(sector);
+        let lead = self.lead(world);
         let borders = self.border_mask();
         for s in 0..self.sectors {
             // Bounded by the stretch's end too, so that a calendar's clock is never set
             // to `t_end` while another may still hand it an earlier entry.
-            let bound = self.earliest(sector, borders);
+            let bound = self.earliest(world, borders);
             let bound = min_key((bound.0 + lead, bound.1), (t_end, u64::MAX));
-            if self.head(sector, s) >= bound {
+            if self.head(world, s) >= bound {
                 continue; // nothing to run: no calendar is lent
             }
             let stretch = Stretch {
@@ -522,9 +523,9 @@ impl<Q: EventQueue> Zones<Q> {
                 watched: borders,
                 ahead,
             };
-            let (halt, n) = self.phase(sector, k, obs, t_end, budget, stretch);
+            let (halt, n) = self.phase(world, k, obs, t_end, budget, stretch);
             if n > 0 {
-                ahead = ahead.max(sector.time);
+                ahead = ahead.max(world.time);
             }
             progress += n;
             budget -= n;
@@ -540,19 +541,19 @@ impl<Q: EventQueue> Zones<Q> {
         let interior = self.interior_mask();
         let mut ran = f64::NEG_INFINITY;
         for b in self.sectors..self.calendars() {
-            let bound = min_key(self.earliest(sector, interior), (t_end, u64::MAX));
-            if self.violated || self.head(sector, b) >= bound {
+            let bound = min_key(self.earliest(world, interior), (t_end, u64::MAX));
+            if self.violated || self.head(world, b) >= bound {
                 continue;
             }
             self.earliest_handed = f64::INFINITY;
             let stretch = Stretch::after(b, bound, interior);
-            let (halt, n) = self.phase(sector, k, obs, t_end, budget, stretch);
+            let (halt, n) = self.phase(world, k, obs, t_end, budget, stretch);
             self.stats.border_events += n;
             progress += n;
             budget -= n;
             self.note_late_interior(ran);
             if n > 0 {
-                ran = ran.max(sector.time);
+                ran = ran.max(world.time);
             }
             match halt {
                 Halt::Stop(Stop::Runaway) => return Some(Stop::Runaway),
@@ -560,7 +561,7 @@ impl<Q: EventQueue> Zones<Q> {
                 _ => {}
             }
         }
-        (progress == 0).then(|| self.finish(sector, t_end))
+        (progress == 0).then(|| self.finish(world, t_end))
     }
 
     /// After border events ran: an entry they handed an interior calendar earlier than
@@ -574,25 +575,25 @@ impl<Q: EventQueue> Zones<Q> {
     }
 
     /// The latest clock of any calendar.
-    fn latest(&self, sector: &Sector<Q>) -> f64 {
+    fn latest(&self, world: &World<Q>) -> f64 {
         self.clocks
             .iter()
             .enumerate()
-            .map(|(c, &t)| if c == self.running { sector.time } else { t })
-            .fold(sector.time, f64::max)
+            .map(|(c, &t)| if c == self.running { world.time } else { t })
+            .fold(world.time, f64::max)
     }
 
     /// The state a repair goes back to: the sector's records, lists, calendar and counts,
     /// every other calendar, and the observer.
-    fn checkpoint<O: Observer>(&self, sector: &Sector<Q>, obs: &O) -> Checkpoint<Q, O> {
+    fn checkpoint<O: Observer>(&self, world: &World<Q>, obs: &O) -> Checkpoint<Q, O> {
         Checkpoint {
-            store: sector.store.clone(),
-            nbhd: sector.nbhd.clone(),
-            queue: sector.queue.clone(),
-            time: sector.time,
-            tallies: sector.tallies,
-            watch: sector.watch,
-            generation: sector.generation,
+            store: world.store.clone(),
+            nbhd: world.nbhd.clone(),
+            queue: world.queue.clone(),
+            time: world.time,
+            tallies: world.tallies,
+            watch: world.watch,
+            generation: world.generation,
             queues: self.queues.clone(),
             clocks: self.clocks.clone(),
             running: self.running,
@@ -603,14 +604,14 @@ impl<Q: EventQueue> Zones<Q> {
         }
     }
 
-    fn restore<O: Observer>(&mut self, sector: &mut Sector<Q>, obs: &mut O, cp: &Checkpoint<Q, O>) {
-        sector.store.clone_from(&cp.store);
-        sector.nbhd.clone_from(&cp.nbhd);
-        sector.queue.clone_from(&cp.queue);
-        sector.time = cp.time;
-        sector.tallies = cp.tallies;
-        sector.watch = cp.watch;
-        sector.generation = cp.generation;
+    fn restore<O: Observer>(&mut self, world: &mut World<Q>, obs: &mut O, cp: &Checkpoint<Q, O>) {
+        world.store.clone_from(&cp.store);
+        world.nbhd.clone_from(&cp.nbhd);
+        world.queue.clone_from(&cp.queue);
+        world.time = cp.time;
+        world.tallies = cp.tallies;
+        world.watch = cp.watch;
+        world.generation = cp.generation;
         self.queues.clone_from(&cp.queues);
         self.clocks.clone_from(&cp.clocks);
         self.running = cp.running;
@@ -624,12 +625,12 @@ impl<Q: EventQueue> Zones<Q> {
 
     /// The time the interior runs past the earliest border event (`lag` events of one
     /// sector at the run's mean rate so far; 0 without a lag).
-    fn lead(&self, sector: &Sector<Q>) -> f64 {
+    fn lead(&self, world: &World<Q>) -> f64 {
         if self.lag <= 0.0 {
             return 0.0;
         }
-        let span = sector.time - sector.watch.start;
-        let events = sector.tallies.counters.events as f64;
+        let span = world.time - world.watch.start;
+        let events = world.tallies.counters.events as f64;
         if span > 0.0 && events > 0.0 {
             self.lag * self.sectors as f64 * span / events
         } else {
@@ -643,7 +644,7 @@ impl<Q: EventQueue> Zones<Q> {
     /// always, under a lag).
     fn phase<F, P, W, O>(
         &mut self,
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         t_end: f64,
@@ -657,14 +658,14 @@ impl<Q: EventQueue> Zones<Q> {
         O: Observer,
     {
         let c = stretch.calendar;
-        self.lend(sector, c);
+        self.lend(world, c);
         // Under the test lag every calendar checks (the interior's check is the one a late
         // interior entry turns on, tested there).
         let check = self.lag > 0.0
             || if self.is_border(c) {
-                sector.time < self.check_until
+                world.time < self.check_until
             } else {
-                sector.time < self.check_interior_until
+                world.time < self.check_interior_until
             };
         let overtakes = !self.is_border(c) && self.lag > 0.0;
         let mut hook = HandOver {
@@ -678,14 +679,14 @@ impl<Q: EventQueue> Zones<Q> {
             checks: check || overtakes,
             before: 0,
         };
-        sector.run_loop::<F, P, W, O, _, false>(k, obs, t_end, budget, &mut hook)
+        world.run_loop::<F, P, W, O, _, false>(k, obs, t_end, budget, &mut hook)
     }
 
     /// An event budget's last stretch: each event the earliest of every calendar, so
     /// that the run stops on the serial loop's event.
     fn run_merged<F, P, W, O>(
         &mut self,
-        sector: &mut Sector<Q>,
+        world: &mut World<Q>,
         k: &Kernels<F, P, W>,
         obs: &mut O,
         t_end: f64,
@@ -699,13 +700,13 @@ impl<Q: EventQueue> Zones<Q> {
     {
         let count = self.calendars();
         loop {
-            let heads: Vec<Key> = (0..count).map(|c| self.head(sector, c)).collect();
+            let heads: Vec<Key> = (0..count).map(|c| self.head(world, c)).collect();
             let c = (0..count).fold(0, |b, c| if heads[c] < heads[b] { c } else { b });
             if heads[c] == NO_KEY || heads[c].0 > t_end {
-                return self.finish(sector, t_end);
+                return self.finish(world, t_end);
             }
             if left == 0 {
-                self.settle_clocks(sector, None);
+                self.settle_clocks(world, None);
                 return Stop::Events;
             }
             let bound = (0..count)
@@ -713,7 +714,7 @@ impl<Q: EventQueue> Zones<Q> {
                 .map(|o| heads[o])
                 .fold(NO_KEY, min_key);
             let stretch = Stretch::after(c, bound, low_bits(count) & !(1 << c));
-            let (halt, n) = self.phase(sector, k, obs, t_end, left, stretch);
+            let (halt, n) = self.phase(world, k, obs, t_end, left, stretch);
             self.stats.merged_events += n;
             if self.is_border(c) {
                 self.stats.border_events += n;
@@ -722,7 +723,7 @@ impl<Q: EventQueue> Zones<Q> {
             match halt {
                 Halt::Stop(Stop::Runaway) => return Stop::Runaway,
                 Halt::Stop(Stop::Events) => {
-                    self.settle_clocks(sector, None);
+                    self.settle_clocks(world, None);
                     return Stop::Events;
                 }
                 _ => {}
@@ -731,21 +732,21 @@ impl<Q: EventQueue> Zones<Q> {
     }
 
     /// Every calendar's head lies past `t_end` (or none is left): the clocks to `t_end`.
-    fn finish(&mut self, sector: &mut Sector<Q>, t_end: f64) -> Stop {
-        let any = (0..self.calendars()).any(|c| self.head(sector, c) != NO_KEY);
+    fn finish(&mut self, world: &mut World<Q>, t_end: f64) -> Stop {
+        let any = (0..self.calendars()).any(|c| self.head(world, c) != NO_KEY);
         let stop = if any { Stop::Time } else { Stop::Exhausted };
         let end = if stop == Stop::Time || t_end.is_finite() {
             Some(t_end)
         } else {
             None
         };
-        self.settle_clocks(sector, end);
+        self.settle_clocks(world, end);
         stop
     }
 
     /// Every calendar's clock to `t` (or to the latest of them): the run is at one time.
-    fn settle_clocks(&mut self, sector: &mut Sector<Q>, t: Option<f64>) {
-        self.clocks[self.running] = sector.time;
+    fn settle_clocks(&mut self, world: &mut World<Q>, t: Option<f64>) {
+        self.clocks[self.running] = world.time;
         let latest = self
             .clocks
             .iter()
@@ -753,7 +754,7 @@ impl<Q: EventQueue> Zones<Q> {
             .fold(f64::NEG_INFINITY, f64::max);
         let t = t.map_or(latest, |t| t.max(latest));
         self.clocks.iter_mut().for_each(|c| *c = t);
-        sector.time = t;
+        world.time = t;
     }
 }
 
@@ -836,19 +837,19 @@ struct HandOver<'a, Q: EventQueue> {
 
 impl<Q: EventQueue> HandOver<'_, Q> {
     #[inline(always)]
-    fn place(&mut self, sector: &mut Sector<Q>, i: ParticleId) {
-        let home = self.zones.home_of(sector, i);
+    fn place(&mut self, world: &mut World<Q>, i: ParticleId) {
+        let home = self.zones.home_of(world, i);
         if home == self.zones.running {
             return;
         }
-        self.hand_over(sector, i, home);
+        self.hand_over(world, i, home);
     }
 
     #[cold]
     #[inline(never)]
-    fn hand_over(&mut self, sector: &mut Sector<Q>, i: ParticleId, home: usize) {
-        let key = Zones::key_in(&sector.queue, i);
-        sector.queue.remove(i);
+    fn hand_over(&mut self, world: &mut World<Q>, i: ParticleId, home: usize) {
+        let key = Zones::key_in(&world.queue, i);
+        world.queue.remove(i);
         let zones = &mut *self.zones;
         if zones.view {
             zones.outbox.schedule_ranked(i, key.0, key.1);
@@ -871,18 +872,18 @@ impl<Q: EventQueue> HandOver<'_, Q> {
         // An entry earlier than what its calendar already ran: that sector ran past an
         // event it must now take first.
         if key.0 < self.zones.clocks[home] {
-            self.violation(sector, i);
+            self.violation(world, i);
         }
     }
 
     /// A sphere past the clock `t`: a violation, counted by where the sphere lives.
     #[cold]
     #[inline(never)]
-    fn violation(&mut self, sector: &Sector<Q>, i: ParticleId) {
+    fn violation(&mut self, world: &World<Q>, i: ParticleId) {
         self.zones.violated = true;
         self.bound = (f64::NEG_INFINITY, 0);
         self.zones.stats.violations += 1;
-        if !self.zones.is_border(self.zones.home_of(sector, i)) {
+        if !self.zones.is_border(self.zones.home_of(world, i)) {
             self.zones.stats.violations_interior += 1;
         }
     }
@@ -891,30 +892,30 @@ impl<Q: EventQueue> HandOver<'_, Q> {
     /// does not run).
     #[cold]
     #[inline(never)]
-    fn check_before(&mut self, sector: &Sector<Q>, i: ParticleId, t: f64) -> bool {
-        let ev = &sector.store.events[i as usize];
-        let parts = sector.store.particles.as_slice();
+    fn check_before(&mut self, world: &World<Q>, i: ParticleId, t: f64) -> bool {
+        let ev = &world.store.events[i as usize];
+        let parts = world.store.particles.as_slice();
         let j = ev.partner;
-        let pair = ev.cause == super::event::Cause::Pair;
+        let pair = ev.cause == super::serial::event::Cause::Pair;
         if self.check {
             // The event's particle and its partner: neither may be past the event.
             if parts[i as usize].time > t {
-                self.violation(sector, i);
+                self.violation(world, i);
             }
             // A stale pair event does not touch its old partner (which may have moved far
             // off, into another thread's cells): only a live partner is tested.
             if pair && parts[j as usize].counter == ev.partner_counter && parts[j as usize].time > t
             {
-                self.violation(sector, j);
+                self.violation(world, j);
             }
         }
         // Under a lag, an interior event may reach a zone partner whose own border event
         // comes first in the serial order: it would overtake it.
         if self.overtakes && pair && {
-            let home = self.zones.home_of(sector, j);
+            let home = self.zones.home_of(world, j);
             self.zones.is_border(home) && self.zones.queues[home].time_of(j) < t
         } {
-            self.violation(sector, j);
+            self.violation(world, j);
         }
         self.zones.violated
     }
@@ -927,9 +928,9 @@ impl<Q: EventQueue> HandOver<'_, Q> {
     /// row's clock (its old row lies within a cell of `i`'s: their shells touched). So
     /// this sees what the scan of every sphere within two cells saw (80 500 instructions
     /// per border event, `perf/zones.md`), at the cost of one list and 27 clocks.
-    fn check_near(&mut self, sector: &Sector<Q>, i: ParticleId, t: f64) {
-        let parts = sector.store.particles.as_slice();
-        let mut ahead = sector
+    fn check_near(&mut self, world: &World<Q>, i: ParticleId, t: f64) {
+        let parts = world.store.particles.as_slice();
+        let mut ahead = world
             .nbhd
             .lists
             .of(i)
@@ -937,70 +938,69 @@ impl<Q: EventQueue> HandOver<'_, Q> {
             .map(|&e| shell_lists::unpack(e).0)
             .find(|&p| parts[p as usize].time > t);
         if ahead.is_none() {
-            let cells = &sector.nbhd.cells;
+            let cells = &world.nbhd.cells;
             let clocks = &self.zones.row_clock;
             cells.for_each_neighbour_row_of(parts[i as usize].cell, |c, _, _, _| {
-                let g = cells.global_cell(c) as usize;
-                if f64::from_bits(clocks[g].load(Relaxed)) > t {
+                if f64::from_bits(clocks[c as usize].load(Relaxed)) > t {
                     ahead = Some(i);
                 }
             });
         }
         if let Some(j) = ahead {
-            self.violation(sector, j);
+            self.violation(world, j);
         }
     }
 }
 
 impl<Q: EventQueue> LoopHook<Q> for HandOver<'_, Q> {
     #[inline(always)]
-    fn beyond_bound(&mut self, sector: &Sector<Q>, head: Option<(ParticleId, f64)>) -> bool {
+    fn beyond_bound(&mut self, world: &World<Q>, head: Option<(ParticleId, f64)>) -> bool {
         // After a violation the bound is -∞: the stretch stops at once, and the caller
         // repairs.
         let beyond = match head {
             None => self.bound != NO_KEY,
             Some((i, t)) => {
-                t > self.bound.0 || (t == self.bound.0 && sector.queue.rank_of(i) > self.bound.1)
+                t > self.bound.0 || (t == self.bound.0 && world.queue.rank_of(i) > self.bound.1)
             }
         };
         if !beyond && let Some((i, t)) = head {
-            self.before = sector.store.particles[i as usize].cell;
+            self.before = world.store.particles[i as usize].cell;
             if self.checks {
-                return self.check_before(sector, i, t);
+                return self.check_before(world, i, t);
             }
         }
         beyond
     }
 
     #[inline(always)]
-    fn after(&mut self, sector: &mut Sector<Q>, what: Option<Processed>) {
+    fn after(&mut self, world: &mut World<Q>, what: Option<Processed>) {
         if let Some(Processed::Shell(i)) = what {
             // The rows the rebuild changed (the cells are the global grid's, as `home`).
-            let t = sector.time.to_bits();
-            let now = sector.store.particles[i as usize].cell;
+            let t = world.time.to_bits();
+            let now = world.store.particles[i as usize].cell;
             self.zones.row_clock[self.before as usize].store(t, Relaxed);
             self.zones.row_clock[now as usize].store(t, Relaxed);
         }
         if self.check {
-            let t = sector.time;
+            let t = world.time;
             match what {
                 Some(Processed::Pair(i, j)) => {
-                    self.check_near(sector, i, t);
-                    self.check_near(sector, j, t);
+                    self.check_near(world, i, t);
+                    self.check_near(world, j, t);
                 }
                 Some(Processed::Shell(i) | Processed::Wall(i, _) | Processed::Stale(i)) => {
-                    self.check_near(sector, i, t)
+                    self.check_near(world, i, t)
                 }
                 None => {}
             }
         }
         match what {
             Some(Processed::Pair(i, j)) => {
-                self.place(sector, i);
-                self.place(sector, j);
+                self.place(world, i);
+                self.place(world, j);
             }
             Some(Processed::Shell(i) | Processed::Wall(i, _) | Processed::Stale(i)) => {
-                self.place(sector, i)
+                self.place(world, i)
             }
             None => {}
         }

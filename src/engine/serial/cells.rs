@@ -33,23 +33,16 @@ struct AxisNeighbour {
     image: i8,
 }
 
-/// A grid of cells, or a window of one: the cells of a box `lo .. lo + dims` of the
-/// global grid (wrapping on periodic axes), numbered locally. A sector's grid is the
-/// window over its own cells and their halo; the serial engine's is the whole grid.
-/// Positions, periods and image shifts are always the global grid's.
+/// A grid of cells over the whole region, numbered x fastest, with each cell's 27
+/// neighbours (and the periodic image they lie in) tabled per axis.
 #[derive(Clone, Debug)]
 pub struct CellGrid {
-    /// The local cells along each axis.
+    /// The cells along each axis.
     dims: [u32; 3],
     origin: DVec3,
     width: DVec3,
     periodic: [bool; 3],
     period: DVec3,
-    /// The global grid's cells along each axis, and the global coordinate of local 0.
-    global: [u32; 3],
-    lo: [u32; 3],
-    /// Whether the window is the whole grid (local and global numbers agree).
-    whole: bool,
     members: SlotTable<Member>,
     nbr: [Vec<[AxisNeighbour; 3]>; 3],
 }
@@ -78,60 +71,33 @@ impl CellGrid {
             dims[a] = n;
             width[a] = extent[a] / n as f64;
         }
-        let grid = CellGrid {
-            dims,
-            origin,
-            width,
-            periodic,
-            period: extent,
-            global: dims,
-            lo: [0; 3],
-            whole: true,
-            members: SlotTable::new(0, 4),
-            nbr: [Vec::new(), Vec::new(), Vec::new()],
-        };
-        Ok(grid.window([0; 3], dims))
-    }
-
-    /// The window of this grid's global grid over the global cells `lo .. lo + dims`
-    /// (taken modulo the grid on periodic axes; a window as long as an axis is that whole
-    /// axis), without members.
-    pub fn window(&self, lo: [u32; 3], dims: [u32; 3]) -> CellGrid {
-        let g = self.global;
-        let full: [bool; 3] = std::array::from_fn(|a| dims[a] >= g[a]);
-        let dims: [u32; 3] = std::array::from_fn(|a| dims[a].min(g[a]));
-        let lo: [u32; 3] = std::array::from_fn(|a| if full[a] { 0 } else { lo[a] % g[a] });
         let nbr = std::array::from_fn(|a| {
-            let (n, m) = (g[a] as i64, dims[a] as i64);
-            (0..m)
+            let n = dims[a] as i64;
+            (0..n)
                 .map(|k| {
                     let mut out = [AxisNeighbour {
                         index: NONE,
                         shift: 0.0,
                         image: 0,
                     }; 3];
-                    let at = (lo[a] as i64 + k) % n;
                     for (slot, d) in [-1i64, 0, 1].into_iter().enumerate() {
-                        // The neighbour's global coordinate, and whether reaching it
-                        // crosses the periodic seam (its members then carry the shift).
-                        let j = at + d;
+                        // The neighbour's coordinate, and whether reaching it crosses the
+                        // periodic seam (its members then carry the shift).
+                        let j = k + d;
                         let crosses = !(0..n).contains(&j);
-                        if crosses && !self.periodic[a] {
+                        if crosses && !periodic[a] {
                             continue;
                         }
-                        let local = if full[a] { j.rem_euclid(n) } else { k + d };
-                        if !(0..m).contains(&local) {
-                            continue;
-                        }
+                        let index = j.rem_euclid(n) as u32;
                         out[slot] = if crosses {
                             AxisNeighbour {
-                                index: local as u32,
-                                shift: d as f64 * self.period[a],
+                                index,
+                                shift: d as f64 * extent[a],
                                 image: d as i8,
                             }
                         } else {
                             AxisNeighbour {
-                                index: local as u32,
+                                index,
                                 shift: 0.0,
                                 image: 0,
                             }
@@ -142,61 +108,15 @@ impl CellGrid {
                 .collect()
         });
         let ncell = dims.iter().map(|&d| d as usize).product::<usize>();
-        CellGrid {
+        Ok(CellGrid {
             dims,
-            origin: self.origin,
-            width: self.width,
-            periodic: self.periodic,
-            period: self.period,
-            global: g,
-            lo,
-            whole: full.iter().all(|&f| f),
+            origin,
+            width,
+            periodic,
+            period: extent,
             members: SlotTable::new(ncell, 4),
             nbr,
-        }
-    }
-
-    /// The global grid's cells along each axis.
-    pub fn global_dims(&self) -> [u32; 3] {
-        self.global
-    }
-
-    /// The global coordinates of local cell `c`.
-    pub fn global_coords(&self, c: u32) -> [u32; 3] {
-        let k = self.coords(c);
-        if self.whole {
-            return k;
-        }
-        std::array::from_fn(|a| (self.lo[a] + k[a]) % self.global[a])
-    }
-
-    /// The global cell number of local cell `c`.
-    pub fn global_cell(&self, c: u32) -> u32 {
-        let k = self.global_coords(c);
-        k[0] + self.global[0] * (k[1] + self.global[1] * k[2])
-    }
-
-    /// The local number of the global cell with coordinates `g`, if the window holds it.
-    pub fn local_of(&self, g: [u32; 3]) -> Option<u32> {
-        let mut k = [0u32; 3];
-        for a in 0..3 {
-            let l = if self.dims[a] == self.global[a] {
-                g[a]
-            } else {
-                (g[a] + self.global[a] - self.lo[a]) % self.global[a]
-            };
-            if l >= self.dims[a] {
-                return None;
-            }
-            k[a] = l;
-        }
-        Some(self.linear(k))
-    }
-
-    /// The global coordinates of global cell number `c`.
-    pub fn split_global(&self, c: u32) -> [u32; 3] {
-        let (nx, ny) = (self.global[0], self.global[1]);
-        [c % nx, (c / nx) % ny, c / (nx * ny)]
+        })
     }
 
     pub fn dims(&self) -> [u32; 3] {
@@ -236,33 +156,22 @@ impl CellGrid {
         k[0] + self.dims[0] * (k[1] + self.dims[1] * k[2])
     }
 
-    /// The cell containing `pos` (clamped into the grid on bounded axes). In a window,
-    /// the position must lie in one of the window's cells.
+    /// The cell containing `pos` (clamped into the grid on bounded axes).
     pub fn cell_of(&self, pos: DVec3) -> u32 {
-        let g = self.global_coords_of(pos);
-        if self.whole {
-            return self.linear(g);
-        }
-        self.local_of(g)
-            .expect("a position outside the sector's window of cells")
-    }
-
-    /// The global coordinates of the cell containing `pos`.
-    pub fn global_coords_of(&self, pos: DVec3) -> [u32; 3] {
         let mut k = [0u32; 3];
         for a in 0..3 {
             // `as u32` truncates and saturates (negative and NaN give 0): a floor for the
             // values that matter, without a libm call on baseline x86-64.
             let f = (pos[a] - self.origin[a]) / self.width[a];
-            k[a] = (f as u32).min(self.global[a] - 1);
+            k[a] = (f as u32).min(self.dims[a] - 1);
         }
-        k
+        self.linear(k)
     }
 
     /// Faces of cell `c`; outer faces on bounded axes are at ±∞.
     #[inline(always)]
     pub fn bounds(&self, c: u32) -> (DVec3, DVec3) {
-        let k = self.global_coords(c);
+        let k = self.coords(c);
         let mut lo = DVec3::ZERO;
         let mut hi = DVec3::ZERO;
         for a in 0..3 {
@@ -272,7 +181,7 @@ impl CellGrid {
                 if k[a] == 0 {
                     lo[a] = f64::NEG_INFINITY;
                 }
-                if k[a] + 1 == self.global[a] {
+                if k[a] + 1 == self.dims[a] {
                     hi[a] = f64::INFINITY;
                 }
             }
@@ -283,11 +192,6 @@ impl CellGrid {
     #[inline(always)]
     pub fn members(&self, c: u32) -> &[Member] {
         self.members.row(c)
-    }
-
-    /// Overwrite cell `c`'s row (an undo restores a row's exact order).
-    pub fn set_row(&mut self, c: u32, row: &[Member]) {
-        self.members.set_row(c, row);
     }
 
     pub fn insert(&mut self, c: u32, id: u32, centre: DVec3) {

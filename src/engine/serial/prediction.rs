@@ -4,16 +4,17 @@
 
 use glam::DVec3;
 
+use super::event::ParticleId;
 use super::event::{Candidate, Cause, Event, NO_PARTNER};
 use super::flight::FreeFlight;
 use super::neighbourhood::Neighbourhood;
 use super::pair_law::PairLaw;
 use super::shell_lists;
-use super::store::{Particle, ParticleId};
+use super::store::Particle;
 use super::tallies::WallTally;
 use super::walls::Walls;
 
-/// Particle records as a prediction reads them (a sector's store).
+/// Particle records as a prediction reads them (the store's).
 pub trait Records {
     fn record(&self, j: u32) -> &Particle;
     fn count(&self) -> usize;
@@ -73,17 +74,20 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized>(
     let x = centre;
     let h = DVec3::splat(nbhd.half_width);
     let exit = k.flight.cell_exit(pos, vel, x - h, x + h);
-    let (mut solo_t, mut solo_cause, mut solo_aux) = (exit.dt, Cause::Shell, exit.dir);
+    let (mut unpaired_dt, mut unpaired_cause, mut unpaired_face_or_wall) =
+        (exit.dt, Cause::Shell, exit.dir);
     let here = Particle {
         pos,
         vel,
         time: now,
         ..pi
     };
-    if let Some((dt, w)) = k.walls.predict(&here, (x - h, x + h), now, solo_t, tally)
-        && dt < solo_t
+    if let Some((dt, w)) = k
+        .walls
+        .predict(&here, (x - h, x + h), now, unpaired_dt, tally)
+        && dt < unpaired_dt
     {
-        (solo_t, solo_cause, solo_aux) = (dt, Cause::Wall, w);
+        (unpaired_dt, unpaired_cause, unpaired_face_or_wall) = (dt, Cause::Wall, w);
     }
     let scan = Scan {
         records,
@@ -100,11 +104,11 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized>(
         prefetch_partners(records.base(), list);
     }
     let ((t1, j1), (t2, j2)) = if nbhd.periodic {
-        scan.two_earliest::<true>(list, solo_t)
+        scan.two_earliest::<true>(list, unpaired_dt)
     } else {
-        scan.two_earliest::<false>(list, solo_t)
+        scan.two_earliest::<false>(list, unpaired_dt)
     };
-    if solo_t == f64::INFINITY && j1 == NO_PARTNER {
+    if unpaired_dt == f64::INFINITY && j1 == NO_PARTNER {
         return Event::NEVER;
     }
     // A select, not a branch (whether a partner exists is a coin toss here): the load
@@ -115,15 +119,15 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized>(
         if j == NO_PARTNER { 0 } else { c }
     };
     let mut best = Event {
-        time: solo_t + now,
+        time: unpaired_dt + now,
         partner: NO_PARTNER,
         partner_counter: 0,
-        cause: solo_cause,
-        aux: solo_aux,
-        solo_cause,
-        solo_aux,
-        solo_time: solo_t + now,
-        alt: Candidate {
+        cause: unpaired_cause,
+        face_or_wall: unpaired_face_or_wall,
+        unpaired_cause,
+        unpaired_face_or_wall,
+        unpaired_time: unpaired_dt + now,
+        runner_up: Candidate {
             time: t2 + now,
             partner: j2,
             partner_counter: counter(j2),
@@ -134,7 +138,7 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized>(
         best.partner = j1;
         best.partner_counter = counter(j1);
         best.cause = Cause::Pair;
-        best.aux = 0;
+        best.face_or_wall = 0;
     }
     best
 }

@@ -15,8 +15,7 @@ pub enum EngineError {
         snapshot: (usize, f64, usize),
         engine: (usize, f64, usize),
     },
-    /// A broken invariant (see [`super::Engine::fault`] and
-    /// [`super::Engine::check_invariants`]).
+    /// A broken invariant (see the engine's `fault` and `check_invariants`).
     Invariant(Fault),
 }
 
@@ -65,8 +64,9 @@ pub enum Fault {
         time: f64,
         tolerance: f64,
     },
-    /// The zones found a sphere past a border event's time, with no checkpoint to repair
-    /// it from: the run is no longer the serial loop's.
+    /// An event found a sphere already past its time (a caller that splits the calendar
+    /// ran that sphere ahead), with no checkpoint to repair it from: the run is no longer
+    /// the serial loop's.
     OrderViolation { count: u64, time: f64 },
 }
 
@@ -158,7 +158,7 @@ impl fmt::Display for Fault {
             ),
             Fault::OrderViolation { count, time } => write!(
                 f,
-                "the zones found {count} sphere(s) past a border event's time by t = \
+                "the sector engine found {count} sphere(s) past a border event's time by t = \
                  {time:.17e} s, with no checkpoint to repair from: the run is not the serial \
                  loop's (rerun with engine.sectors = 1, and report it)"
             ),
