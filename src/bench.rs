@@ -358,6 +358,92 @@ pub fn guard(results: &[WorkloadResult]) -> Result<String> {
     }
 }
 
+/// The sector engine's guard (issue 30): on the box N = 256 000, η = 0.45, two sectors
+/// on one thread must run at least this fraction of the serial loop's speed (the
+/// interior at the serial loop's cost), wall clock with set-up, median over rounds. The
+/// issue's target is 0.9; one sitting here measured 0.94 with rounds from 0.86 to 0.97
+/// (`perf/zones.md`), so the guard fails only below that sitting's noise.
+pub const SECTOR_GUARD_RATIO: f64 = 0.85;
+/// What two threads should reach on the same box (issue 30's target; not met on the
+/// machines measured so far, `perf/zones.md`): reported beside the guard, not judged.
+pub const SECTOR_TARGET_TWO_THREADS: f64 = 1.15;
+
+/// The sector engine's guard: the serial loop, two sectors on one thread and two sectors
+/// on two threads from one start for the same events, alternated over `rounds` rounds.
+/// `Err` when a run's hash or events differ from the serial loop's, or when one thread
+/// runs below [`SECTOR_GUARD_RATIO`] of the serial loop's speed.
+pub fn sector_guard(quick: bool, rounds: usize, work: &Path) -> Result<String> {
+    let w = Workload {
+        name: "box-256000-eta0.45",
+        config: BOX_CONFIG,
+        start: vec![
+            "particles.n=256000".into(),
+            "box.packing_fraction=0.45".into(),
+            "init.kind=fcc".into(),
+            "run.equilibrate=0.2".into(),
+            "run.duration=0.01".into(),
+        ],
+        events: if quick { 3_000_000 } else { 10_000_000 },
+        steady: 0,
+    };
+    let dir = work.join("sectors").join(w.name);
+    let start = make_start(&w, &dir)?;
+    let cases: [(&str, [&str; 2]); 3] = [
+        ("serial", ["engine.sectors=1", "engine.threads=1"]),
+        ("1 thread", ["engine.sectors=2", "engine.threads=1"]),
+        ("2 threads", ["engine.sectors=2", "engine.threads=2"]),
+    ];
+    let mut walls = [vec![], vec![], vec![]];
+    let mut keys = Vec::new();
+    for round in 0..rounds.max(1) {
+        for (k, (name, sets)) in cases.iter().enumerate() {
+            let out = dir.join(format!("{}-{round}", name.replace(' ', "-")));
+            let extra: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            let (_, wall) = timed_with(&w, &start, "lazy", &extra, &out)?;
+            let s: Value =
+                serde_json::from_str(&std::fs::read_to_string(out.join("summary.json"))?)?;
+            keys.push((k, s["final_state_hash"].clone(), s["events"].clone()));
+            walls[k].push(wall);
+        }
+    }
+    let serial = &keys[0];
+    if let Some((k, hash, events)) = keys
+        .iter()
+        .find(|(_, h, e)| (h, e) != (&serial.1, &serial.2))
+    {
+        bail!(
+            "sector guard FAILED: {} gave hash {hash} after {events} events, the serial loop \
+             {} after {}",
+            cases[*k].0,
+            serial.1,
+            serial.2
+        );
+    }
+    let ratios = |k: usize| -> Vec<f64> {
+        walls[0]
+            .iter()
+            .zip(&walls[k])
+            .map(|(s, x)| (s / x * 100.0).round() / 100.0)
+            .collect()
+    };
+    let (one, two) = (ratios(1), ratios(2));
+    let text = format!(
+        "{}, {} events, the serial loop's hash in every run: two sectors on 1 thread \
+         {:.2}x the serial loop (rounds {one:?}), required >= {SECTOR_GUARD_RATIO}; on 2 \
+         threads {:.2}x (rounds {two:?}; issue 30's target {SECTOR_TARGET_TWO_THREADS} is \
+         not judged: perf/zones.md)",
+        w.name,
+        w.events,
+        median(&one),
+        median(&two)
+    );
+    if median(&one) >= SECTOR_GUARD_RATIO {
+        Ok(format!("sector guard passed: {text}"))
+    } else {
+        bail!("sector guard FAILED: {text}")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -75,6 +75,11 @@ enum Command {
         /// Fail unless the lazy engine is at least 8x the reference on the N = 32000 box.
         #[arg(long)]
         guard: bool,
+        /// Instead of the workloads: the sector engine's guard on the N = 256000 box (two
+        /// sectors on one thread at least 0.85x the serial loop, every hash the serial
+        /// loop's; two threads reported).
+        #[arg(long)]
+        sector_guard: bool,
         /// Where the workloads' starts and runs are kept (starts are reused).
         #[arg(long, default_value = "target/panflow-bench")]
         work: PathBuf,
@@ -403,9 +408,14 @@ fn main() -> Result<()> {
             rounds,
             only,
             guard,
+            sector_guard,
             work,
             results,
         } => {
+            if sector_guard {
+                println!("{}", panflow::bench::sector_guard(quick, rounds, &work)?);
+                return Ok(());
+            }
             let r = panflow::bench::run(quick, rounds, &only, &work, &results, &progress)?;
             print!("{}", panflow::bench::table(&r));
             println!("wrote {}/*.json", results.display());

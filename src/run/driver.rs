@@ -254,7 +254,11 @@ pub(crate) fn drive<R: Protocol>(
                     z.repairs,
                     z.parked_waits,
                     z.waits
-                ));
+                ) + &if z.lag > 0.0 {
+                    format!(", test lag {} events", z.lag)
+                } else {
+                    String::new()
+                });
             }
             progress.at(e.time(), e.counters().events);
             if progress.cancelled() {

@@ -117,6 +117,9 @@ pub struct ZoneStats {
     pub events_undone: u64,
     /// Threads the phases run on (`threads.rs`; 1: every calendar on the caller's).
     pub threads: usize,
+    /// The test lag (`engine.zone_lag`): events of one sector by which the interiors
+    /// run past the bound (0: none, the serial order kept without repair).
+    pub lag: f64,
     /// Phases (a group of calendars: the interiors, or the border pieces) that ran on
     /// more than one thread.
     pub parallel_phases: u64,
@@ -231,6 +234,7 @@ impl<Q: EventQueue> Zones<Q> {
                 sectors,
                 border_pieces: borders.max(1),
                 threads,
+                lag,
                 ..ZoneStats::default()
             },
             how: layout.how,
