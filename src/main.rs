@@ -123,11 +123,18 @@ struct GridArgs {
     /// The documented quick grid: 6 frequencies (10–55 Hz) × 8 phase shifts, 1 s + 0.5 s.
     #[arg(long)]
     quick: bool,
+    /// Independent runs per point (replaces sweep.replicas): the table's errors then come
+    /// from their spread.
+    #[arg(long, value_name = "K")]
+    replicas: Option<u32>,
 }
 
 impl GridArgs {
     fn resolve(self) -> Result<(Config, Vec<panflow::sweep::Point>)> {
         let mut set = self.set;
+        if let Some(k) = self.replicas {
+            set.push(format!("sweep.replicas={k}"));
+        }
         let (freqs, alphas) = if self.quick {
             set.push(format!(
                 "run.equilibrate={}",
@@ -315,7 +322,7 @@ fn sweep(a: SweepArgs, quiet: bool) -> Result<()> {
             let (cfg, points) = grid.resolve()?;
             let n = panflow::sweep::plan(&cfg, &points, &out)?;
             println!(
-                "planned {n} points in {}: run them with `panflow sweep run {} --index K`, K = 0 … {} \
+                "planned {n} runs in {}: run them with `panflow sweep run {} --index K`, K = 0 … {} \
                  (sbatch --array=0-{} configs/slurm/sweep.sbatch)",
                 out.join("manifest.json").display(),
                 out.display(),
@@ -325,11 +332,12 @@ fn sweep(a: SweepArgs, quiet: bool) -> Result<()> {
             return Ok(());
         }
         Some(SweepAction::Run { dir, index }) => {
-            let (p, s) = panflow::sweep::run_index(&dir, index)?;
+            let (r, s) = panflow::sweep::run_index(&dir, index)?;
             println!(
-                "point {index}: f = {} Hz, α = {}°: {}",
-                p.frequency_hz,
-                p.alpha_deg,
+                "run {index}: f = {} Hz, α = {}°, replica {}: {}",
+                r.point.frequency_hz,
+                r.point.alpha_deg,
+                r.replica,
                 s["state"].as_str().unwrap_or("?")
             );
             return Ok(());
@@ -343,14 +351,14 @@ fn sweep(a: SweepArgs, quiet: bool) -> Result<()> {
     };
     let r = panflow::sweep::run_sweep(&cfg, &points, &a.out, shard, !quiet)?;
     println!(
-        "ran {} points ({} already finished) in {:.1} s wall, {} events",
+        "ran {} runs ({} already finished) in {:.1} s wall, {} events",
         r.ran, r.skipped, r.wall_seconds, r.events
     );
     let (path, n) = panflow::sweep::collect(&a.out)?;
     println!("wrote {} ({n} points)", path.display());
     if !r.failed.is_empty() {
         anyhow::bail!(
-            "{} points failed (see error.txt in their folders)",
+            "{} runs failed (see error.txt in their folders)",
             r.failed.len()
         );
     }

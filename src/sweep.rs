@@ -1,13 +1,17 @@
 //! Sweeps over state points (f, α): the grid, per-point seeds, parallel runs that resume
 //! and shard, and the collected table `phase.csv`.
 //!
-//! A point's result depends only on the base config and its own coordinates: its seed is
-//! derived from the base seed and (f, α), never from which other points run or in which
-//! order, so a resumed, sharded or reordered sweep gives the same table. On a cluster,
-//! `panflow sweep plan` writes the points (`manifest.json`) and the base config
-//! (`sweep.toml`) once; each job-array task runs one point by its index
+//! A point may be run K times (`sweep.replicas`, `--replicas K`): independent runs
+//! (replicas) whose seeds differ, so that the table's errors come from their spread. A
+//! run's result depends only on the base config, its point's coordinates and its
+//! replica's index: its seed is derived from the base seed, (f, α) and the index, never
+//! from K, from which other runs run or in which order, so a resumed, sharded or
+//! reordered sweep gives the same table. Replica 0 keeps the point's own seed and folder,
+//! so a sweep of one replica is the sweep as it was, and a campaign adds only the others.
+//! On a cluster, `panflow sweep plan` writes the runs (`manifest.json`) and the base
+//! config (`sweep.toml`) once; each job-array task runs one by its index
 //! (`panflow sweep run DIR --index $SLURM_ARRAY_TASK_ID`); `panflow sweep collect DIR`
-//! gathers the table. The same points, seeds and folders as `panflow sweep`.
+//! gathers the table. The same runs, seeds and folders as `panflow sweep`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -19,7 +23,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde_json::Value;
 
-use crate::analysis::phase_row::{PHASE_HEADER, PhaseRow, phase_row};
+use crate::analysis::phase_row::{PHASE_HEADER, PhaseRow, REPLICA_HEADER, combine, phase_row};
 use crate::config::Config;
 
 /// One state point: driving frequency (Hz) and phase shift α_xz (degrees).
@@ -104,10 +108,58 @@ pub fn point_seed(base: u64, p: Point) -> u64 {
     mix(mix(mix(base) ^ p.frequency_hz.to_bits()) ^ p.alpha_deg.to_bits()) >> 1
 }
 
-/// Folder of a point inside a sweep folder.
+/// Folder of a point inside a sweep folder (its replica 0's).
 pub fn point_dir(out: &Path, p: Point) -> PathBuf {
     out.join("points")
         .join(format!("f{:07.3}_a{:07.3}", p.frequency_hz, p.alpha_deg))
+}
+
+/// One run of a sweep: a point and its replica's index (0: the point's own seed).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Run {
+    #[serde(flatten)]
+    pub point: Point,
+    #[serde(default)]
+    pub replica: u32,
+}
+
+/// Every run of `replicas` replicas of each point, point by point.
+pub fn runs(points: &[Point], replicas: u32) -> Vec<Run> {
+    points
+        .iter()
+        .flat_map(|&point| (0..replicas.max(1)).map(move |replica| Run { point, replica }))
+        .collect()
+}
+
+/// A run's seed: the point's for replica 0, else from the point's seed and the index
+/// alone (63 bits, as [`point_seed`]).
+pub fn run_seed(base: u64, r: Run) -> u64 {
+    let point = point_seed(base, r.point);
+    match r.replica {
+        0 => point,
+        k => mix(mix(point) ^ k as u64) >> 1,
+    }
+}
+
+/// Folder of a run: its point's for replica 0, with `_rK` appended for replica K.
+pub fn run_dir(out: &Path, r: Run) -> PathBuf {
+    let dir = point_dir(out, r.point);
+    match r.replica {
+        0 => dir,
+        k => dir.with_file_name(format!(
+            "{}_r{k}",
+            dir.file_name().expect("a point's folder").to_string_lossy()
+        )),
+    }
+}
+
+/// The replica index that a run folder's name carries (0 without a suffix).
+fn replica_of(dir: &Path) -> u32 {
+    dir.file_name()
+        .and_then(|n| n.to_str())
+        .and_then(|n| n.rsplit_once("_r"))
+        .and_then(|(_, k)| k.parse().ok())
+        .unwrap_or(0)
 }
 
 /// A point's summary, if its run finished (a killed run leaves none, or a partial file
@@ -124,10 +176,21 @@ pub fn finished_summary(dir: &Path) -> Option<Value> {
 
 /// The config of one point: the base with the point's f, α and seed.
 pub fn point_config(base: &Config, p: Point) -> Config {
+    run_config(
+        base,
+        Run {
+            point: p,
+            replica: 0,
+        },
+    )
+}
+
+/// The config of one run: the base with its point's f, α and the run's seed.
+pub fn run_config(base: &Config, r: Run) -> Config {
     let mut cfg = base.clone();
-    cfg.forcing.frequency_hz = p.frequency_hz;
-    cfg.forcing.alpha_deg = p.alpha_deg;
-    cfg.run.seed = point_seed(base.run.seed, p);
+    cfg.forcing.frequency_hz = r.point.frequency_hz;
+    cfg.forcing.alpha_deg = r.point.alpha_deg;
+    cfg.run.seed = run_seed(base.run.seed, r);
     cfg
 }
 
@@ -146,25 +209,32 @@ pub fn parse_shard(spec: &str) -> Result<(usize, usize)> {
     Ok((i, n))
 }
 
-/// Write the plan of a sweep into `out`: the base config (`sweep.toml`) and every point
-/// with its index, seed and folder (`manifest.json`). Returns the number of points.
+/// Write the plan of a sweep into `out`: the base config (`sweep.toml`, whose
+/// `sweep.replicas` is K) and every run, K per point, with its index, replica, seed and
+/// folder (`manifest.json`). Returns the number of runs.
 pub fn plan(base: &Config, points: &[Point], out: &Path) -> Result<usize> {
-    let entries: Vec<Value> = points
+    let all = runs(points, base.sweep.replicas);
+    let entries: Vec<Value> = all
         .iter()
         .enumerate()
-        .map(|(k, &p)| {
+        .map(|(k, &r)| {
             serde_json::json!({
                 "index": k,
-                "frequency_hz": p.frequency_hz,
-                "alpha_deg": p.alpha_deg,
-                "seed": point_seed(base.run.seed, p),
-                "dir": point_dir(Path::new(""), p),
+                "frequency_hz": r.point.frequency_hz,
+                "alpha_deg": r.point.alpha_deg,
+                "replica": r.replica,
+                "seed": run_seed(base.run.seed, r),
+                "dir": run_dir(Path::new(""), r),
             })
         })
         .collect();
-    let manifest = serde_json::json!({ "count": points.len(), "points": entries });
+    let manifest = serde_json::json!({
+        "count": all.len(),
+        "replicas": base.sweep.replicas.max(1),
+        "points": entries,
+    });
     write_plan_files(out, "sweep.toml", base, "manifest.json", &manifest)?;
-    Ok(points.len())
+    Ok(all.len())
 }
 
 /// A job-array plan in `out`: the base config (`toml`) and what the tasks share (`json`).
@@ -199,41 +269,41 @@ pub(crate) fn read_plan_files(
     Ok((base, text))
 }
 
-/// The base config and the points of a planned sweep.
-pub fn read_plan(out: &Path) -> Result<(Config, Vec<Point>)> {
+/// The base config and the runs of a planned sweep (a plan written before replicas
+/// reads as replica 0 of each point).
+pub fn read_plan(out: &Path) -> Result<(Config, Vec<Run>)> {
     let (base, text) = read_plan_files(out, "sweep.toml", "manifest.json", "panflow sweep plan")?;
     let v: Value = serde_json::from_str(&text).context("manifest.json is not JSON")?;
     let points = v["points"]
         .as_array()
         .context("manifest.json has no points")?
         .iter()
-        .map(|e| serde_json::from_value::<Point>(e.clone()).context("a manifest entry"))
+        .map(|e| serde_json::from_value::<Run>(e.clone()).context("a manifest entry"))
         .collect::<Result<Vec<_>>>()?;
     Ok((base, points))
 }
 
-/// Run point `index` of the sweep planned in `out` (resuming it from a checkpoint, or
-/// doing nothing if it has finished). Returns the point and its summary.
-pub fn run_index(out: &Path, index: usize) -> Result<(Point, Value)> {
-    let (base, points) = read_plan(out)?;
-    let &p = points.get(index).with_context(|| {
+/// Run `index` of the sweep planned in `out` (resuming it from a checkpoint, or doing
+/// nothing if it has finished). Returns the run and its summary.
+pub fn run_index(out: &Path, index: usize) -> Result<(Run, Value)> {
+    let (base, all) = read_plan(out)?;
+    let &r = all.get(index).with_context(|| {
         format!(
-            "index {index} is outside the plan's {} points (0 … {})",
-            points.len(),
-            points.len().saturating_sub(1)
+            "index {index} is outside the plan's {} runs (0 … {})",
+            all.len(),
+            all.len().saturating_sub(1)
         )
     })?;
-    let dir = point_dir(out, p);
-    if let Some(done) = finished_summary(&dir) {
-        return Ok((p, done));
+    if let Some(done) = finished_summary(&run_dir(out, r)) {
+        return Ok((r, done));
     }
-    Ok((p, run_point(&base, p, out)?.summary))
+    Ok((r, run_one(&base, r, out)?.summary))
 }
 
-/// One point of a sweep: from its checkpoint if it was killed after one, afresh
-/// otherwise. A failure is written to the point's `error.txt`.
-fn run_point(base: &Config, p: Point, out: &Path) -> Result<crate::run::RunOutput> {
-    run_in(&point_config(base, p), &point_dir(out, p))
+/// One run of a sweep: from its checkpoint if it was killed after one, afresh otherwise.
+/// A failure is written to the run's `error.txt`.
+fn run_one(base: &Config, r: Run, out: &Path) -> Result<crate::run::RunOutput> {
+    run_in(&run_config(base, r), &run_dir(out, r))
 }
 
 /// Run `cfg` in `dir`, from its checkpoint if a killed run left one there (its own
@@ -268,11 +338,12 @@ pub struct SweepReport {
     pub skipped: usize,
     pub events: u64,
     pub wall_seconds: f64,
-    pub failed: Vec<(Point, String)>,
+    pub failed: Vec<(Run, String)>,
 }
 
-/// Run the points of this shard that have not finished yet, in parallel on all cores
-/// (one point per thread); a point that fails is reported and the others go on.
+/// Run the runs of this shard (`sweep.replicas` per point) that have not finished yet,
+/// in parallel on all cores (one run per thread); a run that fails is reported and the
+/// others go on.
 pub fn run_sweep(
     base: &Config,
     points: &[Point],
@@ -281,16 +352,16 @@ pub fn run_sweep(
     progress: bool,
 ) -> Result<SweepReport> {
     plan(base, points, out)?;
-    let mine: Vec<Point> = points
-        .iter()
+    let mine: Vec<Run> = runs(points, base.sweep.replicas)
+        .into_iter()
         .enumerate()
         .filter(|(k, _)| k % shard.1 == shard.0)
-        .map(|(_, &p)| p)
+        .map(|(_, r)| r)
         .collect();
-    let todo: Vec<Point> = mine
+    let todo: Vec<Run> = mine
         .iter()
         .copied()
-        .filter(|&p| finished_summary(&point_dir(out, p)).is_none())
+        .filter(|&r| finished_summary(&run_dir(out, r)).is_none())
         .collect();
     let skipped = mine.len() - todo.len();
     let bar = if progress {
@@ -300,20 +371,26 @@ pub fn run_sweep(
     };
     bar.set_style(
         ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} points ({msg}), {elapsed_precise} elapsed, ETA {eta}",
+            "{bar:30} {pos}/{len} runs ({msg}), {elapsed_precise} elapsed, ETA {eta}",
         )
         .expect("a valid template"),
     );
     if skipped > 0 {
-        say(&bar, format!("{skipped} points already finished: skipped"));
+        say(&bar, format!("{skipped} runs already finished: skipped"));
     }
     let t0 = Instant::now();
     let events = AtomicU64::new(0);
     let failed = Mutex::new(Vec::new());
-    todo.par_iter().for_each(|&p| {
-        match run_point(base, p, out) {
-            Ok(r) => {
-                let ev = r.summary["events"].as_u64().unwrap_or(0);
+    todo.par_iter().for_each(|&r| {
+        let (p, replica) = (r.point, r.replica);
+        let which = if base.sweep.replicas > 1 {
+            format!(", replica {replica}")
+        } else {
+            String::new()
+        };
+        match run_one(base, r, out) {
+            Ok(done) => {
+                let ev = done.summary["events"].as_u64().unwrap_or(0);
                 let total = events.fetch_add(ev, Ordering::Relaxed) + ev;
                 bar.set_message(format!(
                     "{:.2} M events/s",
@@ -322,10 +399,10 @@ pub fn run_sweep(
                 say(
                     &bar,
                     format!(
-                        "f = {:6.2} Hz, α = {:5.1}°: {}",
+                        "f = {:6.2} Hz, α = {:5.1}°{which}: {}",
                         p.frequency_hz,
                         p.alpha_deg,
-                        r.summary["state"].as_str().unwrap_or("?")
+                        done.summary["state"].as_str().unwrap_or("?")
                     ),
                 );
             }
@@ -334,11 +411,11 @@ pub fn run_sweep(
                 say(
                     &bar,
                     format!(
-                        "f = {} Hz, α = {}°: FAILED: {msg}",
+                        "f = {} Hz, α = {}°{which}: FAILED: {msg}",
                         p.frequency_hz, p.alpha_deg
                     ),
                 );
-                failed.lock().expect("no panics hold it").push((p, msg));
+                failed.lock().expect("no panics hold it").push((r, msg));
             }
         }
         bar.inc(1);
@@ -353,8 +430,28 @@ pub fn run_sweep(
     })
 }
 
-/// Every finished point under `out`, sorted by (f, α); a folder without `points/` but with
-/// a `phase.csv` is read from the table.
+/// Every finished run under `out` with its row, sorted by (f, α, replica).
+pub fn run_rows(out: &Path) -> Result<Vec<(u32, PhaseRow)>> {
+    let dir = out.join("points");
+    let mut rows = Vec::new();
+    for entry in std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))? {
+        let path = entry?.path();
+        if let Some(s) = finished_summary(&path) {
+            let row = phase_row(&s).with_context(|| format!("in {}", path.display()))?;
+            rows.push((replica_of(&path), row));
+        }
+    }
+    rows.sort_by(|(ka, a), (kb, b)| {
+        (a.frequency_hz, a.alpha_deg, ka)
+            .partial_cmp(&(b.frequency_hz, b.alpha_deg, kb))
+            .expect("finite coordinates")
+    });
+    Ok(rows)
+}
+
+/// Every finished point under `out`, sorted by (f, α): one run's row, or the row its
+/// replicas combine to (`analysis::phase_row::combine`) when the sweep has replicas.
+/// A folder without `points/` but with a `phase.csv` is read from the table.
 pub fn rows(out: &Path) -> Result<Vec<PhaseRow>> {
     let dir = out.join("points");
     // A sweep kept as its table alone (docs/data) is read from it.
@@ -369,25 +466,25 @@ pub fn rows(out: &Path) -> Result<Vec<PhaseRow>> {
             .map(|l| PhaseRow::from_csv(l).with_context(|| format!("in {}", path.display())))
             .collect();
     }
-    let mut rows = Vec::new();
-    for entry in std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))? {
-        let path = entry?.path();
-        if let Some(s) = finished_summary(&path) {
-            rows.push(phase_row(&s).with_context(|| format!("in {}", path.display()))?);
-        }
+    let runs = run_rows(out)?;
+    if runs.iter().all(|(k, _)| *k == 0) {
+        return Ok(runs.into_iter().map(|(_, r)| r).collect());
     }
-    rows.sort_by(|a, b| {
-        (a.frequency_hz, a.alpha_deg)
-            .partial_cmp(&(b.frequency_hz, b.alpha_deg))
-            .expect("finite coordinates")
-    });
-    Ok(rows)
+    Ok(runs
+        .chunk_by(|(_, a), (_, b)| (a.frequency_hz, a.alpha_deg) == (b.frequency_hz, b.alpha_deg))
+        .map(|point| combine(&point.iter().map(|(_, r)| r.clone()).collect::<Vec<_>>()))
+        .collect())
 }
 
-/// Gather the finished points into `out/phase.csv`; returns its path and the row count.
+/// Gather the finished points into `out/phase.csv`, and with replicas each run's row into
+/// `out/runs.csv` (with its replica's index first); returns the table's path and rows.
 pub fn collect(out: &Path) -> Result<(PathBuf, usize)> {
     let rows = rows(out)?;
+    let replicated = rows.iter().any(|r| r.replicas.is_some());
     let mut text = String::from(PHASE_HEADER);
+    if replicated {
+        text += &format!(",{REPLICA_HEADER}");
+    }
     text.push('\n');
     for r in &rows {
         text.push_str(&r.csv());
@@ -395,6 +492,13 @@ pub fn collect(out: &Path) -> Result<(PathBuf, usize)> {
     }
     let path = out.join("phase.csv");
     crate::io::write_atomic(&path, text.as_bytes())?;
+    if replicated {
+        let mut runs = format!("replica,{PHASE_HEADER}\n");
+        for (k, r) in run_rows(out)? {
+            runs += &format!("{k},{}\n", r.csv());
+        }
+        crate::io::write_atomic(&out.join("runs.csv"), runs.as_bytes())?;
+    }
     Ok((path, rows.len()))
 }
 

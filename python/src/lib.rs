@@ -201,9 +201,9 @@ fn resume(
     Ok(r.summary.to_string())
 }
 
-/// Run the grid `frequencies` × `alphas` over `config` into `out` (resuming what is
-/// there) and return the path of its phase.csv. The points run on all cores; Ctrl-C is
-/// seen when the sweep returns (a rerun skips every finished point).
+/// Run the grid `frequencies` × `alphas` over `config` (`sweep.replicas` runs per point)
+/// into `out` (resuming what is there) and return the path of its phase.csv. The runs go
+/// on all cores; Ctrl-C is seen when the sweep returns (a rerun skips every finished run).
 #[pyfunction]
 fn sweep(
     py: Python<'_>,
@@ -223,13 +223,14 @@ fn sweep(
     );
     let (report, csv) = r.map_err(|e| PanflowError::new_err(format!("{e:#}")))?;
     if !report.failed.is_empty() {
-        let (p, msg) = &report.failed[0];
+        let (r, msg) = &report.failed[0];
         return Err(PanflowError::new_err(format!(
-            "{} of {} points failed; the first, f = {} Hz, α = {}°: {msg}",
+            "{} of {} runs failed; the first, f = {} Hz, α = {}°, replica {}: {msg}",
             report.failed.len(),
-            points.len(),
-            p.frequency_hz,
-            p.alpha_deg
+            points.len() * cfg.sweep.replicas.max(1) as usize,
+            r.point.frequency_hz,
+            r.point.alpha_deg,
+            r.replica
         )));
     }
     Ok(csv.display().to_string())

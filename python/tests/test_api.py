@@ -270,6 +270,25 @@ def test_a_sweep_returns_its_rows_and_resumes(tmp_path):
     assert strip(again) == strip(rows)
 
 
+def test_a_sweep_with_replicas_gives_their_spread_and_each_run(tmp_path):
+    base = panflow.Config()
+    base["run.equilibrate"] = 0.3
+    base["run.duration"] = 0.2
+    rows = panflow.sweep([40], [0], base=base, out=tmp_path / "r", replicas=2)
+    if not isinstance(rows, list):  # pandas
+        rows = rows.to_dict("records")
+    assert len(rows) == 1
+    row = rows[0]
+    assert row["replicas"] == 2.0
+    assert row["omega_t_block_stderr"] > 0 and row["omega_t_stderr"] >= 0
+    assert row["state_agreement"] in (0.5, 1.0)
+    assert isinstance(row["label"], str)
+    # Each run's row, replica 0 first; the base config is left as it was.
+    runs = (tmp_path / "r/runs.csv").read_text().splitlines()
+    assert [r.split(",")[0] for r in runs[1:]] == ["0", "1"]
+    assert base["sweep.replicas"] == 1
+
+
 # --- stepping ------------------------------------------------------------------------
 
 

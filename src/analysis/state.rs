@@ -38,6 +38,14 @@ pub enum FlowState {
 }
 
 impl FlowState {
+    /// Every state, in the order tables and legends list them.
+    pub const ALL: [FlowState; 4] = [
+        FlowState::Heap,
+        FlowState::ToroidalInward,
+        FlowState::ToroidalOutward,
+        FlowState::Gas,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             FlowState::Heap => "heap",
@@ -48,14 +56,7 @@ impl FlowState {
     }
 
     pub fn from_name(s: &str) -> Option<FlowState> {
-        [
-            FlowState::Heap,
-            FlowState::ToroidalInward,
-            FlowState::ToroidalOutward,
-            FlowState::Gas,
-        ]
-        .into_iter()
-        .find(|x| x.name() == s)
+        FlowState::ALL.into_iter().find(|x| x.name() == s)
     }
 }
 

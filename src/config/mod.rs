@@ -118,6 +118,21 @@ pub struct Config {
     pub engine: EngineConfig,
     pub init: InitConfig,
     pub output: OutputConfig,
+    pub sweep: SweepConfig,
+}
+
+/// How a sweep runs its points (`panflow sweep`); a single run ignores it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SweepConfig {
+    /// Independent runs (replicas) per state point.
+    pub replicas: u32,
+}
+
+impl Default for SweepConfig {
+    fn default() -> Self {
+        SweepConfig { replicas: 1 }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -379,6 +394,7 @@ impl Default for Config {
             engine: EngineConfig::default(),
             init: InitConfig::default(),
             output: OutputConfig::default(),
+            sweep: SweepConfig::default(),
         }
     }
 }

@@ -525,6 +525,18 @@ pub const FIELDS: &[Field] = &[
               ASE). vtk: trajectory/frame_NNNNNN.vtp (PolyData) indexed by trajectory.pvd \
               (ParaView). lammps: trajectory.lammpstrj, LAMMPS dump custom text.",
     },
+    Field {
+        name: "sweep.replicas",
+        unit: "runs",
+        allowed: int(1, 1 << 20),
+        doc: "Independent runs per state point of a sweep (panflow sweep --replicas K). \
+              Each run's seed comes from run.seed, the point and the replica's index alone; \
+              replica 0 keeps the point's own seed and folder. With K >= 2, phase.csv gives \
+              per point the mean over replicas, the standard error from their spread beside \
+              their mean block error, and the fraction that agree on the state and the \
+              tangential direction (a point whose replicas disagree is labelled mixed); \
+              runs.csv has each run's row. A single run ignores it.",
+    },
 ];
 
 /// The value of a dotted field in a config's TOML form.

@@ -95,14 +95,13 @@ where
         .label_style(("sans-serif", 16))
         .draw()
         .map_err(err)?;
-    for state in [
-        FlowState::Heap,
-        FlowState::ToroidalInward,
-        FlowState::ToroidalOutward,
-        FlowState::Gas,
-    ] {
+    let mixed = |r: &PhaseRow| r.replicas.is_some_and(|x| x.mixed());
+    for state in FlowState::ALL {
         let (color, name) = state_style(state);
-        let pts: Vec<&PhaseRow> = rows.iter().filter(|r| r.state == state).collect();
+        let pts: Vec<&PhaseRow> = rows
+            .iter()
+            .filter(|r| r.state == state && !mixed(r))
+            .collect();
         chart
             .draw_series(pts.iter().map(|r| {
                 let at = (r.alpha_deg, r.frequency_hz);
@@ -116,6 +115,19 @@ where
             .map_err(err)?
             .label(name)
             .legend(move |(x, y)| Circle::new((x, y), 6, color.filled()));
+    }
+    // Points whose replicas disagree on the state: not any one replica's colour.
+    let disputed: Vec<&PhaseRow> = rows.iter().filter(|r| mixed(r)).collect();
+    if !disputed.is_empty() {
+        let ink = RGBColor(150, 60, 170);
+        chart
+            .draw_series(disputed.iter().map(|r| {
+                let at = (r.alpha_deg, r.frequency_hz);
+                EmptyElement::at(at) + Cross::new((0, 0), 7, ink.stroke_width(2))
+            }))
+            .map_err(err)?
+            .label("mixed (replicas disagree)")
+            .legend(move |(x, y)| Cross::new((x, y), 6, ink.stroke_width(2)));
     }
     // The tangential reversal lines (open circles joined, as in the paper's Fig. 4): one
     // line for the crossings to "with", one for those to "against"; a line is broken where

@@ -256,15 +256,22 @@ def sweep(
     alphas: Sequence[float],
     base: Optional[Config] = None,
     out: Optional[PathLike] = None,
+    replicas: Optional[int] = None,
 ) -> Any:
     """Run the grid ``frequencies`` × ``alphas`` (Hz, degrees) over ``base``, as
     ``panflow sweep``: each point with its own seed, all cores, resumable in ``out``.
+    ``replicas`` K (default: the config's ``sweep.replicas``, 1) runs K independent runs
+    per point; each point's row then gives the mean over them, the standard error from
+    their spread beside the mean block error, and the fractions that agree on the state
+    and the tangential direction (``runs.csv`` in ``out`` has each run's row).
 
     Returns the rows of ``phase.csv``: a pandas DataFrame when pandas is installed, a
     list of dicts otherwise. ``out`` None runs in a temporary folder, removed. Ctrl-C is
-    seen when the sweep returns; a rerun into the same ``out`` skips finished points.
+    seen when the sweep returns; a rerun into the same ``out`` skips finished runs.
     """
-    base = base if base is not None else Config()
+    base = Config.from_toml(base.to_toml()) if base is not None else Config()
+    if replicas is not None:
+        base.set("sweep.replicas", int(replicas))
     keep = out is not None
     folder = os.fspath(out) if keep else tempfile.mkdtemp(prefix="panflow-py-sweep-")
     try:
