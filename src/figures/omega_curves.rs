@@ -4,7 +4,7 @@ use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{Figure, legend};
+use super::Figure;
 use crate::analysis::fit::fit_sine;
 use crate::analysis::phase_row::PhaseRow;
 use crate::analysis::state::FlowState;
@@ -48,8 +48,10 @@ pub fn fig3_frequencies(rows: &[PhaseRow]) -> Vec<f64> {
 /// Mean and standard error of one measure of a row.
 pub(super) type Getter = fn(&PhaseRow) -> (f64, f64);
 
-/// Fig. 3: ω_t and ω_r against α at several f, points with block errors and the fitted
-/// sinusoids (ω_r drawn ×3 to share the axis, as the paper scales its curves).
+/// Fig. 3: ω_t and ω_r against α at several f, points with their errors (the replicas'
+/// when the sweep has them, else each run's block errors) and the fitted sinusoids (ω_r
+/// drawn ×3 to share the axis, as the paper scales its curves). What each mark is goes
+/// in the caption: a legend in the panel would cover data.
 pub(super) fn omega_curves<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[PhaseRow],
@@ -71,8 +73,16 @@ where
             .flat_map(|r| [r.omega_t.mean.abs(), 3.0 * r.omega_r.mean.abs()])
             .fold(0.5, f64::max)
             * 1.15;
+        let errors = if at_f.iter().all(|r| r.replicas.is_some_and(|x| x.count > 1)) {
+            "replica errors"
+        } else {
+            "block errors"
+        };
         let mut chart = ChartBuilder::on(panel)
-            .caption(format!("f = {f:.2} Hz"), ("sans-serif", 18))
+            .caption(
+                format!("f = {f:.2} Hz: ω_t blue, 3 ω_r red (± {errors}); lines: sine fits"),
+                ("sans-serif", 15),
+            )
             .margin(8)
             .x_label_area_size(35)
             .y_label_area_size(50)
@@ -86,15 +96,15 @@ where
             .label_style(("sans-serif", 13))
             .draw()
             .map_err(err)?;
-        let series: [(&str, RGBColor, f64, Getter); 2] = [
-            ("ω_t", RGBColor(30, 90, 200), 1.0, |r| {
+        let series: [(RGBColor, f64, Getter); 2] = [
+            (RGBColor(30, 90, 200), 1.0, |r| {
                 (r.omega_t.mean, r.omega_t.stderr)
             }),
-            ("3 ω_r", RGBColor(210, 50, 40), 3.0, |r| {
+            (RGBColor(210, 50, 40), 3.0, |r| {
                 (r.omega_r.mean, r.omega_r.stderr)
             }),
         ];
-        for (name, color, scale, get) in series {
+        for (color, scale, get) in series {
             chart
                 .draw_series(at_f.iter().map(|r| {
                     let (y, e) = get(r);
@@ -107,9 +117,7 @@ where
                         6,
                     )
                 }))
-                .map_err(err)?
-                .label(name)
-                .legend(move |(x, y)| Circle::new((x, y), 4, color.filled()));
+                .map_err(err)?;
             let pts: Vec<_> = at_f
                 .iter()
                 .map(|r| {
@@ -126,12 +134,6 @@ where
                     .map_err(err)?;
             }
         }
-        legend(
-            &mut chart,
-            WHITE.mix(0.85),
-            13,
-            SeriesLabelPosition::MiddleRight,
-        )?;
     }
     Ok(())
 }

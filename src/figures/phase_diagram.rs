@@ -7,7 +7,7 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
-use super::{Figure, legend};
+use super::Figure;
 use crate::analysis::phase_row::PhaseRow;
 use crate::analysis::state::FlowState;
 use crate::boundary::{Boundary, Estimate};
@@ -80,7 +80,9 @@ where
             format!("Model (Fig. 7, Eq. 16): K = {k_hz:.1} Hz, the {source}")
         }
     };
-    let mut chart = ChartBuilder::on(root)
+    // The legend goes to the right of the axes, never over the data.
+    let (plot, side) = root.split_horizontally(root.dim_in_pixel().0 - LEGEND_WIDTH);
+    let mut chart = ChartBuilder::on(&plot)
         .caption(caption, ("sans-serif", 20))
         .margin(15)
         .x_label_area_size(45)
@@ -191,14 +193,71 @@ where
                 .map_err(err)?;
         }
     }
-    legend(
-        &mut chart,
-        WHITE.mix(0.85),
-        16,
-        SeriesLabelPosition::UpperRight,
-    )?;
+    // The legend, beside the axes: every kind of mark the diagram draws.
+    let mut entries: Vec<(Mark, &str)> = FlowState::ALL
+        .iter()
+        .map(|&st| {
+            let (color, name) = state_style(st);
+            (Mark::Dot(color), name)
+        })
+        .collect();
+    entries.push((Mark::Ring(BLACK), "open: flow with the pan"));
+    if rows.iter().any(mixed) {
+        entries.push((
+            Mark::Cross(RGBColor(150, 60, 170)),
+            "mixed (replicas disagree)",
+        ));
+    }
+    if !reversals.is_empty() {
+        entries.push((Mark::Line(BLACK, 1), "tangential reversal"));
+    }
+    if d.boundary.iter().any(|b| b.onset.f_hz.is_some()) {
+        entries.push((Mark::Line(BLACK, 2), "onset f_c by bisection"));
+    }
+    if d.boundary.iter().any(|b| b.gas.f_hz.is_some()) {
+        entries.push((
+            Mark::Line(RGBColor(0, 110, 40), 2),
+            "gas crossover by bisection",
+        ));
+    }
+    if model.is_some() {
+        entries.push((Mark::Line(BLACK, 3), "model onset (Eq. 16)"));
+        entries.push((Mark::Dashed(BLACK), "model ω_t reversal"));
+    }
+    for (k, (mark, name)) in entries.iter().enumerate() {
+        let y = 60 + 26 * k as i32;
+        match *mark {
+            Mark::Dot(c) => side.draw(&Circle::new((16, y), 6, c.filled())),
+            Mark::Ring(c) => side.draw(&Circle::new((16, y), 6, c.stroke_width(2))),
+            Mark::Cross(c) => side.draw(&Cross::new((16, y), 6, c.stroke_width(2))),
+            Mark::Line(c, w) => {
+                side.draw(&PathElement::new(vec![(6, y), (26, y)], c.stroke_width(w)))
+            }
+            Mark::Dashed(c) => side
+                .draw(&PathElement::new(vec![(6, y), (12, y)], c.stroke_width(2)))
+                .and_then(|_| {
+                    side.draw(&PathElement::new(vec![(18, y), (24, y)], c.stroke_width(2)))
+                }),
+        }
+        .map_err(err)?;
+        side.draw(&Text::new(*name, (34, y - 8), ("sans-serif", 15)))
+            .map_err(err)?;
+    }
     Ok(())
 }
+
+/// A legend's mark: a filled or open circle, a cross, a line of a width, a dashed line.
+#[derive(Clone, Copy)]
+enum Mark {
+    Dot(RGBColor),
+    Ring(RGBColor),
+    Cross(RGBColor),
+    Line(RGBColor, u32),
+    Dashed(RGBColor),
+}
+
+/// Pixels right of the axes kept for the legend.
+const LEGEND_WIDTH: u32 = 215;
 
 /// The boundaries of a bisection search over a diagram: each estimate inside the range as
 /// a marker with its bracket (the union of the seeds' brackets) as an error bar, the

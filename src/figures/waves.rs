@@ -45,7 +45,9 @@ impl Figure for OpenQuestion<'_> {
     }
 }
 
-/// log₁₀ of P_m(f) over each mode's floor (the median away from f = 0), 0–3.
+/// log₁₀ of P_m(f) over each mode's floor (the median away from f = 0), 0–3, with the
+/// line f = m·f_drive of a pattern fixed in the orbit's frame (named in the caption:
+/// a legend would cover the spectrum).
 fn spectrum<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     field: &FieldReport,
@@ -64,7 +66,7 @@ where
     let reach = (3.5 * drive_hz).min(-f[0]);
     let mut chart = ChartBuilder::on(area)
         .caption(
-            format!("(a) height spectrum, {ring}: log₁₀ P/floor (0–3)"),
+            format!("(a) height, {ring}: log₁₀ P/floor (0–3); white line f = m·f_drive"),
             ("sans-serif", 13),
         )
         .margin(8)
@@ -77,6 +79,8 @@ where
         .disable_mesh()
         .x_desc("f (Hz), > 0 counter-clockwise")
         .y_desc("m")
+        .y_labels(19)
+        .y_label_formatter(&integer_ticks)
         .label_style(("sans-serif", 11))
         .draw()
         .map_err(err)?;
@@ -110,6 +114,15 @@ where
         )))
         .map_err(err)?;
     Ok(())
+}
+
+/// Tick labels of an integer quantity (the mode m): whole values only.
+fn integer_ticks(v: &f64) -> String {
+    if (v - v.round()).abs() < 1e-9 {
+        format!("{}", v.round() as i64)
+    } else {
+        String::new()
+    }
 }
 
 /// |ā_m| in the lab (blue) and the orbit's frame (red) with three errors, and the
@@ -157,6 +170,8 @@ where
         .configure_mesh()
         .disable_mesh()
         .x_desc("m")
+        .x_labels(17)
+        .x_label_formatter(&integer_ticks)
         .y_desc(unit)
         .label_style(("sans-serif", 11))
         .draw()
@@ -210,7 +225,7 @@ where
     let mut chart = ChartBuilder::on(area)
         .caption(
             format!(
-                "(d) Ψ(ρ, ζ), |Ψ| ≤ {top:.0}/s; {} cells: {}",
+                "(d) Ψ(ρ, ζ), |Ψ| ≤ {top:.0}/s, line ζ = H; dots: {} cells: {}",
                 st.cells.len(),
                 cells.join(", ")
             ),

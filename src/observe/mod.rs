@@ -8,4 +8,4 @@ pub mod meridional;
 pub mod surface;
 pub mod thermo;
 
-pub use blocks::BlockStats;
+pub use blocks::{BlockStats, Drift};

@@ -307,6 +307,23 @@ pub fn human_summary(s: &Value) -> String {
             s["escapes"],
             f("events_per_cpu_second") / 1e6,
         );
+        // Whether the averaging span was steady: ω compared between its halves.
+        let moved: Vec<String> = ["omega_t", "omega_r"]
+            .iter()
+            .filter_map(|q| {
+                let d = &s["drift"][*q];
+                let z = d["change"].as_f64()? / d["stderr"].as_f64()?;
+                (z.abs() > crate::observe::blocks::STEADY_WITHIN).then(|| {
+                    format!(
+                        "{} moved {z:+.1} errors between the halves",
+                        q.replace("omega_", "ω_")
+                    )
+                })
+            })
+            .collect();
+        if s["steady"] == false {
+            out += &format!("\n  not steady: {}", moved.join(", "));
+        }
     }
     if s["scene"] == "box" {
         out += &format!(

@@ -14,11 +14,11 @@ use crate::config::Config;
 use crate::engine::{EngineParams, Gravity, State, WallLog};
 use crate::io::progress::Progress;
 use crate::io::xyz::FrameCell;
-use crate::observe::BlockStats;
 use crate::observe::fields::{BottomMap, VelocityField};
 use crate::observe::flow::{self, FlowSample};
 use crate::observe::meridional::Meridional;
 use crate::observe::surface::SurfaceProbe;
+use crate::observe::{BlockStats, Drift};
 use crate::predict::motion::WallMotion;
 use crate::scene::pan::{Pan, PanLaw};
 use crate::scene::walls::{BOTTOM, PanWalls};
@@ -286,6 +286,13 @@ impl Protocol for PanRun {
         };
         let omega_t = stats(|s| s.omega_t);
         let omega_r = stats(|s| s.omega_r);
+        // Steady before averaged: ω_t and ω_r compared between the halves of the span.
+        let drift =
+            |f: fn(&FlowSample) -> f64| Drift::of(&s.block_sums.iter().map(f).collect::<Vec<_>>());
+        let (drift_t, drift_r) = (drift(|s| s.omega_t), drift(|s| s.omega_r));
+        let steady = [drift_t, drift_r]
+            .iter()
+            .all(|d| d.is_none_or(|d| d.steady()));
         let m = s.taken.max(1) as f64;
         let all = s.all;
         let (h_mean, h_p95, ke) = (all.height_mean / m, all.height_p95 / m, all.kinetic / m);
@@ -366,6 +373,8 @@ impl Protocol for PanRun {
             "bed_height_p95_over_sigma": h_p95 / pan.sigma,
             "layer_depth_over_sigma": pan.depth / pan.sigma,
             "kinetic_energy": ke,
+            "drift": { "omega_t": drift_t, "omega_r": drift_r },
+            "steady": steady,
         });
         fields.extend(v.as_object().expect("an object").clone());
         Ok(fields)

@@ -100,3 +100,40 @@ fn five_hertz_heap(sets: &[&str]) {
     );
     assert_eq!(s["state"], "heap");
 }
+
+/// Steady before averaged (issue 31, item 3): ω_t and ω_r compared between the two halves
+/// of the averaging span, within 3 of their errors. The laboratory pan 0.1 s after its
+/// pour, still spinning up, is flagged; the paper's pan after 4 s of forcing passes.
+#[test]
+#[ignore = "long (the laboratory pan spinning up, 20 s): cargo test --profile ci --test suite -- --ignored"]
+fn a_run_still_spinning_up_is_not_steady_and_a_settled_one_is() {
+    let run = |name: &str, config: Option<&str>, sets: &[&str]| {
+        let path = config.map(|c| format!("{}/configs/{c}", env!("CARGO_MANIFEST_DIR")));
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let cfg = panflow::config::Config::load(path.as_deref().map(std::path::Path::new), &sets)
+            .unwrap();
+        let dir = super::common::scratch(name);
+        panflow::run::run(&cfg, &dir).unwrap().summary
+    };
+    let z = |s: &serde_json::Value, q: &str| {
+        s["drift"][q]["change"].as_f64().unwrap() / s["drift"][q]["stderr"].as_f64().unwrap()
+    };
+    let lab = run(
+        "steady-lab",
+        Some("experiment.toml"),
+        &["run.equilibrate=0.1", "run.duration=0.1"],
+    );
+    eprintln!(
+        "laboratory pan at 0.1 s: ω_t {:+.2}, ω_r {:+.2} errors",
+        z(&lab, "omega_t"),
+        z(&lab, "omega_r")
+    );
+    assert_eq!(lab["steady"], false, "{}", lab["drift"]);
+    let settled = run("steady-paper", None, &["run.equilibrate=4"]);
+    eprintln!(
+        "paper's pan after 4 s: ω_t {:+.2}, ω_r {:+.2} errors",
+        z(&settled, "omega_t"),
+        z(&settled, "omega_r")
+    );
+    assert_eq!(settled["steady"], true, "{}", settled["drift"]);
+}
