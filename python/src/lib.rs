@@ -183,19 +183,19 @@ fn run(
     Ok(r.summary.to_string())
 }
 
-/// Continue the killed or interrupted run in `dir` from its checkpoint.
+/// Continue the killed or interrupted run in the folder `path` from its checkpoint.
 #[pyfunction]
-#[pyo3(signature = (dir, threads=None, progress=true))]
+#[pyo3(signature = (path, threads=None, progress=true))]
 fn resume(
     py: Python<'_>,
-    dir: PathBuf,
+    path: PathBuf,
     threads: Option<usize>,
     progress: bool,
 ) -> PyResult<String> {
     let p = Progress::new(progress);
     let work = {
         let p = p.clone();
-        spawn(move || panflow::run::resume(&dir, &p, threads))
+        spawn(move || panflow::run::resume(&path, &p, threads))
     };
     let r = wait(py, work, &p)?;
     Ok(r.summary.to_string())
@@ -419,17 +419,17 @@ impl Stepper {
         Stepper::start(py, progress, move |p| panflow::run::run_with(&cfg, &out, p))
     }
 
-    /// Continue the run in `dir` from its checkpoint, held.
+    /// Continue the run in the folder `path` from its checkpoint, held.
     #[staticmethod]
-    #[pyo3(signature = (dir, threads=None, progress=false))]
+    #[pyo3(signature = (path, threads=None, progress=false))]
     fn resume(
         py: Python<'_>,
-        dir: PathBuf,
+        path: PathBuf,
         threads: Option<usize>,
         progress: bool,
     ) -> PyResult<Stepper> {
         Stepper::start(py, progress, move |p| {
-            panflow::run::resume(&dir, p, threads)
+            panflow::run::resume(&path, p, threads)
         })
     }
 

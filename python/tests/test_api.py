@@ -254,8 +254,8 @@ def test_a_sweep_returns_its_rows_and_resumes(tmp_path):
     base["run.equilibrate"] = 0.3
     base["run.duration"] = 0.2
     rows = panflow.sweep([40, 50], [0], base=base, out=tmp_path / "s")
-    if not isinstance(rows, list):  # pandas
-        rows = rows.to_dict("records")
+    # One documented type, whatever else is installed.
+    assert isinstance(rows, list) and all(isinstance(r, dict) for r in rows)
     assert [(r["frequency_hz"], r["alpha_deg"]) for r in rows] == [(40.0, 0.0), (50.0, 0.0)]
     assert all(isinstance(r["omega_r"], float) and isinstance(r["state"], str) for r in rows)
     # Every point finished: a rerun runs nothing (no summary is written again) and
@@ -263,8 +263,6 @@ def test_a_sweep_returns_its_rows_and_resumes(tmp_path):
     summaries = sorted((tmp_path / "s/points").glob("*/summary.json"))
     written = [p.stat().st_mtime_ns for p in summaries]
     again = panflow.sweep([40, 50], [0], base=base, out=tmp_path / "s")
-    if not isinstance(again, list):
-        again = again.to_dict("records")
     assert [p.stat().st_mtime_ns for p in summaries] == written
     strip = lambda rs: [{k: v for k, v in r.items() if k != "wall_seconds"} for r in rs]
     assert strip(again) == strip(rows)
@@ -275,8 +273,6 @@ def test_a_sweep_with_replicas_gives_their_spread_and_each_run(tmp_path):
     base["run.equilibrate"] = 0.3
     base["run.duration"] = 0.2
     rows = panflow.sweep([40], [0], base=base, out=tmp_path / "r", replicas=2)
-    if not isinstance(rows, list):  # pandas
-        rows = rows.to_dict("records")
     assert len(rows) == 1
     row = rows[0]
     assert row["replicas"] == 2.0

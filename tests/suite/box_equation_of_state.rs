@@ -95,3 +95,53 @@ fn dense_fluid_eta_045_and_energy_over_ten_million_collisions() {
     let stats = s["calendar"]["stats"].as_str().unwrap();
     assert!(stats.contains("to_bucket"), "{stats}");
 }
+
+/// Replica errors against block errors (issue 31): K independent runs of one box state
+/// (seeds differ, nothing else) scatter their collision rates as their block errors say
+/// when the blocks are longer than the correlations, as in the box. So the replicas'
+/// standard deviation over the mean block error is about 1 (with K = 8 it scatters by
+/// about a quarter), and the replicas' standard error of the mean is that spread over √K.
+#[test]
+fn replicas_of_the_box_scatter_as_their_block_errors_say() {
+    use panflow::observe::BlockStats;
+    let k = 8;
+    let runs: Vec<(f64, f64)> = (1..=k)
+        .map(|seed| {
+            let s = run_box(
+                &format!("replica{seed}"),
+                &[
+                    "particles.n=1000",
+                    "box.packing_fraction=0.30",
+                    "init.kind=fcc",
+                    "run.equilibrate=10",
+                    "run.duration=40",
+                    "run.blocks=10",
+                    &format!("run.seed={seed}"),
+                ],
+            );
+            (
+                f(&s, &["collision_rate", "mean"]),
+                f(&s, &["collision_rate", "stderr"]),
+            )
+        })
+        .collect();
+    let means: Vec<f64> = runs.iter().map(|r| r.0).collect();
+    let spread = BlockStats::from_blocks(&means);
+    let sd = spread.stderr * (k as f64).sqrt();
+    let block = runs.iter().map(|r| r.1).sum::<f64>() / k as f64;
+    eprintln!(
+        "collision rate over {k} replicas: {:.5} ± {:.5} (sd {sd:.5}); mean block error {block:.5}; ratio {:.2}",
+        spread.mean,
+        spread.stderr,
+        sd / block
+    );
+    assert!(
+        means.windows(2).any(|w| w[0] != w[1]),
+        "the seeds changed nothing"
+    );
+    assert!(
+        (0.45..2.2).contains(&(sd / block)),
+        "replicas scatter {:.2} block errors",
+        sd / block
+    );
+}

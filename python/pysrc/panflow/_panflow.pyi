@@ -31,8 +31,8 @@ def config_reference() -> List[Tuple[str, str, str, str, str]]:
 def run(config: str, out: str, threads: Optional[int] = None, progress: bool = True) -> str:
     """Run ``config`` into ``out``; the summary.json text."""
 
-def resume(dir: str, threads: Optional[int] = None, progress: bool = True) -> str:
-    """Continue the run in ``dir`` from its checkpoint; the summary.json text."""
+def resume(path: str, threads: Optional[int] = None, progress: bool = True) -> str:
+    """Continue the run in the folder ``path`` from its checkpoint; the summary.json text."""
 
 def sweep(config: str, frequencies: List[float], alphas: List[float], out: str) -> str:
     """Run a grid into ``out``; the path of its phase.csv."""
@@ -51,8 +51,8 @@ class Stepper:
 
     def __init__(self, config: str, out: str, threads: Optional[int] = None, progress: bool = False) -> None: ...
     @staticmethod
-    def resume(dir: str, threads: Optional[int] = None, progress: bool = False) -> "Stepper":
-        """Continue the run in ``dir`` from its checkpoint, held."""
+    def resume(path: str, threads: Optional[int] = None, progress: bool = False) -> "Stepper":
+        """Continue the run in the folder ``path`` from its checkpoint, held."""
     def run_until(self, t: float) -> None:
         """Run on to ``t`` (or the protocol's end)."""
     def finish(self) -> str:
