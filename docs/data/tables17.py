@@ -210,18 +210,19 @@ def main():
             rows.append([ac, s["frequency_hz"], s["alpha_deg"], s["state"], s["tangential"],
                          s["omega_t"]["mean"], s["omega_t"]["stderr"], s["omega_r"]["mean"],
                          s["omega_r"]["stderr"], s["bed_height_mean_over_sigma"], s["events"],
-                         s["wall_seconds"], s["cpu_seconds"], s["sim_time"], s.get("process_peak_rss_bytes", s.get("peak_rss_bytes", 0))])
+                         s["wall_seconds"], s["cpu_seconds"], s["sim_time"]])
     # By A_c, f and α; the full-protocol run last.
     rows.sort(key=lambda r: (r[13] > 1.0, r[0], r[1], r[2]))
     if rows:
         write("experiment.csv", ["orbit_over_sigma", "frequency_hz", "alpha_deg", "state", "tangential",
               "omega_t", "omega_t_stderr", "omega_r", "omega_r_stderr", "bed_height_over_sigma",
-              "events", "wall_seconds", "cpu_seconds", "sim_time", "process_peak_rss_bytes"], rows)
+              "events", "wall_seconds", "cpu_seconds", "sim_time"], rows)
         print("\n### experiment perf\n")
-        print("| A_c/σ | f (Hz) | α | events | CPU (s) | events per CPU-s | events per simulated s | wall (s) | peak RSS (MiB) |")
-        print("|---|---|---|---|---|---|---|---|---|")
+        # No peak RSS: the runs predate the memory fix, so their RSS says nothing now.
+        print("| A_c/σ | f (Hz) | α | events | CPU (s) | events per CPU-s | events per simulated s | wall (s) |")
+        print("|---|---|---|---|---|---|---|---|")
         for r in rows:
-            print(f"| {r[0]} | {r[1]:g} | {r[2]:g} | {r[10]/1e6:.0f} M | {r[12]:.0f} | {r[10]/r[12]/1e6:.2f} M | {r[10]/r[13]/1e8:.1f}·10⁸ | {r[11]:.0f} | {r[14]/2**20:.0f} |")
+            print(f"| {r[0]} | {r[1]:g} | {r[2]:g} | {r[10]/1e6:.0f} M | {r[12]:.0f} | {r[10]/r[12]/1e6:.2f} M | {r[10]/r[13]/1e8:.1f}·10⁸ | {r[11]:.0f} |")
         print("\n### experiment\n")
         print("| A_c/σ | f (Hz) | α | simulated (s) | state | tangential | ω_t (rad/s) | ω_r (rad/s) | mean height (σ) | events | CPU |")
         print("|---|---|---|---|---|---|---|---|---|---|---|")
