@@ -23,7 +23,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde_json::Value;
 
-use crate::analysis::phase_row::{PHASE_HEADER, PhaseRow, REPLICA_HEADER, combine, phase_row};
+use crate::analysis::phase_row::{PHASE_HEADER, PhaseRow, Steadiness, combine, phase_row};
 use crate::config::Config;
 
 /// One state point: driving frequency (Hz) and phase shift α_xz (degrees).
@@ -476,28 +476,49 @@ pub fn rows(out: &Path) -> Result<Vec<PhaseRow>> {
         .collect())
 }
 
+/// Rows of one shape: where some report their drift, those that do not (older runs) get
+/// NaN for it, so that every line has the header's columns.
+fn one_shape(rows: &mut [PhaseRow]) {
+    if rows.iter().any(|r| r.steadiness.is_some()) {
+        for r in rows.iter_mut().filter(|r| r.steadiness.is_none()) {
+            r.steadiness = Some(Steadiness {
+                steady: f64::NAN,
+                omega_t_drift_sigmas: f64::NAN,
+                omega_r_drift_sigmas: f64::NAN,
+            });
+        }
+    }
+}
+
+/// A table of rows of one shape, with its header.
+fn table(rows: &mut [PhaseRow], prefix: impl Fn(usize) -> String) -> String {
+    one_shape(rows);
+    let header = rows
+        .first()
+        .map_or(PHASE_HEADER.to_string(), |r| r.header());
+    let mut text = prefix(usize::MAX) + &header + "\n";
+    for (k, r) in rows.iter().enumerate() {
+        text += &(prefix(k) + &r.csv() + "\n");
+    }
+    text
+}
+
 /// Gather the finished points into `out/phase.csv`, and with replicas each run's row into
 /// `out/runs.csv` (with its replica's index first); returns the table's path and rows.
 pub fn collect(out: &Path) -> Result<(PathBuf, usize)> {
-    let rows = rows(out)?;
+    let mut rows = rows(out)?;
     let replicated = rows.iter().any(|r| r.replicas.is_some());
-    let mut text = String::from(PHASE_HEADER);
-    if replicated {
-        text += &format!(",{REPLICA_HEADER}");
-    }
-    text.push('\n');
-    for r in &rows {
-        text.push_str(&r.csv());
-        text.push('\n');
-    }
     let path = out.join("phase.csv");
-    crate::io::write_atomic(&path, text.as_bytes())?;
+    crate::io::write_atomic(&path, table(&mut rows, |_| String::new()).as_bytes())?;
     if replicated {
-        let mut runs = format!("replica,{PHASE_HEADER}\n");
-        for (k, r) in run_rows(out)? {
-            runs += &format!("{k},{}\n", r.csv());
-        }
-        crate::io::write_atomic(&out.join("runs.csv"), runs.as_bytes())?;
+        let runs = run_rows(out)?;
+        let index: Vec<u32> = runs.iter().map(|(k, _)| *k).collect();
+        let mut rows: Vec<PhaseRow> = runs.into_iter().map(|(_, r)| r).collect();
+        let text = table(&mut rows, |k| match index.get(k) {
+            Some(i) => format!("{i},"),
+            None => "replica,".to_string(),
+        });
+        crate::io::write_atomic(&out.join("runs.csv"), text.as_bytes())?;
     }
     Ok((path, rows.len()))
 }

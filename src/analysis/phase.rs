@@ -285,6 +285,7 @@ mod tests {
             tangential: "none",
             events: 0,
             wall_seconds: 0.0,
+            steadiness: None,
             replicas: None,
         };
         // ω_t = −sin(α − 10°) on a 30° grid: reversals at 10° (to against) and 190° (to with).

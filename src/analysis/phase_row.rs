@@ -24,9 +24,23 @@ pub struct PhaseRow {
     pub tangential: &'static str,
     pub events: u64,
     pub wall_seconds: f64,
+    /// Whether the averaging span was steady (`summary.json`'s `drift`), where the run
+    /// says; `None` in tables made before runs did.
+    pub steadiness: Option<Steadiness>,
     /// For a point of several runs (`combine`): what the replicas' spread says. `None`
     /// for one run, whose errors are its block errors.
     pub replicas: Option<ReplicaStats>,
+}
+
+/// How steady a point's averaging span was: ω_t's and ω_r's change between the span's
+/// halves in units of its error (`observe::Drift`), and whether both stayed within
+/// `observe::blocks::STEADY_WITHIN` of them (for replicas: the fraction of runs that
+/// did, and the drifts of the run that moved most).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Steadiness {
+    pub steady: f64,
+    pub omega_t_drift_sigmas: f64,
+    pub omega_r_drift_sigmas: f64,
 }
 
 /// What a point's replicas say beside their mean (the row's ω errors are then the
@@ -52,12 +66,15 @@ impl ReplicaStats {
 }
 
 pub const PHASE_HEADER: &str = "frequency_hz,alpha_deg,omega_t,omega_t_stderr,omega_r,omega_r_stderr,bed_height_over_sigma,bed_height_p95_over_sigma,layer_depth_over_sigma,state,tangential,events,wall_seconds";
+/// The columns a table of runs that report their drift adds.
+pub const STEADY_HEADER: &str = "steady,omega_t_drift_sigmas,omega_r_drift_sigmas";
 /// The columns a table of replicated points adds: the runs, their mean block errors,
 /// the agreements, and the label (the state, or `mixed` with the fraction that agrees).
 pub const REPLICA_HEADER: &str =
     "replicas,omega_t_block_stderr,omega_r_block_stderr,state_agreement,tangential_agreement,label";
 const PLAIN_COLUMNS: usize = 13;
-const REPLICA_COLUMNS: usize = 19;
+const STEADY_COLUMNS: usize = 3;
+const REPLICA_COLUMNS: usize = 6;
 
 fn stats(v: &Value) -> Result<BlockStats> {
     let f = |k: &str| v[k].as_f64().with_context(|| format!("`{k}` missing"));
@@ -89,7 +106,25 @@ pub fn phase_row(s: &Value) -> Result<PhaseRow> {
         tangential: tangential(omega_t),
         events: s["events"].as_u64().unwrap_or(0),
         wall_seconds: f("wall_seconds")?,
+        steadiness: steadiness(s),
         replicas: None,
+    })
+}
+
+/// A run's steadiness from its summary (`None` before runs reported it).
+fn steadiness(s: &Value) -> Option<Steadiness> {
+    let sigmas = |q: &str| {
+        let d = &s["drift"][q];
+        match (d["change"].as_f64(), d["stderr"].as_f64()) {
+            (Some(c), Some(e)) => c / e,
+            // Too few blocks for a verdict.
+            _ => f64::NAN,
+        }
+    };
+    Some(Steadiness {
+        steady: if s["steady"].as_bool()? { 1.0 } else { 0.0 },
+        omega_t_drift_sigmas: sigmas("omega_t"),
+        omega_r_drift_sigmas: sigmas("omega_r"),
     })
 }
 
@@ -142,6 +177,7 @@ pub fn combine(runs: &[PhaseRow]) -> PhaseRow {
         tangential,
         events: runs.iter().map(|r| r.events).sum(),
         wall_seconds: runs.iter().map(|r| r.wall_seconds).sum(),
+        steadiness: steadiness_of(runs),
         replicas: Some(ReplicaStats {
             count: runs.len(),
             omega_t_block_stderr: mean(|r| r.omega_t.stderr),
@@ -152,6 +188,26 @@ pub fn combine(runs: &[PhaseRow]) -> PhaseRow {
     }
 }
 
+/// The replicas' steadiness: the fraction that were steady, and the drifts of the one
+/// whose larger drift is largest (`None` unless every run reports it).
+fn steadiness_of(runs: &[PhaseRow]) -> Option<Steadiness> {
+    let all: Vec<Steadiness> = runs.iter().map(|r| r.steadiness).collect::<Option<_>>()?;
+    let worst = |s: &Steadiness| {
+        s.omega_t_drift_sigmas
+            .abs()
+            .max(s.omega_r_drift_sigmas.abs())
+    };
+    let most = all
+        .iter()
+        .copied()
+        .max_by(|a, b| worst(a).total_cmp(&worst(b)))
+        .expect("a point has runs");
+    Some(Steadiness {
+        steady: all.iter().map(|s| s.steady).sum::<f64>() / all.len() as f64,
+        ..most
+    })
+}
+
 impl PhaseRow {
     /// A row read back from `phase.csv` (the inverse of [`PhaseRow::csv`]; a single
     /// run's state and tangential label are classified anew, as [`phase_row`] does; a
@@ -159,13 +215,18 @@ impl PhaseRow {
     /// and read as 0.
     pub fn from_csv(line: &str) -> Result<PhaseRow> {
         let c: Vec<&str> = line.trim().split(',').collect();
-        if c.len() != PLAIN_COLUMNS && c.len() != REPLICA_COLUMNS {
-            anyhow::bail!(
-                "a phase.csv row has {PLAIN_COLUMNS} columns ({REPLICA_COLUMNS} with replicas), \
-                 this one {}: {line}",
+        let extra = c.len().checked_sub(PLAIN_COLUMNS);
+        let (steady, replicated) = match extra.unwrap_or(usize::MAX) {
+            0 => (false, false),
+            STEADY_COLUMNS => (true, false),
+            REPLICA_COLUMNS => (false, true),
+            e if e == STEADY_COLUMNS + REPLICA_COLUMNS => (true, true),
+            _ => anyhow::bail!(
+                "a phase.csv row has {PLAIN_COLUMNS} columns (and {STEADY_COLUMNS} with the \
+                 drift, {REPLICA_COLUMNS} with replicas), this one {}: {line}",
                 c.len()
-            );
-        }
+            ),
+        };
         let x = |k: usize| -> Result<f64> {
             c[k].parse()
                 .with_context(|| format!("column {} of `{line}`", k + 1))
@@ -179,15 +240,25 @@ impl PhaseRow {
         };
         let (omega_t, omega_r) = (stats(2)?, stats(4)?);
         let (mean, depth) = (x(6)?, x(8)?);
-        let replicas = if c.len() == REPLICA_COLUMNS {
+        let steadiness = if steady {
+            Some(Steadiness {
+                steady: x(13)?,
+                omega_t_drift_sigmas: x(14)?,
+                omega_r_drift_sigmas: x(15)?,
+            })
+        } else {
+            None
+        };
+        let at = if steady { 16 } else { 13 };
+        let replicas = if replicated {
             Some(ReplicaStats {
-                count: c[13]
+                count: c[at]
                     .parse()
-                    .with_context(|| format!("column 14 of `{line}`"))?,
-                omega_t_block_stderr: x(14)?,
-                omega_r_block_stderr: x(15)?,
-                state_agreement: x(16)?,
-                tangential_agreement: x(17)?,
+                    .with_context(|| format!("column {} of `{line}`", at + 1))?,
+                omega_t_block_stderr: x(at + 1)?,
+                omega_r_block_stderr: x(at + 2)?,
+                state_agreement: x(at + 3)?,
+                tangential_agreement: x(at + 4)?,
             })
         } else {
             None
@@ -217,6 +288,7 @@ impl PhaseRow {
                 .parse()
                 .with_context(|| format!("column 12 of `{line}`"))?,
             wall_seconds: x(12)?,
+            steadiness,
             replicas,
         })
     }
@@ -234,8 +306,10 @@ impl PhaseRow {
         }
     }
 
+    /// The row as a line of `phase.csv`: the plain columns, then the drift's and the
+    /// replicas' where the row has them (see [`PhaseRow::header`]).
     pub fn csv(&self) -> String {
-        let plain = format!(
+        let mut line = format!(
             "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.frequency_hz,
             self.alpha_deg,
@@ -251,18 +325,36 @@ impl PhaseRow {
             self.events,
             self.wall_seconds
         );
-        match self.replicas {
-            None => plain,
-            Some(r) => format!(
-                "{plain},{},{},{},{},{},{}",
+        if let Some(d) = self.steadiness {
+            line += &format!(
+                ",{},{},{}",
+                d.steady, d.omega_t_drift_sigmas, d.omega_r_drift_sigmas
+            );
+        }
+        if let Some(r) = self.replicas {
+            line += &format!(
+                ",{},{},{},{},{},{}",
                 r.count,
                 r.omega_t_block_stderr,
                 r.omega_r_block_stderr,
                 r.state_agreement,
                 r.tangential_agreement,
                 self.label()
-            ),
+            );
         }
+        line
+    }
+
+    /// The header of a table of rows shaped like this one.
+    pub fn header(&self) -> String {
+        let mut h = PHASE_HEADER.to_string();
+        if self.steadiness.is_some() {
+            h += &format!(",{STEADY_HEADER}");
+        }
+        if self.replicas.is_some() {
+            h += &format!(",{REPLICA_HEADER}");
+        }
+        h
     }
 }
 
@@ -303,6 +395,11 @@ mod tests {
             tangential: tangential(b(omega_t)),
             events: 10,
             wall_seconds: 1.0,
+            steadiness: Some(Steadiness {
+                steady: if omega_r > 0.035 { 0.0 } else { 1.0 },
+                omega_t_drift_sigmas: 0.5,
+                omega_r_drift_sigmas: -100.0 * omega_r,
+            }),
             replicas: None,
         }
     }
@@ -345,6 +442,17 @@ mod tests {
         assert!(r.mixed());
         assert_eq!(row.label(), "mixed 75% toroidal-outward");
         assert_eq!((row.events, row.wall_seconds), (40, 4.0));
+        // One of four was not steady; the drifts are the run's that moved most.
+        let d = row.steadiness.unwrap();
+        assert_eq!((d.steady, d.omega_r_drift_sigmas), (0.75, -4.0));
+        // A single run's row with its drift reads back with it (16 columns).
+        let line = runs[3].csv();
+        assert_eq!(line.split(',').count(), 16);
+        assert_eq!(
+            PhaseRow::from_csv(&line).unwrap().steadiness,
+            runs[3].steadiness
+        );
+        assert!(runs[3].header().ends_with(STEADY_HEADER));
         let back = PhaseRow::from_csv(&row.csv()).unwrap();
         assert_eq!(back.csv(), row.csv());
         assert_eq!(back.state, row.state);
