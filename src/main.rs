@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 
 use panflow::config::Config;
@@ -187,8 +187,15 @@ enum SweepAction {
         #[arg(long, value_name = "K")]
         index: usize,
     },
-    /// Gather the finished points of DIR into DIR/phase.csv.
-    Collect { dir: PathBuf },
+    /// Gather the finished points of DIR into DIR/phase.csv (and with replicas each
+    /// run's row into DIR/runs.csv).
+    Collect {
+        dir: PathBuf,
+        /// A phase.csv of the same points' replica 0, for a campaign that adds replicas to
+        /// a grid already run (kept as DIR/replica0.csv; a point's own folder wins).
+        #[arg(long, value_name = "TABLE")]
+        replica0: Option<PathBuf>,
+    },
     /// Find the heap → toroidal onset and the toroidal → gas crossover at each α by
     /// bracketing and bisection (DIR/boundary.csv).
     Boundary(BoundaryArgs),
@@ -313,7 +320,11 @@ fn boundary(a: BoundaryArgs) -> Result<()> {
 fn sweep(a: SweepArgs, quiet: bool) -> Result<()> {
     match a.action {
         Some(SweepAction::Boundary(b)) => return boundary(b),
-        Some(SweepAction::Collect { dir }) => {
+        Some(SweepAction::Collect { dir, replica0 }) => {
+            if let Some(table) = replica0 {
+                std::fs::copy(&table, dir.join(panflow::sweep::REPLICA0_TABLE))
+                    .with_context(|| format!("copying {}", table.display()))?;
+            }
             let (path, n) = panflow::sweep::collect(&dir)?;
             println!("wrote {} ({n} points)", path.display());
             return Ok(());

@@ -430,7 +430,24 @@ pub fn run_sweep(
     })
 }
 
-/// Every finished run under `out` with its row, sorted by (f, α, replica).
+/// A table of replica 0's rows kept in a sweep folder (`panflow sweep collect DIR
+/// --replica0 TABLE`): a campaign that adds replicas to a grid already run takes the
+/// grid's own rows as replica 0 instead of running it again.
+pub const REPLICA0_TABLE: &str = "replica0.csv";
+
+/// Read the rows of a `phase.csv`.
+fn read_table(path: &Path) -> Result<Vec<PhaseRow>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    text.lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| PhaseRow::from_csv(l).with_context(|| format!("in {}", path.display())))
+        .collect()
+}
+
+/// Every finished run under `out` with its row, sorted by (f, α, replica); replica 0 of
+/// a point without its own folder from the folder's [`REPLICA0_TABLE`], if it has one.
 pub fn run_rows(out: &Path) -> Result<Vec<(u32, PhaseRow)>> {
     let dir = out.join("points");
     let mut rows = Vec::new();
@@ -439,6 +456,18 @@ pub fn run_rows(out: &Path) -> Result<Vec<(u32, PhaseRow)>> {
         if let Some(s) = finished_summary(&path) {
             let row = phase_row(&s).with_context(|| format!("in {}", path.display()))?;
             rows.push((replica_of(&path), row));
+        }
+    }
+    let table = out.join(REPLICA0_TABLE);
+    if table.is_file() {
+        for row in read_table(&table)? {
+            let at = (row.frequency_hz, row.alpha_deg);
+            let own = rows
+                .iter()
+                .any(|(k, r)| *k == 0 && (r.frequency_hz, r.alpha_deg) == at);
+            if !own {
+                rows.push((0, row));
+            }
         }
     }
     rows.sort_by(|(ka, a), (kb, b)| {
@@ -456,15 +485,7 @@ pub fn rows(out: &Path) -> Result<Vec<PhaseRow>> {
     let dir = out.join("points");
     // A sweep kept as its table alone (docs/data) is read from it.
     if !dir.is_dir() && out.join("phase.csv").is_file() {
-        let path = out.join("phase.csv");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("reading {}", path.display()))?;
-        return text
-            .lines()
-            .skip(1)
-            .filter(|l| !l.trim().is_empty())
-            .map(|l| PhaseRow::from_csv(l).with_context(|| format!("in {}", path.display())))
-            .collect();
+        return read_table(&out.join("phase.csv"));
     }
     let runs = run_rows(out)?;
     if runs.iter().all(|(k, _)| *k == 0) {

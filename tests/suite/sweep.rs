@@ -149,4 +149,18 @@ fn replicas_give_one_table_whatever_the_path_and_a_run_whatever_k() {
         .map(|l| l[2..].to_string())
         .collect();
     assert_eq!(table_without_timing(&single)[1..], zeros[..]);
+    // A campaign over a grid already run: replicas 1 and 2 by index, replica 0 from the
+    // grid's table, collect to the same K = 3 table.
+    let campaign = root.join("campaign");
+    plan(&three, &points, &campaign).unwrap();
+    for k in [1, 2, 4, 5] {
+        run_index(&campaign, k).unwrap();
+    }
+    std::fs::copy(
+        single.join("phase.csv"),
+        campaign.join(panflow::sweep::REPLICA0_TABLE),
+    )
+    .unwrap();
+    collect(&campaign).unwrap();
+    assert_eq!(table_without_timing(&campaign), table);
 }
