@@ -188,10 +188,15 @@ pub fn combine(runs: &[PhaseRow]) -> PhaseRow {
     }
 }
 
-/// The replicas' steadiness: the fraction that were steady, and the drifts of the one
-/// whose larger drift is largest (`None` unless every run reports it).
+/// The replicas' steadiness: of the runs that report it (a grid's replica 0 taken from
+/// an older table may not), the fraction that were steady, and the drifts of the one
+/// whose larger drift is largest; `None` when none does.
 fn steadiness_of(runs: &[PhaseRow]) -> Option<Steadiness> {
-    let all: Vec<Steadiness> = runs.iter().map(|r| r.steadiness).collect::<Option<_>>()?;
+    let all: Vec<Steadiness> = runs
+        .iter()
+        .filter_map(|r| r.steadiness)
+        .filter(|s| s.steady.is_finite())
+        .collect();
     let worst = |s: &Steadiness| {
         s.omega_t_drift_sigmas
             .abs()
@@ -200,8 +205,7 @@ fn steadiness_of(runs: &[PhaseRow]) -> Option<Steadiness> {
     let most = all
         .iter()
         .copied()
-        .max_by(|a, b| worst(a).total_cmp(&worst(b)))
-        .expect("a point has runs");
+        .max_by(|a, b| worst(a).total_cmp(&worst(b)))?;
     Some(Steadiness {
         steady: all.iter().map(|s| s.steady).sum::<f64>() / all.len() as f64,
         ..most
