@@ -84,8 +84,8 @@ grid=(--set particles.n=300 --set pan.radius_over_sigma=6 --set run.equilibrate=
 "$bin" sweep collect "$work/sweep"
 "$bin" sweep "${grid[@]}" --out "$work/local" >/dev/null 2>&1
 
-# Equal tables, but for the wall-time column (the machine's load).
-strip() { cut -d, -f1-12 "$1"; }
+# Equal tables, but for the wall-time column, the 13th (the machine's load).
+strip() { cut -d, -f1-12,14- "$1"; }
 if diff <(strip "$work/sweep/phase.csv") <(strip "$work/local/phase.csv"); then
   echo "slurm: the job array's table equals the local sweep's ($(($(wc -l <"$work/sweep/phase.csv") - 1)) points)"
 else
