@@ -78,6 +78,7 @@ pub struct EngineRun {
     pub engine: String,
     pub n: u64,
     pub events: u64,
+    pub final_state_hash: String,
     pub cpu_seconds: f64,
     pub events_per_cpu_second: f64,
     pub collisions_per_cpu_second: f64,
@@ -254,6 +255,7 @@ fn timed_with(
             engine: engine.to_string(),
             n: u("n"),
             events: u("events"),
+            final_state_hash: s["final_state_hash"].as_str().unwrap_or("").to_string(),
             cpu_seconds: f("cpu_seconds"),
             events_per_cpu_second: f("events_per_cpu_second"),
             collisions_per_cpu_second: f("collisions_per_cpu_second"),
@@ -399,10 +401,8 @@ pub fn sector_guard(quick: bool, rounds: usize, work: &Path) -> Result<String> {
         for (k, (name, sets)) in cases.iter().enumerate() {
             let out = dir.join(format!("{}-{round}", name.replace(' ', "-")));
             let extra: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-            let (_, wall) = timed_with(&w, &start, "lazy", &extra, &out)?;
-            let s: Value =
-                serde_json::from_str(&std::fs::read_to_string(out.join("summary.json"))?)?;
-            keys.push((k, s["final_state_hash"].clone(), s["events"].clone()));
+            let (r, wall) = timed_with(&w, &start, "lazy", &extra, &out)?;
+            keys.push((k, r.final_state_hash, r.events));
             walls[k].push(wall);
         }
     }

@@ -310,15 +310,15 @@ pub fn human_summary(s: &Value) -> String {
         // Whether the averaging span was steady: ω compared between its halves.
         let moved: Vec<String> = ["omega_t", "omega_r"]
             .iter()
-            .filter_map(|q| {
+            .filter(|q| s["drift"][**q]["steady"] == false)
+            .map(|q| {
                 let d = &s["drift"][*q];
-                let z = d["change"].as_f64()? / d["stderr"].as_f64()?;
-                (z.abs() > crate::observe::blocks::STEADY_WITHIN).then(|| {
-                    format!(
-                        "{} moved {z:+.1} errors between the halves",
-                        q.replace("omega_", "ω_")
-                    )
-                })
+                let z = d["change"].as_f64().unwrap_or(f64::NAN)
+                    / d["stderr"].as_f64().unwrap_or(f64::NAN);
+                format!(
+                    "{} moved {z:+.1} errors between the halves",
+                    q.replace("omega_", "ω_")
+                )
             })
             .collect();
         if s["steady"] == false {

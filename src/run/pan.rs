@@ -373,12 +373,21 @@ impl Protocol for PanRun {
             "bed_height_p95_over_sigma": h_p95 / pan.sigma,
             "layer_depth_over_sigma": pan.depth / pan.sigma,
             "kinetic_energy": ke,
-            "drift": { "omega_t": drift_t, "omega_r": drift_r },
+            "drift": { "omega_t": drift_json(drift_t), "omega_r": drift_json(drift_r) },
             "steady": steady,
         });
         fields.extend(v.as_object().expect("an object").clone());
         Ok(fields)
     }
+}
+
+/// A drift in `summary.json`: its change and error, and whether it was steady (null
+/// with too few blocks for a verdict).
+fn drift_json(d: Option<Drift>) -> Value {
+    d.map_or(
+        Value::Null,
+        |d| json!({ "change": d.change, "stderr": d.stderr, "steady": d.steady() }),
+    )
 }
 
 /// The open question's series of a pan run, as it left them.

@@ -211,11 +211,26 @@ fn analyse(tr: &Trace, name: &str, p: usize, sector_of_cell: &[u32]) {
 }
 
 #[test]
-#[ignore = "a measurement for perf/sectors.md, minutes: PANFLOW_TRACE=\"CONFIG|SKIP|EVENTS|sets\" cargo test --profile ci --lib trace_model -- --ignored --nocapture"]
+#[ignore = "a measurement for perf/sectors.md, minutes: PANFLOW_TRACE=\"CONFIG|SKIP|EVENTS|sets\" cargo test --profile ci --lib trace_model -- --ignored --nocapture (trace_model_runs_on_a_small_box checks the same code in the default run)"]
 fn trace_model() {
     let spec = std::env::var("PANFLOW_TRACE").unwrap_or_else(|_| {
         "box.toml|2000000|400000|particles.n=256000;box.packing_fraction=0.45;init.kind=fcc".into()
     });
+    measure(&spec);
+}
+
+/// The measurement's code on a small box, so that it keeps working between its runs:
+/// it traces what it was asked to.
+#[test]
+fn trace_model_runs_on_a_small_box() {
+    let traced =
+        measure("box.toml|2000|3000|particles.n=4000;box.packing_fraction=0.45;init.kind=fcc");
+    assert_eq!(traced, 3000);
+}
+
+/// Trace `spec` (`CONFIG|SKIP|EVENTS|set1;set2`) and print the model's table for each
+/// layout; returns the events traced.
+fn measure(spec: &str) -> usize {
     let parts: Vec<&str> = spec.split('|').collect();
     let path = format!("{}/configs/{}", env!("CARGO_MANIFEST_DIR"), parts[0]);
     let sets: Vec<String> = parts[3]
@@ -256,4 +271,5 @@ fn trace_model() {
     for (name, p, map) in layouts(&tr) {
         analyse(&tr, &name, p, &map);
     }
+    tr.events.len()
 }

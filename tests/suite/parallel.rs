@@ -232,6 +232,35 @@ fn the_pans_are_the_same_on_every_count() {
     );
 }
 
+/// An elastic box of `n` spheres at η = 0.45 from its FCC start: the law, the states and
+/// the box's side.
+fn elastic_fcc_box(
+    n: usize,
+) -> (
+    panflow::engine::Smooth<panflow::engine::Elastic>,
+    Vec<panflow::engine::State>,
+    f64,
+) {
+    let cfg = Config::load(
+        Some(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/configs/box.toml"
+        ))),
+        &[
+            format!("particles.n={n}"),
+            "box.packing_fraction=0.45".into(),
+            "init.kind=fcc".into(),
+        ],
+    )
+    .unwrap();
+    let (states, l) = super::common::box_start(&cfg);
+    let law = panflow::engine::Smooth {
+        sigma: 1.0,
+        restitution: panflow::engine::Elastic,
+    };
+    (law, states, l)
+}
+
 /// The sector engine's test knob (issue 30, item 3): a lag lets each sector's interior run past
 /// the earliest border event, so border events find spheres that ran ahead of them. The
 /// border calendar's lazy-clock test must see each one, and the repair (the checkpoint
@@ -239,25 +268,9 @@ fn the_pans_are_the_same_on_every_count() {
 /// the serial loop's events exactly. With no lag nothing is found and nothing repaired.
 #[test]
 fn a_lag_past_the_border_is_caught_and_repaired() {
-    use panflow::engine::{Elastic, Engine, EngineParams, Smooth};
+    use panflow::engine::{Engine, EngineParams};
     use panflow::scene::periodic_box;
-    let cfg = Config::load(
-        Some(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/configs/box.toml"
-        ))),
-        &[
-            "particles.n=8000".into(),
-            "box.packing_fraction=0.45".into(),
-            "init.kind=fcc".into(),
-        ],
-    )
-    .unwrap();
-    let (states, l) = super::common::box_start(&cfg);
-    let law = Smooth {
-        sigma: 1.0,
-        restitution: Elastic,
-    };
+    let (law, states, l) = elastic_fcc_box(8000);
     let direct = |sectors: usize, lag: f64| {
         let params = EngineParams {
             sectors,
@@ -320,25 +333,9 @@ fn a_lag_past_the_border_is_caught_and_repaired() {
 fn every_event_touches_only_what_lies_within_the_sectors_reach() {
     use panflow::engine::sectors::layout::HALO;
     use panflow::engine::trace::{CELL, LIST, RECORD, Traced};
-    use panflow::engine::{Elastic, Engine, EngineParams, Smooth};
+    use panflow::engine::{Engine, EngineParams};
     use panflow::scene::periodic_box;
-    let cfg = Config::load(
-        Some(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/configs/box.toml"
-        ))),
-        &[
-            "particles.n=4000".into(),
-            "box.packing_fraction=0.45".into(),
-            "init.kind=fcc".into(),
-        ],
-    )
-    .unwrap();
-    let (states, l) = super::common::box_start(&cfg);
-    let law = Smooth {
-        sigma: 1.0,
-        restitution: Elastic,
-    };
+    let (law, states, l) = elastic_fcc_box(4000);
     let mut e: Engine<_, _, _> =
         periodic_box::engine(law, states, l, EngineParams::default(), 0.0).unwrap();
     let mut t = Traced::default();
