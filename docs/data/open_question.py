@@ -3,6 +3,16 @@
 
 usage: docs/data/open_question.py OUT [PAPER] > docs/data/open_question.csv
        docs/data/open_question.py --markdown docs/data/open_question.csv   # the page's tables
+       docs/data/open_question.py --replicas OUT > docs/data/open_question_replicas.csv
+       docs/data/open_question.py --replica-markdown docs/data/open_question_replicas.csv
+
+--replicas gathers docs/data/open_question_replicas.sh's sweeps (OUT/{paper,lab}-{drive},
+three replicas each) with each run's replica index and its steadiness (summary.json's
+drifts between the halves of the span, in their errors, Ψ's net flux among them);
+--replica-markdown gives the page's table: per point and drive, each measure's mean over
+the replicas with the standard error from their spread (pooled over the point's drives:
+two degrees of freedom a drive), each run's steadiness strict and calibrated by that
+spread, and each beating drive against the pure one in units of the two errors combined.
 
 One row per run (depth × drive × α; then the run folder PAPER, if given, as depth
 "paper": the paper's own point, configs/paper.toml), from each point's summary.json,
@@ -46,6 +56,11 @@ COLUMNS = [
     "roll_second_zeta_over_h", "psi_continuity", "psi_top_flux_sigmas",
     "events", "final_state_hash",
 ]
+STEADY_COLUMNS = [
+    "steady", "omega_t_drift_sigmas", "omega_r_drift_sigmas", "psi_net_flux", "psi_net_flux_stderr",
+    "psi_net_flux_drift_sigmas",
+]
+REPLICA_COLUMNS = ["replica", *COLUMNS, *STEADY_COLUMNS]
 
 
 def lifetime(life):
@@ -168,6 +183,12 @@ def row(point, depth, drive):
                    roll_second_rho_over_r=c["rho_over_r"], roll_second_zeta_over_h=c["zeta_over_h"])
     out["psi_continuity"] = st["continuity"]
     out["psi_top_flux_sigmas"] = st["top_flux_sigmas"]
+    drift = s.get("drift", {})
+    sigmas = lambda d: d["change"] / d["stderr"] if d and d["stderr"] else ""
+    out.update(steady=s.get("steady", ""), omega_t_drift_sigmas=sigmas(drift.get("omega_t")),
+               omega_r_drift_sigmas=sigmas(drift.get("omega_r")),
+               psi_net_flux=st.get("net_flux", ""), psi_net_flux_stderr=st.get("net_flux_stderr", ""),
+               psi_net_flux_drift_sigmas=sigmas(drift.get("psi_net_flux")))
     return out
 
 
@@ -209,13 +230,135 @@ def markdown(path):
               f"{second} | {fmt(r['psi_continuity'], 2)}, {fmt(r['psi_top_flux_sigmas'], 2)} |")
 
 
+# The replicated runs' measures the page compares: (label, column, digits).
+MEASURES = [
+    ("ω_r (rad/s)", "omega_r", 3),
+    ("ω_t (rad/s)", "omega_t", 3),
+    ("heap m=1, orbit frame (σ)", "heap_m1_orbit_sigma", 4),
+    ("f/2 wave A (σ)", "half_amplitude_sigma", 4),
+    ("main roll Ψ (1/s)", "roll_main_psi", 0),
+    ("second roll's strength", "roll_second_strength", 3),
+    ("Ψ's net flux (1/s)", "psi_net_flux", 1),
+]
+
+
+# The drifts summary.json judges, with the block error of the quantity each is of.
+DRIFTS = [
+    ("omega_t_drift_sigmas", "omega_t", "omega_t_stderr"),
+    ("omega_r_drift_sigmas", "omega_r", "omega_r_stderr"),
+    ("psi_net_flux_drift_sigmas", "psi_net_flux", "psi_net_flux_stderr"),
+]
+
+
+def values(runs, col):
+    return [float(r[col]) for r in runs if r[col] not in ("", None)]
+
+
+def variance(vals):
+    m = sum(vals) / len(vals)
+    return sum((v - m) ** 2 for v in vals) / (len(vals) - 1)
+
+
+def pooled_sd(groups, col):
+    """The replicas' standard deviation of `col`, pooled over the drives of one point
+    (each drive's runs about their own mean): 2 degrees of freedom a drive."""
+    num = den = 0
+    for runs in groups:
+        vals = values(runs, col)
+        if len(vals) >= 2:
+            num += variance(vals) * (len(vals) - 1)
+            den += len(vals) - 1
+    return math.sqrt(num / den) if den else float("nan")
+
+
+def replica_markdown(path):
+    rows = list(csv.DictReader(open(path)))
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["depth"], r["drive"]), []).append(r)
+    points = {}
+    for (depth, _), runs in groups.items():
+        points.setdefault(depth, []).append(runs)
+    sd = {(d, col): pooled_sd(g, col) for d, g in points.items() for _, col, _ in MEASURES}
+    # The steady test calibrated by the point's replicas: each drift over its block error,
+    # divided by the replicas' sd over the mean block error (never below 1: the strict
+    # test is the floor).
+    ratio = {}
+    for d, g in points.items():
+        for _, col, err in DRIFTS:
+            runs = [r for runs in g for r in runs]
+            blocks = values(runs, err)
+            if blocks:
+                block = math.sqrt(sum(b * b for b in blocks) / len(blocks))
+                ratio[(d, col)] = max(1.0, pooled_sd(g, col) / block)
+    stats = {}
+    print("| point | drive | runs | steady: strict, calibrated | lab sectors resolved: height, v_θ | "
+          + " | ".join(m[0] for m in MEASURES) + " |")
+    print("|---|---|---|---|---|" + "---|" * len(MEASURES))
+    for (depth, drive), runs in groups.items():
+        cells = []
+        for label, col, digits in MEASURES:
+            vals = values(runs, col)
+            if not vals:
+                cells.append("—")
+                continue
+            m, e = sum(vals) / len(vals), sd[(depth, col)] / math.sqrt(len(vals))
+            stats[(depth, drive, col)] = (m, e)
+            miss = "" if len(vals) == len(runs) else f" ({len(vals)} of {len(runs)})"
+            cells.append(f"{m:+.{digits}f} ± {e:.{digits}f}{miss}")
+        strict = sum(r["steady"] == "True" for r in runs)
+        calibrated = sum(
+            all(r[z] in ("", None) or abs(float(r[z])) <= 3 * ratio[(depth, col)] for z, col, _ in DRIFTS)
+            for r in runs)
+        sectors = ", ".join(str(sum(r[k] == "True" for r in runs))
+                            for k in ("sector_lab_resolved", "vtheta_lab_resolved"))
+        print(f"| {depth} | {drive} | {len(runs)} | {strict}, {calibrated} | {sectors} | "
+              + " | ".join(cells) + " |")
+    print()
+    print("Calibration (replica sd over block error, pooled over the drives; at least 1): " + "; ".join(
+        f"{d} {col} {ratio[(d, col)]:.2f}" for d in points for _, col, _ in DRIFTS if (d, col) in ratio))
+    print()
+    print("Each beating drive against the pure one (difference over the combined errors):")
+    print()
+    print("| point | drive | " + " | ".join(m[0] for m in MEASURES) + " |")
+    print("|---|---|" + "---|" * len(MEASURES))
+    for (depth, drive) in groups:
+        if drive == "pure":
+            continue
+        cells = []
+        for _, col, _ in MEASURES:
+            a, b = stats.get((depth, drive, col)), stats.get((depth, "pure", col))
+            cells.append("—" if not a or not b else f"{(a[0] - b[0]) / math.hypot(a[1], b[1]):+.1f}")
+        print(f"| {depth} | {drive} | " + " | ".join(cells) + " |")
+
+
+def replicas(top):
+    w = csv.DictWriter(sys.stdout, REPLICA_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for depth in ("paper", "lab"):
+        for drive in DRIVES:
+            points = os.path.join(top, f"{depth}-{drive}", "points")
+            if not os.path.isdir(points):
+                continue
+            for name in sorted(os.listdir(points)):
+                if not os.path.isfile(os.path.join(points, name, "summary.json")):
+                    continue
+                r = row(os.path.join(points, name), depth, drive)
+                r["replica"] = int(name.split("_r")[1]) if "_r" in name else 0
+                w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
 def main():
     if len(sys.argv) == 3 and sys.argv[1] == "--markdown":
         return markdown(sys.argv[2])
+    if len(sys.argv) == 3 and sys.argv[1] == "--replicas":
+        return replicas(sys.argv[2])
+    if len(sys.argv) == 3 and sys.argv[1] == "--replica-markdown":
+        return replica_markdown(sys.argv[2])
     if len(sys.argv) not in (2, 3):
         sys.exit(__doc__)
     top = sys.argv[1]
-    w = csv.DictWriter(sys.stdout, COLUMNS, lineterminator="\n")
+    w = csv.DictWriter(sys.stdout, COLUMNS, lineterminator="\n", extrasaction="ignore")
     w.writeheader()
     for depth in DEPTHS:
         for drive in DRIVES:

@@ -4,5 +4,6 @@ pub mod eos;
 pub mod fit;
 pub mod phase;
 pub mod phase_row;
+pub mod replicas;
 pub mod state;
 pub mod waves;

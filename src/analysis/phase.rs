@@ -189,8 +189,20 @@ pub fn fit_model_constant(points: &[(f64, f64, f64)]) -> Option<ModelFit> {
     })
 }
 
-/// Everything the report's claim table needs, as JSON.
+/// Everything the report's claim table needs, as JSON. A table of replicated points is
+/// read with its errors pooled by regime (`analysis::replicas`), and says so.
 pub fn summary(rows: &[PhaseRow]) -> Value {
+    let ratios = super::replicas::regime_ratios(rows);
+    let pooled;
+    let (rows, errors) = if ratios.is_empty() {
+        (rows, "block errors of each run")
+    } else {
+        pooled = super::replicas::pooled(rows);
+        (
+            &pooled[..],
+            "replicas' spread pooled by frequency and state class",
+        )
+    };
     let fits = frequency_fits(rows, 12);
     let onsets = onset(rows);
     let gas = lowest_frequency(rows, |s| s == FlowState::Gas);
@@ -232,6 +244,8 @@ pub fn summary(rows: &[PhaseRow]) -> Value {
         .unwrap_or_default();
     json!({
         "points": rows.len(),
+        "errors": errors,
+        "replica_ratios": ratios,
         "events": rows.iter().map(|r| r.events).sum::<u64>(),
         "wall_seconds": rows.iter().map(|r| r.wall_seconds).sum::<f64>(),
         "fits": fits.iter().map(|x| json!({

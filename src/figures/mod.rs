@@ -276,7 +276,12 @@ fn draw_sweep_figures(dir: &Path, boundary: Option<&Path>, out: &Path) -> Result
             model: None,
         },
     )?);
-    written.extend(both(&out.join("fig3_omega_vs_alpha"), &OmegaCurves(&rows))?);
+    // Replicated points with their errors pooled by regime, as the analysis reads them.
+    let pooled = crate::analysis::replicas::pooled(&rows);
+    written.extend(both(
+        &out.join("fig3_omega_vs_alpha"),
+        &OmegaCurves(&pooled),
+    )?);
     let model = match model_fit_of(&boundary) {
         Some(fit) => Some(Model {
             k_hz: fit.k_hz,

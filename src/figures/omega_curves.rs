@@ -49,8 +49,8 @@ pub fn fig3_frequencies(rows: &[PhaseRow]) -> Vec<f64> {
 pub(super) type Getter = fn(&PhaseRow) -> (f64, f64);
 
 /// Fig. 3: ω_t and ω_r against α at several f, points with their errors (the replicas'
-/// when the sweep has them, else each run's block errors) and the fitted sinusoids (ω_r
-/// drawn ×3 to share the axis, as the paper scales its curves). What each mark is goes
+/// when the sweep has them, as the caller gives them: `analysis::replicas::pooled`; else
+/// each run's block errors) and the fitted sinusoids (ω_r drawn ×3 to share the axis, as the paper scales its curves). What each mark is goes
 /// in the caption: a legend in the panel would cover data.
 pub(super) fn omega_curves<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -62,7 +62,19 @@ where
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
     root.fill(&WHITE).map_err(err)?;
     let freqs = fig3_frequencies(rows);
-    let panels = root.split_evenly((2, 2));
+    let errors = if rows.iter().all(|r| r.replicas.is_some_and(|x| x.count > 1)) {
+        "the replicas' errors, pooled by regime"
+    } else {
+        "block errors"
+    };
+    // What each mark is, once over all panels: a caption per panel would not fit.
+    let body = root
+        .titled(
+            &format!("ω_t (blue) and 3 ω_r (red) against α, ± {errors}; lines: sine fits"),
+            ("sans-serif", 16),
+        )
+        .map_err(err)?;
+    let panels = body.split_evenly((2, 2));
     for (k, panel) in panels.iter().enumerate() {
         let Some(&f) = freqs.get(k) else {
             continue;
@@ -73,16 +85,8 @@ where
             .flat_map(|r| [r.omega_t.mean.abs(), 3.0 * r.omega_r.mean.abs()])
             .fold(0.5, f64::max)
             * 1.15;
-        let errors = if at_f.iter().all(|r| r.replicas.is_some_and(|x| x.count > 1)) {
-            "replica errors"
-        } else {
-            "block errors"
-        };
         let mut chart = ChartBuilder::on(panel)
-            .caption(
-                format!("f = {f:.2} Hz: ω_t blue, 3 ω_r red (± {errors}); lines: sine fits"),
-                ("sans-serif", 15),
-            )
+            .caption(format!("f = {f:.2} Hz"), ("sans-serif", 15))
             .margin(8)
             .x_label_area_size(35)
             .y_label_area_size(50)

@@ -12,6 +12,9 @@ use crate::analysis::phase_row::PhaseRow;
 use crate::analysis::state::FlowState;
 use crate::boundary::{Boundary, Estimate};
 
+/// The model's onset curve: a colour of its own, apart from the bisected onset's black.
+const MODEL: RGBColor = RGBColor(230, 120, 0);
+
 /// Eq. 16's model to draw over a diagram (Fig. 7): its constant, with its error where it
 /// was fitted, and where the constant came from.
 #[derive(Clone, Copy)]
@@ -178,7 +181,7 @@ where
         for part in curve.split(|p| p.1 > fmax) {
             if part.len() > 1 {
                 chart
-                    .draw_series(LineSeries::new(part.to_vec(), BLACK.stroke_width(3)))
+                    .draw_series(LineSeries::new(part.to_vec(), MODEL.stroke_width(3)))
                     .map_err(err)?;
             }
         }
@@ -221,7 +224,7 @@ where
         ));
     }
     if model.is_some() {
-        entries.push((Mark::Line(BLACK, 3), "model onset (Eq. 16)"));
+        entries.push((Mark::Line(MODEL, 3), "model onset (Eq. 16)"));
         entries.push((Mark::Dashed(BLACK), "model ω_t reversal"));
     }
     for (k, (mark, name)) in entries.iter().enumerate() {

@@ -4,7 +4,7 @@
 //! independent, so `stderr = sd(block means)/√(blocks)` is an honest error bar when blocks
 //! are longer than the correlation time.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct BlockStats {
@@ -41,7 +41,7 @@ impl BlockStats {
 /// How far a block series moved between the two halves of its span: the second half's
 /// mean less the first's, and the standard error of that difference from the halves'
 /// own block errors (independent halves: the errors add in quadrature).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Drift {
     pub change: f64,
     pub stderr: f64,

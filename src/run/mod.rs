@@ -307,18 +307,21 @@ pub fn human_summary(s: &Value) -> String {
             s["escapes"],
             f("events_per_cpu_second") / 1e6,
         );
-        // Whether the averaging span was steady: ω compared between its halves.
-        let moved: Vec<String> = ["omega_t", "omega_r"]
-            .iter()
-            .filter(|q| s["drift"][**q]["steady"] == false)
-            .map(|q| {
-                let d = &s["drift"][*q];
+        // Whether the averaging span was steady: ω (and Ψ's net flux where sampled)
+        // compared between its halves.
+        let moved: Vec<String> = s["drift"]
+            .as_object()
+            .into_iter()
+            .flatten()
+            .filter(|(_, d)| d["steady"] == false)
+            .map(|(q, d)| {
                 let z = d["change"].as_f64().unwrap_or(f64::NAN)
                     / d["stderr"].as_f64().unwrap_or(f64::NAN);
-                format!(
-                    "{} moved {z:+.1} errors between the halves",
-                    q.replace("omega_", "ω_")
-                )
+                let name = match q.as_str() {
+                    "psi_net_flux" => "Ψ's net flux".to_string(),
+                    q => q.replace("omega_", "ω_"),
+                };
+                format!("{name} moved {z:+.1} errors between the halves")
             })
             .collect();
         if s["steady"] == false {

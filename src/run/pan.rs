@@ -345,6 +345,7 @@ impl Protocol for PanRun {
                 .collect();
             fields.insert("diagnostics_blocks".into(), Value::Object(series));
         }
+        let mut psi_drift = None;
         if s.surface.is_some() || s.meridional.is_some() {
             // The raw series, so that the measures can be derived again without the run
             // (`panflow waves DIR`).
@@ -352,13 +353,10 @@ impl Protocol for PanRun {
                 &out.join(SERIES),
                 &postcard::to_stdvec(&(&s.surface, &s.meridional))?,
             )?;
-            fields.extend(write_waves(
-                pan,
-                cfg,
-                s.surface.as_ref(),
-                s.meridional.as_ref(),
-                out,
-            )?);
+            let (waves, drift) =
+                write_waves(pan, cfg, s.surface.as_ref(), s.meridional.as_ref(), out)?;
+            fields.extend(waves);
+            psi_drift = drift;
         }
         let v = json!({
             "frequency_hz": cfg.forcing.frequency_hz,
@@ -377,6 +375,9 @@ impl Protocol for PanRun {
             "steady": steady,
         });
         fields.extend(v.as_object().expect("an object").clone());
+        if s.meridional.is_some() {
+            judge_net_flux(&mut fields, psi_drift);
+        }
         Ok(fields)
     }
 }
@@ -390,6 +391,22 @@ fn drift_json(d: Option<Drift>) -> Value {
     )
 }
 
+/// Ψ's net flux joins the steady test where the stream function was sampled: its drift
+/// goes into the summary's `drift` as `psi_net_flux`, and `steady` is then every drift's
+/// verdict.
+fn judge_net_flux(summary: &mut serde_json::Map<String, Value>, d: Option<Drift>) {
+    let drift = summary
+        .entry("drift")
+        .or_insert_with(|| json!({}))
+        .as_object_mut()
+        .expect("the drift is an object");
+    drift.insert("psi_net_flux".into(), drift_json(d));
+    let steady = drift
+        .values()
+        .all(|d| d["steady"].as_bool().unwrap_or(true));
+    summary.insert("steady".into(), steady.into());
+}
+
 /// The open question's series of a pan run, as it left them.
 const SERIES: &str = "open_question_series.postcard";
 
@@ -401,8 +418,8 @@ fn write_waves(
     surface: Option<&SurfaceProbe>,
     meridional: Option<&Meridional>,
     out: &Path,
-) -> Result<serde_json::Map<String, Value>> {
-    let mut fields = serde_json::Map::new();
+) -> Result<(serde_json::Map<String, Value>, Option<Drift>)> {
+    let (mut fields, mut psi_drift) = (serde_json::Map::new(), None);
     if let Some(p) = surface {
         let blocks = cfg.run.blocks as usize;
         let report = waves::surface(p, pan.frequency, cfg.run.sample_every, blocks);
@@ -421,10 +438,12 @@ fn write_waves(
         fields.insert(
             "roll_cells".into(),
             json!({"file": "stream_function.json", "cells": report.cells,
-                "top_flux_sigmas": report.top_flux_sigmas, "continuity": report.continuity}),
+                "top_flux_sigmas": report.top_flux_sigmas, "continuity": report.continuity,
+                "net_flux": report.net_flux, "net_flux_stderr": report.net_flux_stderr}),
         );
+        psi_drift = report.net_flux_drift;
     }
-    Ok(fields)
+    Ok((fields, psi_drift))
 }
 
 /// Derive the open question's measures of the finished pan run in `dir` again from its
@@ -443,7 +462,7 @@ pub fn rederive_waves(dir: &Path) -> Result<()> {
     })?;
     let (surface, meridional): (Option<SurfaceProbe>, Option<Meridional>) =
         postcard::from_bytes(&bytes).context("decoding the series")?;
-    let fields = write_waves(
+    let (fields, psi_drift) = write_waves(
         &Pan::from_config(&cfg),
         &cfg,
         surface.as_ref(),
@@ -454,6 +473,9 @@ pub fn rederive_waves(dir: &Path) -> Result<()> {
     let mut summary: serde_json::Map<String, Value> =
         serde_json::from_str(&std::fs::read_to_string(&path).context("summary.json of the run")?)?;
     summary.extend(fields);
+    if meridional.is_some() {
+        judge_net_flux(&mut summary, psi_drift);
+    }
     crate::io::write_atomic(
         &path,
         (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),

@@ -189,7 +189,8 @@ fn energy_is_conserved_without_dissipation_in_a_pan_at_rest() {
 /// The open question's observers on a short run of the paper's pan: they leave the run's
 /// bits alone, their files hold every ring, field and mode, the stream function's mass
 /// balance and its two estimates (radial and vertical flux) agree within their errors,
-/// and `panflow waves` derives the same files again from the saved series.
+/// its net flux joins the steady test, and `panflow waves` derives the same files again
+/// from the saved series.
 #[test]
 fn the_open_question_measures_balance_and_derive_again() {
     let base = ["run.equilibrate=1", "run.duration=1"];
@@ -224,8 +225,27 @@ fn the_open_question_measures_balance_and_derive_again() {
     assert!(crate::common::f(cells, &["continuity"]) < 2.0, "{cells}");
     // The default point rolls inward (ω_r < 0): its strongest cell flows inward on top.
     assert_eq!(cells["cells"][0]["top_flows"], "inward", "{cells}");
+    // Ψ's net flux joins the steady test: its drift between the halves is in the
+    // summary beside ω's, and `steady` is every drift's verdict, before and after the
+    // measures are derived again.
+    let verdict = |s: &serde_json::Value| {
+        let d = s["drift"].as_object().unwrap();
+        assert_eq!(d.len(), 3, "{}", s["drift"]);
+        let psi = &d["psi_net_flux"];
+        assert!(psi["stderr"].as_f64().unwrap() > 0.0, "{psi}");
+        assert_eq!(
+            s["steady"],
+            d.values().all(|q| q["steady"] == true),
+            "{}",
+            s["drift"]
+        );
+        psi["change"].as_f64().unwrap()
+    };
+    let change = verdict(&with);
     let (before_s, before_m) = (read("surface_waves.json"), read("stream_function.json"));
     panflow::run::rederive_waves(&b).unwrap();
     assert_eq!(read("surface_waves.json"), before_s);
     assert_eq!(read("stream_function.json"), before_m);
+    let again: serde_json::Value = serde_json::from_str(&read("summary.json")).unwrap();
+    assert_eq!(verdict(&again), change);
 }

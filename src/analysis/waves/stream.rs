@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{null_as_nan, nulls_as_nan};
 use crate::observe::meridional::Meridional;
+use crate::observe::{BlockStats, Drift};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct StreamReport {
@@ -21,6 +22,17 @@ pub struct StreamReport {
     /// The largest |Ψ| at the top over its error: the net flux through each cylinder,
     /// zero in a steady bed, so this checks the measure (≲ 3).
     pub top_flux_sigmas: f64,
+    /// Ψ's net flux: Ψ at the top averaged over the radii, `(1/R) ∫ Ψ_top dρ` (particles
+    /// per second), which is `(1/R) d/dt Σ ρ_j`, the rate at which the bed spreads
+    /// outward; zero in a steady bed. Its mean over the blocks, and its drift between the
+    /// halves of the span (`observe::Drift`: the steady test of `summary.json`; `None`
+    /// with too few blocks, and in reports written before it was measured).
+    #[serde(default, deserialize_with = "null_as_nan")]
+    pub net_flux: f64,
+    #[serde(default, deserialize_with = "null_as_nan")]
+    pub net_flux_stderr: f64,
+    #[serde(default)]
+    pub net_flux_drift: Option<Drift>,
     /// The same Ψ from the vertical flux (upward through the disc of radius ρ at height
     /// ζ, Ψ_z = −Ψ in a steady bed), against it: the rms over the cells of their
     /// averages' sum over its block error, about 1 where they agree. An independent
@@ -71,7 +83,7 @@ pub fn stream(mer: &Meridional, radius: f64, depth: f64) -> StreamReport {
     let mut se = vec![f64::NAN; nr * nz];
     for c in 0..nr * nz {
         let vals: Vec<f64> = per_block.iter().map(|b| b[c]).collect();
-        let s = crate::observe::BlockStats::from_blocks(&vals);
+        let s = BlockStats::from_blocks(&vals);
         psi[c] = if nb > 0 { s.mean } else { 0.0 };
         se[c] = s.stderr;
     }
@@ -85,6 +97,12 @@ pub fn stream(mer: &Meridional, radius: f64, depth: f64) -> StreamReport {
             }
         })
         .fold(0.0, f64::max);
+    // Each block's net flux: its top row averaged over the columns, each cell·Δρ of R.
+    let net: Vec<f64> = per_block
+        .iter()
+        .map(|b| b[(nz - 1) * nr..].iter().sum::<f64>() * cell / radius)
+        .collect();
+    let net_stats = BlockStats::from_blocks(&net);
     let continuity = continuity(mer, &per_block);
     let mut cells = roll_cells(&psi, &se, nr, nz);
     let strongest = cells.first().map_or(1.0, |c| c.2.abs());
@@ -108,6 +126,9 @@ pub fn stream(mer: &Meridional, radius: f64, depth: f64) -> StreamReport {
         psi,
         psi_stderr: se,
         top_flux_sigmas,
+        net_flux: net_stats.mean,
+        net_flux_stderr: net_stats.stderr,
+        net_flux_drift: Drift::of(&net),
         continuity,
         cells: out,
     }
@@ -147,7 +168,7 @@ fn continuity(mer: &Meridional, per_block: &[Vec<f64>]) -> f64 {
             continue;
         }
         let vals: Vec<f64> = diffs.iter().map(|d| d[c]).collect();
-        let s = crate::observe::BlockStats::from_blocks(&vals);
+        let s = BlockStats::from_blocks(&vals);
         if s.stderr > 0.0 {
             sum += (s.mean / s.stderr).powi(2);
             count += 1;
@@ -281,6 +302,36 @@ mod tests {
             mer.blocks.push(block);
         }
         mer
+    }
+
+    #[test]
+    fn a_bed_that_starts_to_spread_is_not_steady_by_its_net_flux() {
+        let (radius, height) = (0.1, 0.04);
+        let pi = std::f64::consts::PI;
+        let roll = || rolls(radius, height, |z| 50.0 * (pi * z / height).sin());
+        // A steady roll: Ψ closes at the top, its net flux is zero within its error and
+        // does not move between the halves.
+        let s = stream(&roll(), radius, height);
+        assert!(s.net_flux.abs() < 3.0 * s.net_flux_stderr, "{s:?}");
+        assert!(s.net_flux_drift.unwrap().steady(), "{:?}", s.net_flux_drift);
+        // The same roll with an outward flux of 2 particles/s in every column's top cell
+        // in the second half (a bed still spreading): caught.
+        let mut spreading = roll();
+        let nr = spreading.nr;
+        let top = (spreading.nz - 1) * nr;
+        let cell = spreading.cell;
+        for b in spreading.blocks.iter_mut().skip(10) {
+            b[top..].iter_mut().for_each(|c| c[0] += 2.0 * cell);
+        }
+        let s = stream(&spreading, radius, height);
+        let d = s.net_flux_drift.unwrap();
+        // Each column's Ψ at the top rises by 2/s; averaged over the radii, by 2 × nr·Δρ/R.
+        let expect = 2.0 * nr as f64 * cell / radius;
+        assert!(
+            (d.change - expect).abs() < 3.0 * d.stderr,
+            "{d:?} against {expect}"
+        );
+        assert!(!d.steady(), "{d:?}");
     }
 
     #[test]
