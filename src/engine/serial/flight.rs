@@ -10,6 +10,9 @@ pub trait FreeFlight: Copy + Send + Sync + 'static {
     fn position(&self, pos: DVec3, vel: DVec3, dt: f64) -> DVec3;
     fn velocity(&self, vel: DVec3, dt: f64) -> DVec3;
     fn cell_exit(&self, pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit;
+    /// The field along −z, `None` without one (the prediction lanes extrapolate with it
+    /// as `position` and `velocity` do).
+    fn gravity(&self) -> Option<f64>;
 }
 
 /// Straight lines: no external field.
@@ -29,6 +32,10 @@ impl FreeFlight for Straight {
     #[inline(always)]
     fn cell_exit(&self, pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit {
         exit_linear(pos, vel, lo, hi)
+    }
+    #[inline(always)]
+    fn gravity(&self) -> Option<f64> {
+        None
     }
 }
 
@@ -55,5 +62,9 @@ impl FreeFlight for Gravity {
     #[inline(always)]
     fn cell_exit(&self, pos: DVec3, vel: DVec3, lo: DVec3, hi: DVec3) -> CellExit {
         exit_gravity(pos, vel, self.g, lo, hi)
+    }
+    #[inline(always)]
+    fn gravity(&self) -> Option<f64> {
+        Some(self.g)
     }
 }

@@ -20,6 +20,7 @@ pub mod cells;
 pub mod error;
 pub mod event;
 pub mod flight;
+pub mod lanes;
 pub mod neighbourhood;
 pub mod observer;
 pub mod pair_law;
@@ -704,17 +705,23 @@ impl<Q: EventQueue> World<Q> {
         k: &Kernels<F, P, W>,
         i: ParticleId,
     ) -> Event {
-        prediction::predict(
-            k,
+        // Two instantiations, so that the lanes' dispatch costs the scalar scan nothing
+        // (inside one, it cost the periodic box 3% more instructions per event).
+        let (records, centre, list) = (
             &self.store.particles[..],
-            &self.nbhd,
-            i,
             self.nbhd.centres[i as usize],
             self.nbhd.lists.of(i),
-            self.time,
-            self.prefetch_partners,
-            &mut self.tallies.walls,
-        )
+        );
+        let (now, prefetch, walls) = (self.time, self.prefetch_partners, &mut self.tallies.walls);
+        if lanes::use_for::<P>(self.nbhd.periodic) {
+            prediction::predict::<F, P, W, _, true>(
+                k, records, &self.nbhd, i, centre, list, now, prefetch, walls,
+            )
+        } else {
+            prediction::predict::<F, P, W, _, false>(
+                k, records, &self.nbhd, i, centre, list, now, prefetch, walls,
+            )
+        }
     }
 
     /// Hint that `i`'s own records will be read soon: its particle, event and list, and

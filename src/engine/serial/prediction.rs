@@ -50,7 +50,7 @@ pub struct Kernels<'a, F, P, W> {
 /// ask for the partners' records first (large systems).
 #[inline]
 #[allow(clippy::too_many_arguments)]
-pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized>(
+pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized, const LANES: bool>(
     k: &Kernels<F, P, W>,
     records: &R,
     nbhd: &Neighbourhood,
@@ -103,7 +103,15 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized>(
     if prefetch {
         prefetch_partners(records.base(), list);
     }
-    let ((t1, j1), (t2, j2)) = if nbhd.periodic {
+    let ((t1, j1), (t2, j2)) = if LANES {
+        // SAFETY: the caller asked `lanes::use_for`, which says the processor has AVX.
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            scan.two_earliest_lanes(list, unpaired_dt)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!("lanes only on x86_64")
+    } else if nbhd.periodic {
         scan.two_earliest::<true>(list, unpaired_dt)
     } else {
         scan.two_earliest::<false>(list, unpaired_dt)
@@ -166,6 +174,17 @@ struct Scan<'a, F, P, R: ?Sized> {
     vel: DVec3,
 }
 
+/// The two earliest partners `(t1, j1, t2, j2)` once `(dt, j)`, which comes before the
+/// second, is added to the first `(t1, j1)`.
+#[inline(always)]
+fn second_best(dt: f64, j: u32, (t1, j1): (f64, u32)) -> (f64, u32, f64, u32) {
+    if dt < t1 {
+        (dt, j, t1, j1)
+    } else {
+        (t1, j1, dt, j)
+    }
+}
+
 impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
     /// The two earliest partners of the list before `horizon` (strict `<`, so of equal
     /// times the earlier entry wins), as `((t1, j1), (t2, j2))` offsets from `now`;
@@ -203,5 +222,82 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
             }
         }
         ((t1, j1), (t2, j2))
+    }
+
+    /// [`Self::two_earliest`] without periodic images (`lanes::use_for`), with the sieve
+    /// in four lanes (`lanes::sieve4`, each lane the scalar sieve's verdict): the partners that pass are visited in list order as
+    /// the scalar scan visits them, and once one lowers the horizon the rest of its four
+    /// are sieved again against the new one, so the result is the scalar scan's.
+    ///
+    /// # Safety
+    /// The processor must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn two_earliest_lanes(&self, list: &[u32], horizon: f64) -> ((f64, u32), (f64, u32)) {
+        let d = self.law.diameter();
+        let sieve = super::lanes::Sieve {
+            now: self.now,
+            pos: self.pos,
+            vel: self.vel,
+            d2: d * d,
+            gravity: self.flight.gravity(),
+        };
+        let (mut t1, mut j1, mut t2, mut j2) = (horizon, NO_PARTNER, horizon, NO_PARTNER);
+        let groups = list.chunks_exact(4);
+        let tail = groups.remainder();
+        for group in groups {
+            let p = [
+                shell_lists::unpack(group[0]),
+                shell_lists::unpack(group[1]),
+                shell_lists::unpack(group[2]),
+                shell_lists::unpack(group[3]),
+            ];
+            let r = |k: usize| self.records.record(p[k].0);
+            let records = [r(0), r(1), r(2), r(3)];
+            // SAFETY: the caller's.
+            let mut pass = unsafe { super::lanes::sieve4(&sieve, records, t2) };
+            while pass != 0 {
+                let k = pass.trailing_zeros();
+                let before = t2;
+                if let Some((dt, j)) = self.candidate::<false>(group[k as usize], t2) {
+                    (t1, j1, t2, j2) = second_best(dt, j, (t1, j1));
+                }
+                pass &= !((2u32 << k) - 1);
+                if t2 != before && pass != 0 {
+                    // SAFETY: the caller's.
+                    pass &= unsafe { super::lanes::sieve4(&sieve, records, t2) };
+                }
+            }
+        }
+        for &e in tail {
+            if let Some((dt, j)) = self.candidate::<false>(e, t2) {
+                (t1, j1, t2, j2) = second_best(dt, j, (t1, j1));
+            }
+        }
+        ((t1, j1), (t2, j2))
+    }
+
+    /// One partner of the scan: its contact time from `now` and its index where it
+    /// passes the sieve against `horizon` and meets before it.
+    #[inline(always)]
+    fn candidate<const PERIODIC: bool>(&self, e: u32, horizon: f64) -> Option<(f64, u32)> {
+        let (now, pos, vel) = (self.now, self.pos, self.vel);
+        let (j, image) = shell_lists::unpack(e);
+        let pj = self.records.record(j);
+        let dtj = now - pj.time;
+        let at = self.flight.position(pj.pos, pj.vel, dtj);
+        let dr = if PERIODIC {
+            at + self.shifts[image] - pos
+        } else {
+            at - pos
+        };
+        let dv = self.flight.velocity(pj.vel, dtj) - vel;
+        if self.law.may_hit_within(dr, dv, now, horizon)
+            && let Some(dt) = self.law.predict(dr, dv, now)
+            && dt < horizon
+        {
+            return Some((dt, j));
+        }
+        None
     }
 }

@@ -1,0 +1,223 @@
+//! The neighbour-list sieve four partners at a time (AVX: four f64 lanes), in scenes
+//! without periodic images (the pans; the box keeps the scalar scan, which was as fast).
+//!
+//! A prediction scans the partners of one sphere's list and asks each the sieve
+//! (`predict::pair_hits_within`: may the pair touch before the second-best time so far?)
+//! before any square root; nearly all answer no. Here four partners are sieved at once:
+//! their records (64 bytes each, `store::Particle`) are loaded as two 4 × f64 halves and
+//! transposed into lanes, and every lane computes exactly what the scalar sieve computes,
+//! the same operations in the same order (products and sums only, no fused multiply-add,
+//! which Rust never forms unasked), so each lane's verdict is the scalar verdict's bit for
+//! bit. The partners that pass go through the scalar step one by one, as in the scalar
+//! scan; after one lowers the horizon, the rest of the four are sieved again against the
+//! new one. The scan is therefore the scalar scan, event for event, only cheaper where
+//! partners fail.
+//!
+//! Chosen at run time: AVX where the processor has it (`is_x86_feature_detected`), the
+//! scalar scan elsewhere, or everywhere with `PANFLOW_SCALAR=1` in the environment (for
+//! measuring one against the other in one binary).
+
+use std::sync::OnceLock;
+
+use glam::DVec3;
+
+#[cfg(test)]
+use super::flight::{FreeFlight, Gravity, Straight};
+use super::store::Particle;
+
+/// Whether the lanes run: asked once per process.
+#[inline(always)]
+pub fn enabled() -> bool {
+    static ON: OnceLock<bool> = OnceLock::new();
+    *ON.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        let avx = std::is_x86_feature_detected!("avx");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx = false;
+        avx && std::env::var_os("PANFLOW_SCALAR").is_none_or(|v| v == "0")
+    })
+}
+
+/// Whether a scene's predictions scan with the lanes: where the processor has them, the
+/// law sieves as hard spheres of fixed size, and no axis is periodic (in the periodic
+/// box the image shifts' gathering cost what the lanes save: 0.98× the scalar scan,
+/// where the pans gain 1.05–1.11×; perf/README.md).
+#[inline(always)]
+pub fn use_for<P: super::pair_law::PairLaw>(periodic: bool) -> bool {
+    P::FIXED_SIEVE && !periodic && enabled()
+}
+
+/// What four lanes share: the scanning sphere's position and velocity at `now`, the
+/// squared contact distance, and the motion law's constants.
+#[derive(Clone, Copy)]
+pub struct Sieve {
+    pub now: f64,
+    pub pos: DVec3,
+    pub vel: DVec3,
+    pub d2: f64,
+    /// Gravity along −z (0 without): the lanes extrapolate partners as `Gravity` does.
+    pub gravity: Option<f64>,
+}
+
+/// The sieve's verdicts for four partners: bit k set when partner k may touch the
+/// scanning sphere within `horizon` of `now`, as `pair_hits_within` says for it.
+/// Without periodic images ([`use_for`]).
+///
+/// # Safety
+/// The processor must have AVX ([`enabled`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub unsafe fn sieve4(s: &Sieve, records: [&Particle; 4], horizon: f64) -> u32 {
+    use std::arch::x86_64::*;
+    // Each record's first and second 32 bytes, [x, y, z, vx] and [vy, vz, time, ids]:
+    // transposed, a component of the four partners per register.
+    let half = |p: &Particle, k: usize| {
+        // SAFETY: a record is 64-byte aligned and 64 bytes long.
+        unsafe { _mm256_load_pd((p as *const Particle as *const f64).add(4 * k)) }
+    };
+    let transpose = |r: [__m256d; 4]| {
+        let t0 = _mm256_unpacklo_pd(r[0], r[1]);
+        let t1 = _mm256_unpackhi_pd(r[0], r[1]);
+        let t2 = _mm256_unpacklo_pd(r[2], r[3]);
+        let t3 = _mm256_unpackhi_pd(r[2], r[3]);
+        [
+            _mm256_permute2f128_pd(t0, t2, 0x20),
+            _mm256_permute2f128_pd(t1, t3, 0x20),
+            _mm256_permute2f128_pd(t0, t2, 0x31),
+            _mm256_permute2f128_pd(t1, t3, 0x31),
+        ]
+    };
+    // Spelled out: `array::map` is not inlined here, and a call costs the lanes.
+    let [px, py, pz, vx] = transpose([
+        half(records[0], 0),
+        half(records[1], 0),
+        half(records[2], 0),
+        half(records[3], 0),
+    ]);
+    let [vy, vz, time, _] = transpose([
+        half(records[0], 1),
+        half(records[1], 1),
+        half(records[2], 1),
+        half(records[3], 1),
+    ]);
+    let all = _mm256_set1_pd;
+    let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
+    // `FreeFlight::position` and `velocity` at `now`, then relative to the scanner.
+    let dt = sub(all(s.now), time);
+    let (ax, ay) = (add(px, mul(vx, dt)), add(py, mul(vy, dt)));
+    let (az, wz) = match s.gravity {
+        // `pos.z + (vel.z − 0.5·g·dt)·dt` and `vel.z − g·dt`, as `Gravity` has them.
+        Some(g) => (
+            add(pz, mul(sub(vz, mul(all(0.5 * g), dt)), dt)),
+            sub(vz, mul(all(g), dt)),
+        ),
+        None => (add(pz, mul(vz, dt)), vz),
+    };
+    let (drx, dry, drz) = (
+        sub(ax, all(s.pos.x)),
+        sub(ay, all(s.pos.y)),
+        sub(az, all(s.pos.z)),
+    );
+    let (dvx, dvy, dvz) = (
+        sub(vx, all(s.vel.x)),
+        sub(vy, all(s.vel.y)),
+        sub(wz, all(s.vel.z)),
+    );
+    // `pair_hits_within`, lane by lane: glam's dot is (x·x' + y·y') + z·z'.
+    let dot = |a: [__m256d; 3], b: [__m256d; 3]| {
+        add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
+    };
+    let (dr, dv) = ([drx, dry, drz], [dvx, dvy, dvz]);
+    let b = dot(dr, dv);
+    let c = sub(dot(dr, dr), all(s.d2));
+    let v2 = dot(dv, dv);
+    let h = all(horizon);
+    let q_t = add(mul(add(mul(v2, h), mul(all(2.0), b)), h), c);
+    let disc = sub(mul(b, b), mul(v2, c));
+    let minus = |x: __m256d| _mm256_xor_pd(x, all(-0.0));
+    let neg = |x: __m256d| _mm256_movemask_pd(sub(x, all(f64::MIN_POSITIVE))) as u32;
+    let approaching = _mm256_movemask_pd(b) as u32;
+    let vertex_before = neg(minus(add(b, mul(v2, h))));
+    approaching & (neg(c) | neg(q_t) | (vertex_before & neg(minus(disc))))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::predict::pair_hits_within;
+    use proptest::prelude::*;
+
+    /// The scalar sieve of one partner, as the scalar scan computes it.
+    fn scalar(s: &Sieve, p: &Particle, horizon: f64) -> bool {
+        let dt = s.now - p.time;
+        let (at, v) = match s.gravity {
+            Some(g) => (
+                Gravity { g }.position(p.pos, p.vel, dt),
+                Gravity { g }.velocity(p.vel, dt),
+            ),
+            None => (
+                Straight.position(p.pos, p.vel, dt),
+                Straight.velocity(p.vel, dt),
+            ),
+        };
+        pair_hits_within(at - s.pos, v - s.vel, s.d2, horizon)
+    }
+
+    fn v3() -> impl Strategy<Value = DVec3> {
+        (-3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64).prop_map(|(x, y, z)| DVec3::new(x, y, z))
+    }
+
+    /// A partner of the scanner (`pos`, `vel` at `now`): at random (its record at an
+    /// earlier time), or at `now` touching it (|dr| = d up to rounding) or grazing it
+    /// (touching, the relative velocity at right angles to dr).
+    fn partner() -> impl Strategy<Value = (DVec3, DVec3, f64, u8, f64)> {
+        (v3(), v3(), 0.0..1.0f64, 0..3u8, 0.0..1.0f64)
+    }
+
+    fn place(
+        (d, v, t, kind, u): (DVec3, DVec3, f64, u8, f64),
+        s: &Sieve,
+        d_contact: f64,
+    ) -> Particle {
+        let n = if d.length() < 1e-3 {
+            DVec3::X
+        } else {
+            d.normalize()
+        };
+        // Touching within a few ulps either way.
+        let r = d_contact * (1.0 + (u - 0.5) * 4.0 * f64::EPSILON);
+        match kind {
+            0 => Particle::new(s.pos + d, v, s.now - t),
+            1 => Particle::new(s.pos + n * r, s.vel + v, s.now),
+            _ => Particle::new(s.pos + n * r, s.vel + (v - n * v.dot(n)), s.now),
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        /// Every lane's verdict is the scalar sieve's, with and without gravity, for
+        /// random, touching and grazing partners and horizons.
+        #[test]
+        fn four_lanes_give_the_scalar_sieve_bit_for_bit(
+            pos in v3(),
+            vel in v3(),
+            now in 0.5..2.0f64,
+            d in 0.5..1.5f64,
+            g in prop_oneof![Just(None), (0.1..20.0f64).prop_map(Some)],
+            horizon in prop_oneof![Just(f64::INFINITY), 0.0..3.0f64],
+            ps in proptest::array::uniform4(partner()),
+        ) {
+            if !enabled() {
+                return Ok(());
+            }
+            let s = Sieve { now, pos, vel, d2: d * d, gravity: g };
+            let ps = ps.map(|p| place(p, &s, d));
+            // SAFETY: `enabled` says the processor has AVX.
+            let bits = unsafe { sieve4(&s, [&ps[0], &ps[1], &ps[2], &ps[3]], horizon) };
+            for (k, p) in ps.iter().enumerate() {
+                prop_assert_eq!(bits >> k & 1 == 1, scalar(&s, p, horizon), "lane {}", k);
+            }
+        }
+    }
+}
