@@ -11,7 +11,7 @@ three replicas each) with each run's replica index and its steadiness (summary.j
 drifts between the halves of the span, in their errors, Ψ's net flux among them);
 --replica-markdown gives the page's table: per point and drive, each measure's mean over
 the replicas with the standard error from their spread (pooled over the point's drives:
-two degrees of freedom a drive), each run's steadiness strict and calibrated by that
+two degrees of freedom a drive; never below the runs' block errors), each run's steadiness strict and calibrated by that
 spread, and each beating drive against the pure one in units of the two errors combined.
 
 One row per run (depth × drive × α; then the run folder PAPER, if given, as depth
@@ -231,14 +231,15 @@ def markdown(path):
 
 
 # The replicated runs' measures the page compares: (label, column, digits).
+# (label, column, digits, the column of each run's own block error or None).
 MEASURES = [
-    ("ω_r (rad/s)", "omega_r", 3),
-    ("ω_t (rad/s)", "omega_t", 3),
-    ("heap m=1, orbit frame (σ)", "heap_m1_orbit_sigma", 4),
-    ("f/2 wave A (σ)", "half_amplitude_sigma", 4),
-    ("main roll Ψ (1/s)", "roll_main_psi", 0),
-    ("second roll's strength", "roll_second_strength", 3),
-    ("Ψ's net flux (1/s)", "psi_net_flux", 1),
+    ("ω_r (rad/s)", "omega_r", 3, "omega_r_stderr"),
+    ("ω_t (rad/s)", "omega_t", 3, "omega_t_stderr"),
+    ("heap m=1, orbit frame (σ)", "heap_m1_orbit_sigma", 4, "heap_m1_orbit_stderr_sigma"),
+    ("f/2 wave A (σ)", "half_amplitude_sigma", 4, "half_amplitude_stderr_sigma"),
+    ("main roll Ψ (1/s)", "roll_main_psi", 0, "roll_main_psi_stderr"),
+    ("second roll's strength", "roll_second_strength", 3, None),
+    ("Ψ's net flux (1/s)", "psi_net_flux", 1, "psi_net_flux_stderr"),
 ]
 
 
@@ -279,7 +280,16 @@ def replica_markdown(path):
     points = {}
     for (depth, _), runs in groups.items():
         points.setdefault(depth, []).append(runs)
-    sd = {(d, col): pooled_sd(g, col) for d, g in points.items() for _, col, _ in MEASURES}
+    # A measure's run-to-run sd: the replicas' spread pooled over the point's drives, but
+    # never below the runs' own block errors (two or four degrees of freedom can tell a
+    # spread far too small by chance).
+    def spread(g, col, err):
+        runs = [r for runs in g for r in runs]
+        blocks = values(runs, err) if err else []
+        block = math.sqrt(sum(b * b for b in blocks) / len(blocks)) if blocks else 0.0
+        return max(pooled_sd(g, col), block)
+
+    sd = {(d, col): spread(g, col, err) for d, g in points.items() for _, col, _, err in MEASURES}
     # The steady test calibrated by the point's replicas: each drift over its block error,
     # divided by the replicas' sd over the mean block error (never below 1: the strict
     # test is the floor).
@@ -297,7 +307,7 @@ def replica_markdown(path):
     print("|---|---|---|---|---|" + "---|" * len(MEASURES))
     for (depth, drive), runs in groups.items():
         cells = []
-        for label, col, digits in MEASURES:
+        for label, col, digits, _ in MEASURES:
             vals = values(runs, col)
             if not vals:
                 cells.append("—")
@@ -326,7 +336,7 @@ def replica_markdown(path):
         if drive == "pure":
             continue
         cells = []
-        for _, col, _ in MEASURES:
+        for _, col, _, _ in MEASURES:
             a, b = stats.get((depth, drive, col)), stats.get((depth, "pure", col))
             cells.append("—" if not a or not b else f"{(a[0] - b[0]) / math.hypot(a[1], b[1]):+.1f}")
         print(f"| {depth} | {drive} | " + " | ".join(cells) + " |")

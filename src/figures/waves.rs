@@ -216,16 +216,24 @@ where
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
     let c = st.cell / sigma;
     let top = st.psi.iter().map(|x| x.abs()).fold(0.0, f64::max);
-    let cells: Vec<String> = st
+    // The two strongest cells by where their top flows, and their strength: a third
+    // would run the title past the panel.
+    let mut cells: Vec<String> = st
         .cells
         .iter()
-        .take(3)
-        .map(|r| format!("{} {:.2}", r.top_flows, r.strength))
+        .take(2)
+        .map(|r| {
+            let top = if r.top_flows == "inward" { "in" } else { "out" };
+            format!("{top} {:.2}", r.strength)
+        })
         .collect();
+    if st.cells.len() > 2 {
+        cells.push("…".into());
+    }
     let mut chart = ChartBuilder::on(area)
         .caption(
             format!(
-                "(d) Ψ(ρ, ζ), |Ψ| ≤ {top:.0}/s, line ζ = H; dots: {} cells: {}",
+                "(d) Ψ(ρ, ζ), |Ψ| ≤ {top:.0}/s, line ζ = H; {} cells (dots): {}",
                 st.cells.len(),
                 cells.join(", ")
             ),
