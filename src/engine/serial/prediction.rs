@@ -196,29 +196,11 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
         list: &[u32],
         horizon: f64,
     ) -> ((f64, u32), (f64, u32)) {
-        let (now, pos, vel) = (self.now, self.pos, self.vel);
         // The two best partners live in locals so they stay in registers.
         let (mut t1, mut j1, mut t2, mut j2) = (horizon, NO_PARTNER, horizon, NO_PARTNER);
         for &e in list {
-            let (j, image) = shell_lists::unpack(e);
-            let pj = self.records.record(j);
-            let dtj = now - pj.time;
-            let at = self.flight.position(pj.pos, pj.vel, dtj);
-            let dr = if PERIODIC {
-                at + self.shifts[image] - pos
-            } else {
-                at - pos
-            };
-            let dv = self.flight.velocity(pj.vel, dtj) - vel;
-            if self.law.may_hit_within(dr, dv, now, t2)
-                && let Some(dt) = self.law.predict(dr, dv, now)
-                && dt < t2
-            {
-                if dt < t1 {
-                    (t2, j2, t1, j1) = (t1, j1, dt, j);
-                } else {
-                    (t2, j2) = (dt, j);
-                }
+            if let Some((dt, j)) = self.candidate::<PERIODIC>(e, t2) {
+                (t1, j1, t2, j2) = second_best(dt, j, (t1, j1));
             }
         }
         ((t1, j1), (t2, j2))
