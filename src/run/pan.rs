@@ -286,13 +286,11 @@ impl Protocol for PanRun {
         };
         let omega_t = stats(|s| s.omega_t);
         let omega_r = stats(|s| s.omega_r);
-        // Steady before averaged: ω_t and ω_r compared between the halves of the span.
+        // Steady before averaged: ω_t and ω_r compared between the halves of the span
+        // (`judge_steadiness`).
         let drift =
             |f: fn(&FlowSample) -> f64| Drift::of(&s.block_sums.iter().map(f).collect::<Vec<_>>());
         let (drift_t, drift_r) = (drift(|s| s.omega_t), drift(|s| s.omega_r));
-        let steady = [drift_t, drift_r]
-            .iter()
-            .all(|d| d.is_none_or(|d| d.steady()));
         let m = s.taken.max(1) as f64;
         let all = s.all;
         let (h_mean, h_p95, ke) = (all.height_mean / m, all.height_p95 / m, all.kinetic / m);
@@ -372,12 +370,9 @@ impl Protocol for PanRun {
             "layer_depth_over_sigma": pan.depth / pan.sigma,
             "kinetic_energy": ke,
             "drift": { "omega_t": drift_json(drift_t), "omega_r": drift_json(drift_r) },
-            "steady": steady,
         });
         fields.extend(v.as_object().expect("an object").clone());
-        if s.meridional.is_some() {
-            judge_net_flux(&mut fields, psi_drift);
-        }
+        judge_steadiness(&mut fields, s.meridional.is_some().then_some(psi_drift));
         Ok(fields)
     }
 }
@@ -391,16 +386,18 @@ fn drift_json(d: Option<Drift>) -> Value {
     )
 }
 
-/// Ψ's net flux joins the steady test where the stream function was sampled: its drift
-/// goes into the summary's `drift` as `psi_net_flux`, and `steady` is then every drift's
-/// verdict.
-fn judge_net_flux(summary: &mut serde_json::Map<String, Value>, d: Option<Drift>) {
+/// Steady before averaged: `steady` is every drift's verdict in the summary's `drift`
+/// (ω_t and ω_r, and Ψ's net flux as `psi_net_flux` where the stream function was
+/// sampled: `psi` is `Some`; a drift without a verdict, too few blocks, does not count).
+fn judge_steadiness(summary: &mut serde_json::Map<String, Value>, psi: Option<Option<Drift>>) {
     let drift = summary
         .entry("drift")
         .or_insert_with(|| json!({}))
         .as_object_mut()
         .expect("the drift is an object");
-    drift.insert("psi_net_flux".into(), drift_json(d));
+    if let Some(d) = psi {
+        drift.insert("psi_net_flux".into(), drift_json(d));
+    }
     let steady = drift
         .values()
         .all(|d| d["steady"].as_bool().unwrap_or(true));
@@ -473,9 +470,7 @@ pub fn rederive_waves(dir: &Path) -> Result<()> {
     let mut summary: serde_json::Map<String, Value> =
         serde_json::from_str(&std::fs::read_to_string(&path).context("summary.json of the run")?)?;
     summary.extend(fields);
-    if meridional.is_some() {
-        judge_net_flux(&mut summary, psi_drift);
-    }
+    judge_steadiness(&mut summary, meridional.is_some().then_some(psi_drift));
     crate::io::write_atomic(
         &path,
         (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),

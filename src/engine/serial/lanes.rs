@@ -55,7 +55,8 @@ pub struct Sieve {
     pub pos: DVec3,
     pub vel: DVec3,
     pub d2: f64,
-    /// Gravity along −z (0 without): the lanes extrapolate partners as `Gravity` does.
+    /// Gravity along −z (`None` without): the lanes extrapolate partners as `Gravity`
+    /// does.
     pub gravity: Option<f64>,
 }
 

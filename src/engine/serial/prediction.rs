@@ -207,9 +207,10 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
     }
 
     /// [`Self::two_earliest`] without periodic images (`lanes::use_for`), with the sieve
-    /// in four lanes (`lanes::sieve4`, each lane the scalar sieve's verdict): the partners that pass are visited in list order as
-    /// the scalar scan visits them, and once one lowers the horizon the rest of its four
-    /// are sieved again against the new one, so the result is the scalar scan's.
+    /// in four lanes (`lanes::sieve4`, each lane the scalar sieve's verdict): the
+    /// partners that pass are visited in list order as the scalar scan visits them, and
+    /// once one lowers the horizon the rest of its four are sieved again against the new
+    /// one, so the result is the scalar scan's.
     ///
     /// # Safety
     /// The processor must have AVX.
