@@ -27,6 +27,37 @@ import sys
 import time
 
 
+def run_sliced(cmds, slice_s=0.02, core="0", stdouts=None, cwds=None):
+    """Run the commands on one core, taking turns in slices of `slice_s` seconds.
+    Returns (exit status, CPU seconds of user and system time) per command, from the
+    kernel's accounting of each child (wait4). `stdouts`: a file path per command
+    (else discarded); `cwds`: a working directory per command."""
+    procs = []
+    for k, cmd in enumerate(cmds):
+        out = open(stdouts[k], "w") if stdouts else subprocess.DEVNULL
+        p = subprocess.Popen(
+            ["taskset", "-c", core] + cmd,
+            stdout=out,
+            stderr=subprocess.DEVNULL,
+            cwd=cwds[k] if cwds else None,
+        )
+        os.kill(p.pid, signal.SIGSTOP)
+        procs.append(p)
+    done = {}
+    while len(done) < len(procs):
+        for p in procs:
+            if p.pid in done:
+                continue
+            os.kill(p.pid, signal.SIGCONT)
+            time.sleep(slice_s)
+            pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+            if pid == 0:
+                os.kill(p.pid, signal.SIGSTOP)
+            else:
+                done[p.pid] = (os.waitstatus_to_exitcode(status), usage.ru_utime + usage.ru_stime)
+    return [done[p.pid] for p in procs]
+
+
 def main():
     if "--" not in sys.argv or len(sys.argv) < 6:
         sys.exit(__doc__)
@@ -42,26 +73,15 @@ def main():
     rates = {"a": [], "b": []}
     ratios = []
     for r in range(rounds):
-        procs = []
         # Alternate who starts, so neither side always gets the first slice.
-        for tag in ("a", "b") if r % 2 == 0 else ("b", "a"):
+        order = ("a", "b") if r % 2 == 0 else ("b", "a")
+        cmds = []
+        for tag in order:
             binary, extra = sides[tag]
-            cmd = ["taskset", "-c", core, binary] + shared + extra + ["--out", f"{work}/{tag}"]
-            p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            os.kill(p.pid, signal.SIGSTOP)
-            procs.append(p)
-        live = list(procs)
-        while live:
-            for p in list(live):
-                os.kill(p.pid, signal.SIGCONT)
-                time.sleep(slice_s)
-                if p.poll() is None:
-                    os.kill(p.pid, signal.SIGSTOP)
-                else:
-                    live.remove(p)
-        for p in procs:
-            if p.wait() != 0:
-                sys.exit(f"a run failed: {' '.join(p.args)}")
+            cmds.append([binary] + shared + extra + ["--out", f"{work}/{tag}"])
+        for cmd, (status, _) in zip(cmds, run_sliced(cmds, slice_s, core)):
+            if status != 0:
+                sys.exit(f"a run failed: {' '.join(cmd)}")
         got = {t: json.load(open(f"{work}/{t}/summary.json"))[metric] for t in ("a", "b")}
         for t in got:
             rates[t].append(got[t])

@@ -1,5 +1,5 @@
-//! The neighbour-list sieve four partners at a time (AVX: four f64 lanes), in scenes
-//! without periodic images (the pans; the box keeps the scalar scan, which was as fast).
+//! The neighbour-list sieve four partners at a time (AVX: four f64 lanes), in the pans
+//! and the periodic box.
 //!
 //! A prediction scans the partners of one sphere's list and asks each the sieve
 //! (`predict::pair_hits_within`: may the pair touch before the second-best time so far?)
@@ -38,13 +38,22 @@ pub fn enabled() -> bool {
     })
 }
 
-/// Whether a scene's predictions scan with the lanes: where the processor has them, the
-/// law sieves as hard spheres of fixed size, and no axis is periodic (in the periodic
-/// box the image shifts' gathering cost what the lanes save: 0.98× the scalar scan,
-/// where the pans gain 1.05–1.11×; perf/README.md).
+/// Whether a scene's predictions scan with the lanes: where the processor has them and
+/// the law sieves as hard spheres of fixed size.
 #[inline(always)]
-pub fn use_for<P: super::pair_law::PairLaw>(periodic: bool) -> bool {
-    P::FIXED_SIEVE && !periodic && enabled()
+pub fn use_for<P: super::pair_law::PairLaw>() -> bool {
+    P::FIXED_SIEVE && enabled()
+}
+
+/// Image shifts by code as lanes read them: each padded to 32 bytes and aligned, so that
+/// four are loaded whole and transposed like records.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub struct LaneShift(pub [f64; 4]);
+
+/// The lane table of image shifts (`Neighbourhood::shifts`).
+pub fn lane_shifts(shifts: &[DVec3; 32]) -> [LaneShift; 32] {
+    shifts.map(|s| LaneShift([s.x, s.y, s.z, 0.0]))
 }
 
 /// What four lanes share: the scanning sphere's position and velocity at `now`, the
@@ -60,34 +69,82 @@ pub struct Sieve {
     pub gravity: Option<f64>,
 }
 
-/// The sieve's verdicts for four partners: bit k set when partner k may touch the
-/// scanning sphere within `horizon` of `now`, as `pair_hits_within` says for it.
-/// Without periodic images ([`use_for`]).
+/// Four partners' image shifts, a component per register (`x`, `y`, `z`).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub struct Shift4([std::arch::x86_64::__m256d; 3]);
+
+/// The shifts of four images (codes of `Neighbourhood::shifts`), loaded from the lane
+/// table: for a group of partners across a face. Where all four are in the same image
+/// (the common case in a periodic box: a list crosses a face only near one), the scan
+/// takes [`same_image4`] instead.
 ///
 /// # Safety
 /// The processor must have AVX ([`enabled`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-pub unsafe fn sieve4(s: &Sieve, records: [&Particle; 4], horizon: f64) -> u32 {
+pub unsafe fn shift4(table: &[LaneShift; 32], images: [usize; 4]) -> Shift4 {
+    use std::arch::x86_64::*;
+    // SAFETY: each entry is 32-byte aligned and 32 bytes long.
+    let load = |k: usize| unsafe { _mm256_load_pd(table[images[k] & 31].0.as_ptr()) };
+    let [x, y, z, _] = transpose([load(0), load(1), load(2), load(3)]);
+    Shift4([x, y, z])
+}
+
+/// No shift: the same image for all four (`+ 0.0`, as the scalar scan adds it).
+///
+/// # Safety
+/// The processor must have AVX ([`enabled`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub unsafe fn same_image4() -> Shift4 {
+    use std::arch::x86_64::*;
+    let z = _mm256_setzero_pd();
+    Shift4([z, z, z])
+}
+
+/// Four rows of four f64 into four columns.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn transpose(r: [std::arch::x86_64::__m256d; 4]) -> [std::arch::x86_64::__m256d; 4] {
+    use std::arch::x86_64::*;
+    let t0 = _mm256_unpacklo_pd(r[0], r[1]);
+    let t1 = _mm256_unpackhi_pd(r[0], r[1]);
+    let t2 = _mm256_unpacklo_pd(r[2], r[3]);
+    let t3 = _mm256_unpackhi_pd(r[2], r[3]);
+    [
+        _mm256_permute2f128_pd(t0, t2, 0x20),
+        _mm256_permute2f128_pd(t1, t3, 0x20),
+        _mm256_permute2f128_pd(t0, t2, 0x31),
+        _mm256_permute2f128_pd(t1, t3, 0x31),
+    ]
+}
+
+/// The sieve's verdicts for four partners: bit k set when partner k may touch the
+/// scanning sphere within `horizon` of `now`, as `pair_hits_within` says for it.
+/// `PERIODIC`: each partner's position is shifted to its image by `shift` first, as
+/// the scalar scan's `at + shift − pos` (else `at − pos`, and `shift` is not read).
+///
+/// # Safety
+/// The processor must have AVX ([`enabled`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub unsafe fn sieve4<const PERIODIC: bool>(
+    s: &Sieve,
+    records: [&Particle; 4],
+    shift: &Shift4,
+    horizon: f64,
+) -> u32 {
     use std::arch::x86_64::*;
     // Each record's first and second 32 bytes, [x, y, z, vx] and [vy, vz, time, ids]:
     // transposed, a component of the four partners per register.
     let half = |p: &Particle, k: usize| {
         // SAFETY: a record is 64-byte aligned and 64 bytes long.
         unsafe { _mm256_load_pd((p as *const Particle as *const f64).add(4 * k)) }
-    };
-    let transpose = |r: [__m256d; 4]| {
-        let t0 = _mm256_unpacklo_pd(r[0], r[1]);
-        let t1 = _mm256_unpackhi_pd(r[0], r[1]);
-        let t2 = _mm256_unpacklo_pd(r[2], r[3]);
-        let t3 = _mm256_unpackhi_pd(r[2], r[3]);
-        [
-            _mm256_permute2f128_pd(t0, t2, 0x20),
-            _mm256_permute2f128_pd(t1, t3, 0x20),
-            _mm256_permute2f128_pd(t0, t2, 0x31),
-            _mm256_permute2f128_pd(t1, t3, 0x31),
-        ]
     };
     // Spelled out: `array::map` is not inlined here, and a call costs the lanes.
     let [px, py, pz, vx] = transpose([
@@ -114,6 +171,12 @@ pub unsafe fn sieve4(s: &Sieve, records: [&Particle; 4], horizon: f64) -> u32 {
             sub(vz, mul(all(g), dt)),
         ),
         None => (add(pz, mul(vz, dt)), vz),
+    };
+    let (ax, ay, az) = if PERIODIC {
+        let [sx, sy, sz] = shift.0;
+        (add(ax, sx), add(ay, sy), add(az, sz))
+    } else {
+        (ax, ay, az)
     };
     let (drx, dry, drz) = (
         sub(ax, all(s.pos.x)),
@@ -150,7 +213,7 @@ mod tests {
     use proptest::prelude::*;
 
     /// The scalar sieve of one partner, as the scalar scan computes it.
-    fn scalar(s: &Sieve, p: &Particle, horizon: f64) -> bool {
+    fn scalar(s: &Sieve, p: &Particle, shift: Option<DVec3>, horizon: f64) -> bool {
         let dt = s.now - p.time;
         let (at, v) = match s.gravity {
             Some(g) => (
@@ -162,7 +225,24 @@ mod tests {
                 Straight.velocity(p.vel, dt),
             ),
         };
-        pair_hits_within(at - s.pos, v - s.vel, s.d2, horizon)
+        let dr = match shift {
+            Some(shift) => at + shift - s.pos,
+            None => at - s.pos,
+        };
+        pair_hits_within(dr, v - s.vel, s.d2, horizon)
+    }
+
+    /// The image shifts of a periodic box of side `l` by code, as the grid numbers them
+    /// (13: the same image).
+    fn box_shifts(l: f64) -> [DVec3; 32] {
+        std::array::from_fn(|k| {
+            if k < 27 {
+                let o = |a: usize| (a as f64 - 1.0) * l;
+                DVec3::new(o(k % 3), o(k / 3 % 3), o(k / 9))
+            } else {
+                DVec3::ZERO
+            }
+        })
     }
 
     fn v3() -> impl Strategy<Value = DVec3> {
@@ -214,10 +294,55 @@ mod tests {
             }
             let s = Sieve { now, pos, vel, d2: d * d, gravity: g };
             let ps = ps.map(|p| place(p, &s, d));
+            let records = [&ps[0], &ps[1], &ps[2], &ps[3]];
             // SAFETY: `enabled` says the processor has AVX.
-            let bits = unsafe { sieve4(&s, [&ps[0], &ps[1], &ps[2], &ps[3]], horizon) };
+            let bits = unsafe { sieve4::<false>(&s, records, &same_image4(), horizon) };
             for (k, p) in ps.iter().enumerate() {
-                prop_assert_eq!(bits >> k & 1 == 1, scalar(&s, p, horizon), "lane {}", k);
+                prop_assert_eq!(bits >> k & 1 == 1, scalar(&s, p, None, horizon), "lane {}", k);
+            }
+        }
+
+        /// The same in a periodic box, each partner seen through an image of its own (the
+        /// shifts gathered) or all through the same one (the zero shift): the scalar
+        /// scan's `at + shift − pos`, bit for bit.
+        #[test]
+        fn four_lanes_give_the_scalar_sieve_through_images(
+            pos in v3(),
+            vel in v3(),
+            now in 0.5..2.0f64,
+            d in 0.5..1.5f64,
+            l in 2.0..40.0f64,
+            horizon in prop_oneof![Just(f64::INFINITY), 0.0..3.0f64],
+            ps in proptest::array::uniform4(partner()),
+            images in proptest::array::uniform4(prop_oneof![Just(13usize), 0..27usize]),
+        ) {
+            if !enabled() {
+                return Ok(());
+            }
+            let s = Sieve { now, pos, vel, d2: d * d, gravity: None };
+            let shifts = box_shifts(l);
+            // Partners placed as seen through their image: their records sit one shift away.
+            let ps: [Particle; 4] = std::array::from_fn(|k| {
+                let mut p = place(ps[k], &s, d);
+                p.pos -= shifts[images[k]];
+                p
+            });
+            let records = [&ps[0], &ps[1], &ps[2], &ps[3]];
+            let table = lane_shifts(&shifts);
+            // SAFETY: `enabled` says the processor has AVX.
+            let (gathered, same) = unsafe {
+                (shift4(&table, images), same_image4())
+            };
+            let bits = unsafe { sieve4::<true>(&s, records, &gathered, horizon) };
+            for (k, p) in ps.iter().enumerate() {
+                let scalar = scalar(&s, p, Some(shifts[images[k]]), horizon);
+                prop_assert_eq!(bits >> k & 1 == 1, scalar, "lane {} image {}", k, images[k]);
+            }
+            if images.iter().all(|&c| c == 13) {
+                let bits = unsafe { sieve4::<true>(&s, records, &same, horizon) };
+                for (k, p) in ps.iter().enumerate() {
+                    prop_assert_eq!(bits >> k & 1 == 1, scalar(&s, p, Some(DVec3::ZERO), horizon));
+                }
             }
         }
     }

@@ -713,7 +713,7 @@ impl<Q: EventQueue> World<Q> {
             self.nbhd.lists.of(i),
         );
         let (now, prefetch, walls) = (self.time, self.prefetch_partners, &mut self.tallies.walls);
-        if lanes::use_for::<P>(self.nbhd.periodic) {
+        if lanes::use_for::<P>() {
             prediction::predict::<F, P, W, _, true>(
                 k, records, &self.nbhd, i, centre, list, now, prefetch, walls,
             )

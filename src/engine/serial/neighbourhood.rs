@@ -10,6 +10,7 @@ use glam::DVec3;
 use super::Geometry;
 use super::cells::CellGrid;
 use super::error::EngineError;
+use super::lanes::{self, LaneShift};
 use super::shell_lists::{self, NeighbourLists, PartnerMarks};
 
 /// What a rebuild of particle `i` does to a partner's list.
@@ -96,6 +97,8 @@ pub struct Neighbourhood {
     /// Image shifts by code, padded to 32 so that any 5-bit code indexes without a
     /// bounds check in the list scan.
     pub(crate) shifts: [DVec3; 32],
+    /// The same shifts as the prediction lanes load them.
+    pub(crate) lane_shifts: [LaneShift; 32],
     /// Whether any axis is periodic (else every image shift is zero).
     pub(crate) periodic: bool,
     /// The largest contact distance (shells touch within it).
@@ -168,6 +171,7 @@ impl Neighbourhood {
             centres,
             half_width,
             shifts,
+            lane_shifts: lanes::lane_shifts(&shifts),
             periodic: shifts.iter().any(|s| *s != DVec3::ZERO),
             contact,
         }

@@ -7,6 +7,7 @@ use glam::DVec3;
 use super::event::ParticleId;
 use super::event::{Candidate, Cause, Event, NO_PARTNER};
 use super::flight::FreeFlight;
+use super::lanes::{self, LaneShift};
 use super::neighbourhood::Neighbourhood;
 use super::pair_law::PairLaw;
 use super::shell_lists;
@@ -92,6 +93,7 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized, const L
     let scan = Scan {
         records,
         shifts: &nbhd.shifts,
+        lane_shifts: &nbhd.lane_shifts,
         flight: k.flight,
         law: k.law,
         now,
@@ -107,7 +109,11 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized, const L
         // SAFETY: the caller asked `lanes::use_for`, which says the processor has AVX.
         #[cfg(target_arch = "x86_64")]
         unsafe {
-            scan.two_earliest_lanes(list, unpaired_dt)
+            if nbhd.periodic {
+                scan.two_earliest_lanes::<true>(list, unpaired_dt)
+            } else {
+                scan.two_earliest_lanes::<false>(list, unpaired_dt)
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
         unreachable!("lanes only on x86_64")
@@ -166,6 +172,7 @@ pub fn prefetch_partners(particles: &[Particle], list: &[u32]) {
 struct Scan<'a, F, P, R: ?Sized> {
     records: &'a R,
     shifts: &'a [DVec3; 32],
+    lane_shifts: &'a [LaneShift; 32],
     flight: F,
     law: P,
     now: f64,
@@ -206,25 +213,31 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
         ((t1, j1), (t2, j2))
     }
 
-    /// [`Self::two_earliest`] without periodic images (`lanes::use_for`), with the sieve
-    /// in four lanes (`lanes::sieve4`, each lane the scalar sieve's verdict): the
-    /// partners that pass are visited in list order as the scalar scan visits them, and
-    /// once one lowers the horizon the rest of its four are sieved again against the new
-    /// one, so the result is the scalar scan's.
+    /// [`Self::two_earliest`] with the sieve in four lanes (`lanes::sieve4`, each lane
+    /// the scalar sieve's verdict): the partners that pass are visited in list order as
+    /// the scalar scan visits them, and once one lowers the horizon the rest of its four
+    /// are sieved again against the new one, so the result is the scalar scan's. In a
+    /// periodic box (`PERIODIC`) a group whose four partners are all in the same image
+    /// adds the zero shift; only a group across a face gathers its shifts.
     ///
     /// # Safety
     /// The processor must have AVX.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
-    unsafe fn two_earliest_lanes(&self, list: &[u32], horizon: f64) -> ((f64, u32), (f64, u32)) {
+    unsafe fn two_earliest_lanes<const PERIODIC: bool>(
+        &self,
+        list: &[u32],
+        horizon: f64,
+    ) -> ((f64, u32), (f64, u32)) {
         let d = self.law.diameter();
-        let sieve = super::lanes::Sieve {
+        let sieve = lanes::Sieve {
             now: self.now,
             pos: self.pos,
             vel: self.vel,
             d2: d * d,
             gravity: self.flight.gravity(),
         };
+        const SAME: u32 = (shell_lists::SAME_IMAGE as u32) << shell_lists::INDEX_BITS;
         let (mut t1, mut j1, mut t2, mut j2) = (horizon, NO_PARTNER, horizon, NO_PARTNER);
         let groups = list.chunks_exact(4);
         let tail = groups.remainder();
@@ -237,23 +250,32 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
             ];
             let r = |k: usize| self.records.record(p[k].0);
             let records = [r(0), r(1), r(2), r(3)];
-            // SAFETY: the caller's.
-            let mut pass = unsafe { super::lanes::sieve4(&sieve, records, t2) };
+            // SAFETY (all three): the caller's.
+            let shift = if PERIODIC
+                && ((group[0] ^ SAME) | (group[1] ^ SAME) | (group[2] ^ SAME) | (group[3] ^ SAME))
+                    >> shell_lists::INDEX_BITS
+                    != 0
+            {
+                unsafe { lanes::shift4(self.lane_shifts, [p[0].1, p[1].1, p[2].1, p[3].1]) }
+            } else {
+                unsafe { lanes::same_image4() }
+            };
+            let mut pass = unsafe { lanes::sieve4::<PERIODIC>(&sieve, records, &shift, t2) };
             while pass != 0 {
                 let k = pass.trailing_zeros();
                 let before = t2;
-                if let Some((dt, j)) = self.candidate::<false>(group[k as usize], t2) {
+                if let Some((dt, j)) = self.candidate::<PERIODIC>(group[k as usize], t2) {
                     (t1, j1, t2, j2) = second_best(dt, j, (t1, j1));
                 }
                 pass &= !((2u32 << k) - 1);
                 if t2 != before && pass != 0 {
                     // SAFETY: the caller's.
-                    pass &= unsafe { super::lanes::sieve4(&sieve, records, t2) };
+                    pass &= unsafe { lanes::sieve4::<PERIODIC>(&sieve, records, &shift, t2) };
                 }
             }
         }
         for &e in tail {
-            if let Some((dt, j)) = self.candidate::<false>(e, t2) {
+            if let Some((dt, j)) = self.candidate::<PERIODIC>(e, t2) {
                 (t1, j1, t2, j2) = second_best(dt, j, (t1, j1));
             }
         }
