@@ -15,8 +15,8 @@ pub mod serial;
 pub mod trace;
 
 pub use serial::{
-    calendar, cells, error, event, flight, neighbourhood, observer, pair_law, prediction, queue,
-    shell_lists, slots, store, tallies, walls,
+    calendar, cells, error, event, flight, neighbourhood, observer, order, pair_law, prediction,
+    queue, shell_lists, slots, store, tallies, walls,
 };
 
 pub use crate::state::State;
@@ -37,6 +37,7 @@ pub use tallies::{Counters, Deepest, Tallies, WallTally};
 pub use walls::{NoWalls, RECHECK, WallEvent, WallHit, Walls};
 
 use glam::DVec3;
+use order::OrderWatch;
 use prediction::Kernels;
 use sectors::layout::{self, Layout};
 use serial::{Watch, World, WorldParams};
@@ -114,6 +115,8 @@ pub struct Engine<F: FreeFlight, P: PairLaw, W: Walls, O: Observer = (), Q: Even
     world: World<Q>,
     /// The sector engine's calendars over the one sector (two or more sectors).
     zones: Option<Box<sectors::Zones<Q>>>,
+    /// The watch over the records' order in memory (large serial lazy worlds only).
+    order: Option<OrderWatch>,
 }
 
 impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, P, W, O, Q> {
@@ -146,6 +149,11 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         } else {
             Some(Box::new(Self::cut(&mut whole, geometry, count, &params)))
         };
+        let order = if zones.is_none() && params.kind == EngineKind::Lazy {
+            OrderWatch::new(n, order::spread(&whole.nbhd), 0)
+        } else {
+            None
+        };
         Ok(Engine {
             flight,
             law,
@@ -154,6 +162,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             observer: O::default(),
             world: whole,
             zones,
+            order,
         })
     }
 
@@ -341,18 +350,94 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         if let Some(z) = self.zones.as_deref_mut() {
             return z.run_until(world, &k, obs, t_end, max_events);
         }
-        let (halt, _) = match kind {
-            EngineKind::Lazy => {
-                world.run_loop::<F, P, W, O, (), false>(&k, obs, t_end, max_events, &mut ())
+        let halt = match (kind, self.order.as_mut()) {
+            (EngineKind::Lazy, None) => {
+                world
+                    .run_loop::<F, P, W, O, (), false>(&k, obs, t_end, max_events, &mut ())
+                    .0
             }
-            EngineKind::Reference => {
-                world.run_loop::<F, P, W, O, (), true>(&k, obs, t_end, max_events, &mut ())
+            (EngineKind::Lazy, Some(watch)) => {
+                // In stretches to the watch's next look.
+                let mut left = max_events;
+                loop {
+                    let events = world.tallies.counters.events;
+                    let stretch = left.min(watch.next_look.saturating_sub(events).max(1));
+                    let (halt, done) =
+                        world.run_loop::<F, P, W, O, (), false>(&k, obs, t_end, stretch, &mut ());
+                    left -= done;
+                    if world.tallies.counters.events >= watch.next_look {
+                        Self::look_at_order(world, watch);
+                    }
+                    if halt != serial::Halt::Stop(Stop::Events) || left == 0 {
+                        break halt;
+                    }
+                }
+            }
+            (EngineKind::Reference, _) => {
+                world
+                    .run_loop::<F, P, W, O, (), true>(&k, obs, t_end, max_events, &mut ())
+                    .0
             }
         };
         match halt {
             serial::Halt::Stop(stop) => stop,
             serial::Halt::Bound => unreachable!("the serial loop has no bound"),
         }
+    }
+
+    /// Renumber a large world along the space-filling curve when its order has decayed
+    /// (`order.rs`), and set the next look.
+    fn look_at_order(world: &mut World<Q>, watch: &mut OrderWatch) {
+        let n = world.store.len() as u64;
+        let now = order::spread(&world.nbhd);
+        if now > order::DECAYED * watch.fresh {
+            world.renumber(&world.space_filling_order());
+            watch.fresh = order::spread(&world.nbhd);
+            watch.renumbered += 1;
+        }
+        watch.next_look = world.tallies.counters.events + order::CHECK_EVERY * n;
+    }
+
+    /// Renumber the particles along the space-filling curve now, whatever the order's
+    /// state (for tests and measurements: a relabelling changes no result).
+    pub fn renumber_now(&mut self) {
+        let order = self.world.space_filling_order();
+        self.renumber(&order);
+    }
+
+    /// Relabel the particles: the new internal index `k` is the old `order[k]` (a
+    /// permutation of `0..len`). Changes no result (`order.rs`). The serial engine's
+    /// only: the sector engine keeps indices of its own.
+    pub fn renumber(&mut self, order: &[u32]) {
+        assert!(self.zones.is_none(), "the sector engine is not renumbered");
+        self.world.renumber(order);
+        if let Some(w) = self.order.as_mut() {
+            w.fresh = order::spread(&self.world.nbhd);
+        }
+    }
+
+    /// Keep the order watch (large serial lazy worlds, the default) or drop it: for
+    /// measuring what renumbering buys.
+    pub fn watch_order(&mut self, on: bool) {
+        self.order = if on && self.zones.is_none() && self.kind == EngineKind::Lazy {
+            OrderWatch::new(
+                self.len(),
+                order::spread(&self.world.nbhd),
+                self.counters().events,
+            )
+        } else {
+            None
+        };
+    }
+
+    /// How many times the order watch renumbered the particles (0 without a watch).
+    pub fn renumberings(&self) -> u64 {
+        self.order.map_or(0, |w| w.renumbered)
+    }
+
+    /// The records' spread in memory (`order::spread`), now.
+    pub fn order_spread(&self) -> f64 {
+        order::spread(&self.world.nbhd)
     }
 
     /// A diagnosis after [`Stop::Runaway`]: the time, how far the next 10⁴ events move

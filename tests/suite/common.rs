@@ -52,6 +52,19 @@ pub fn box_start(cfg: &Config) -> (Vec<panflow::engine::State>, f64) {
     .unwrap()
 }
 
+/// A pan config's pan and start, made as the tests' engines take it (default parameters).
+pub fn pan_start(cfg: &Config) -> (panflow::scene::pan::Pan, Vec<panflow::engine::State>) {
+    let pan = panflow::scene::pan::Pan::from_config(cfg);
+    let (start, _) = pan
+        .initial_state(
+            cfg,
+            panflow::engine::EngineParams::default(),
+            &panflow::io::progress::Progress::hidden(),
+        )
+        .unwrap();
+    (pan, start)
+}
+
 pub fn f(v: &Value, path: &[&str]) -> f64 {
     let mut x = v;
     for p in path {

@@ -12,6 +12,7 @@ mod docs_data;
 mod engine_equivalence;
 mod kernels_proptest;
 mod layers;
+mod order;
 mod pan;
 mod pan_states;
 mod parallel;

@@ -80,14 +80,7 @@ fn a_beating_pan_keeps_its_invariants() {
 
 fn agree(sets: &[&str]) {
     let cfg = config(sets);
-    let pan = Pan::from_config(&cfg);
-    let (start, _) = pan
-        .initial_state(
-            &cfg,
-            EngineParams::default(),
-            &panflow::io::progress::Progress::hidden(),
-        )
-        .unwrap();
+    let (pan, start) = crate::common::pan_start(&cfg);
     // Start from a moving bed: let it fall and hit the moving bottom first.
     let mut warm: PanEngine = pan
         .engine(&cfg, pan.motion, start, EngineParams::default(), 0.0)
@@ -161,14 +154,7 @@ fn energy_is_conserved_without_dissipation_in_a_pan_at_rest() {
         "collisions.mu=0",
         "particles.n=600",
     ]);
-    let pan = Pan::from_config(&cfg);
-    let (start, _) = pan
-        .initial_state(
-            &cfg,
-            EngineParams::default(),
-            &panflow::io::progress::Progress::hidden(),
-        )
-        .unwrap();
+    let (pan, start) = crate::common::pan_start(&cfg);
     let mut e = pan
         .engine(&cfg, pan.motion, start, EngineParams::default(), 0.0)
         .unwrap();

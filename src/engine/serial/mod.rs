@@ -23,6 +23,7 @@ pub mod flight;
 pub mod lanes;
 pub mod neighbourhood;
 pub mod observer;
+pub mod order;
 pub mod pair_law;
 pub mod prediction;
 pub mod queue;
@@ -281,18 +282,69 @@ impl<Q: EventQueue> World<Q> {
             let ev = self.predict(k, i);
             self.store.events[i as usize] = ev;
         }
-        let (sum, count) = (0..n as u32)
-            .map(|i| self.store.events[i as usize].time - self.time)
+        let mean = self.mean_offset();
+        let ids = std::mem::take(&mut self.store.ids);
+        self.lay_out_queue(mean, |i| ids[i as usize] as u64);
+        self.store.ids = ids;
+    }
+
+    /// The mean offset from now of the stored events that will happen.
+    fn mean_offset(&self) -> f64 {
+        let (sum, count) = (self.store.events.iter())
+            .map(|e| e.time - self.time)
             .filter(|d| d.is_finite())
             .fold((0.0, 0usize), |(s, c), d| (s + d, c + 1));
-        let mean = if count == 0 { 1.0 } else { sum / count as f64 };
+        if count == 0 { 1.0 } else { sum / count as f64 }
+    }
+
+    /// A fresh calendar for the stored events, laid out for a mean offset `mean`, with
+    /// `i`'s ties broken by `rank(i)`.
+    fn lay_out_queue(&mut self, mean: f64, rank: impl Fn(u32) -> u64) {
+        let n = self.store.len();
         // Free the old queue before the new one is allocated (peak memory at large N).
         self.queue = Q::laid_out(0, self.queue_params, self.time, 1.0);
         self.queue = Q::laid_out(n, self.queue_params, self.time, mean);
         for i in 0..n as u32 {
-            self.queue.set_rank(i, self.store.ids[i as usize] as u64);
+            self.queue.set_rank(i, rank(i));
             self.queue.schedule(i, self.store.events[i as usize].time);
         }
+    }
+
+    /// Relabel the particles: the new index `k` is the old `order[k]` (a permutation).
+    /// Every table is permuted and every stored index renamed, with the orders of the
+    /// cell rows and the lists kept and each calendar entry's time and rank carried
+    /// over, so the events that follow are the same computation under new names, bit
+    /// for bit (`order.rs`). Between events only.
+    pub(crate) fn renumber(&mut self, order: &[u32]) {
+        let n = self.store.len();
+        assert_eq!(order.len(), n, "a renumbering names every particle");
+        let mut new_of = vec![u32::MAX; n];
+        for (k, &o) in order.iter().enumerate() {
+            new_of[o as usize] = k as u32;
+        }
+        assert!(
+            new_of.iter().all(|&k| k != u32::MAX),
+            "a renumbering is a permutation"
+        );
+        let ranks: Vec<u64> = order.iter().map(|&o| self.queue.rank_of(o)).collect();
+        self.store.renumber(order, &new_of);
+        self.nbhd.renumber(order, &new_of);
+        // The calendar's layout is its own affair: its order is that of (time, rank).
+        let mean = self.mean_offset();
+        self.lay_out_queue(mean, |k| ranks[k as usize]);
+    }
+
+    /// The particles in Morton order of their shell centres' cells (ties: as they are).
+    pub(crate) fn space_filling_order(&self) -> Vec<u32> {
+        let cells = &self.nbhd.cells;
+        let mut keyed: Vec<(u64, u32)> = (0..self.store.len() as u32)
+            .map(|i| {
+                let cell = self.store.particles[i as usize].cell;
+                (order::morton(cells.coords(cell)), i)
+            })
+            .collect();
+        keyed.sort_unstable();
+        keyed.into_iter().map(|(_, i)| i).collect()
     }
 
     /// Heap bytes held by the world's tables.

@@ -195,6 +195,16 @@ impl Neighbourhood {
         self.cells.bytes() + self.lists.bytes() + self.centres.capacity() * 24
     }
 
+    /// Relabel the particles (`World::renumber`): centres and lists in the new order, the
+    /// cell rows' members renamed where they stand, every order kept.
+    pub(crate) fn renumber(&mut self, order: &[u32], new_of: &[u32]) {
+        self.centres = order.iter().map(|&o| self.centres[o as usize]).collect();
+        self.lists = self.lists.renumbered(order, new_of);
+        self.cells
+            .table()
+            .map_entries(|m| m.id = new_of[m.id as usize]);
+    }
+
     /// Keep the rows where they are while threads share them (see `slots.rs`).
     pub(crate) fn pin(&mut self) {
         self.lists.table().pin();

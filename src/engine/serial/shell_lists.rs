@@ -67,6 +67,14 @@ impl NeighbourLists {
         self.0.add_rows(k);
     }
 
+    /// The lists relabelled (`World::renumber`): particle `k`'s list is `order[k]`'s,
+    /// each partner `j` named `new_of[j]` with its image, in the same order.
+    pub fn renumbered(&self, order: &[u32], new_of: &[u32]) -> Self {
+        NeighbourLists(self.0.permuted(order, |e| {
+            e & !INDEX_MASK | new_of[(e & INDEX_MASK) as usize]
+        }))
+    }
+
     /// The table of rows itself (pinned while threads share it).
     pub(crate) fn table(&mut self) -> &mut SlotTable {
         &mut self.0

@@ -113,6 +113,32 @@ impl<T: Copy + Default> SlotTable<T> {
         self.entries[r as usize * self.cap + k] = e;
     }
 
+    /// The table with its rows in a new order (row `k` is row `order[k]`), each entry
+    /// mapped by `map`, the rows' own orders kept.
+    pub fn permuted(&self, order: &[u32], map: impl Fn(T) -> T) -> Self {
+        let mut out = SlotTable::new(order.len(), self.cap);
+        for (k, &r) in order.iter().enumerate() {
+            let row = self.row(r);
+            let base = k * self.cap;
+            for (slot, &e) in out.entries[base..base + row.len()].iter_mut().zip(row) {
+                *slot = map(e);
+            }
+            out.len[k] = row.len() as u16;
+        }
+        out.fullest = self.fullest;
+        out
+    }
+
+    /// Map every entry in place, rows and orders kept.
+    pub fn map_entries(&mut self, f: impl Fn(&mut T)) {
+        for (r, &len) in self.len.iter().enumerate() {
+            let base = r * self.cap;
+            self.entries[base..base + len as usize]
+                .iter_mut()
+                .for_each(&f);
+        }
+    }
+
     /// Overwrite row `r` with `entries`.
     pub fn set_row(&mut self, r: u32, entries: &[T]) {
         while entries.len() > self.cap {

@@ -5,7 +5,7 @@
 
 use glam::DVec3;
 
-use super::event::{Event, ParticleId};
+use super::event::{Event, NO_PARTNER, ParticleId};
 use super::flight::FreeFlight;
 use crate::state::State;
 
@@ -150,6 +150,37 @@ impl Store {
         if self.contact_duration > 0.0 {
             self.last_contact[i as usize] = t;
         }
+    }
+
+    /// Relabel the particles (`World::renumber`): record `k` is `order[k]`'s, and the
+    /// partners its event names are renamed by `new_of`.
+    pub(crate) fn renumber(&mut self, order: &[u32], new_of: &[u32]) {
+        fn permuted<T: Copy>(v: &[T], order: &[u32]) -> Vec<T> {
+            if v.is_empty() {
+                return Vec::new();
+            }
+            order.iter().map(|&o| v[o as usize]).collect()
+        }
+        let name = |j: u32| {
+            if j == NO_PARTNER {
+                j
+            } else {
+                new_of[j as usize]
+            }
+        };
+        self.particles = permuted(&self.particles, order);
+        self.spins = permuted(&self.spins, order);
+        self.last_contact = permuted(&self.last_contact, order);
+        self.ids = permuted(&self.ids, order);
+        self.events = order
+            .iter()
+            .map(|&o| {
+                let mut e = self.events[o as usize];
+                e.partner = name(e.partner);
+                e.runner_up.partner = name(e.runner_up.partner);
+                e
+            })
+            .collect();
     }
 
     pub fn bytes(&self) -> usize {
