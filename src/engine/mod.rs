@@ -149,12 +149,7 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         } else {
             Some(Box::new(Self::cut(&mut whole, geometry, count, &params)))
         };
-        let order = if zones.is_none() && params.kind == EngineKind::Lazy {
-            OrderWatch::new(n, order::spread(&whole.nbhd), 0)
-        } else {
-            None
-        };
-        Ok(Engine {
+        let mut engine = Engine {
             flight,
             law,
             walls,
@@ -162,8 +157,10 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
             observer: O::default(),
             world: whole,
             zones,
-            order,
-        })
+            order: None,
+        };
+        engine.watch_order(true);
+        Ok(engine)
     }
 
     /// The sector engine's calendars over `whole`, cut into `count` sectors.
@@ -388,14 +385,12 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
     /// Renumber a large world along the space-filling curve when its order has decayed
     /// (`order.rs`), and set the next look.
     fn look_at_order(world: &mut World<Q>, watch: &mut OrderWatch) {
-        let n = world.store.len() as u64;
-        let now = order::spread(&world.nbhd);
-        if now > order::DECAYED * watch.fresh {
+        if order::spread(&world.nbhd) > order::DECAYED * watch.fresh {
             world.renumber(&world.space_filling_order());
             watch.fresh = order::spread(&world.nbhd);
             watch.renumbered += 1;
         }
-        watch.next_look = world.tallies.counters.events + order::CHECK_EVERY * n;
+        watch.looked(world.store.len(), world.tallies.counters.events);
     }
 
     /// Renumber the particles along the space-filling curve now, whatever the order's
@@ -416,18 +411,20 @@ impl<F: FreeFlight, P: PairLaw, W: Walls, O: Observer, Q: EventQueue> Engine<F, 
         }
     }
 
-    /// Keep the order watch (large serial lazy worlds, the default) or drop it: for
-    /// measuring what renumbering buys.
+    /// Keep the order watch (serial lazy worlds of at least `order::RENUMBER_ABOVE`
+    /// particles, the default) or drop it: for measuring what renumbering buys.
     pub fn watch_order(&mut self, on: bool) {
-        self.order = if on && self.zones.is_none() && self.kind == EngineKind::Lazy {
+        let watched = on
+            && self.zones.is_none()
+            && self.kind == EngineKind::Lazy
+            && self.len() >= order::RENUMBER_ABOVE;
+        self.order = watched.then(|| {
             OrderWatch::new(
                 self.len(),
                 order::spread(&self.world.nbhd),
                 self.counters().events,
             )
-        } else {
-            None
-        };
+        });
     }
 
     /// How many times the order watch renumbered the particles (0 without a watch).

@@ -45,15 +45,24 @@ pub fn use_for<P: super::pair_law::PairLaw>() -> bool {
     P::FIXED_SIEVE && enabled()
 }
 
-/// Image shifts by code as lanes read them: each padded to 32 bytes and aligned, so that
-/// four are loaded whole and transposed like records.
+/// An image shift (`Neighbourhood::shifts`), padded to 32 bytes and aligned so that the
+/// lanes load four whole and transpose them like records; the scalar scan reads
+/// [`ImageShift::vec`].
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
-pub struct LaneShift(pub [f64; 4]);
+pub struct ImageShift(pub [f64; 4]);
 
-/// The lane table of image shifts (`Neighbourhood::shifts`).
-pub fn lane_shifts(shifts: &[DVec3; 32]) -> [LaneShift; 32] {
-    shifts.map(|s| LaneShift([s.x, s.y, s.z, 0.0]))
+impl ImageShift {
+    /// The shift itself.
+    #[inline(always)]
+    pub fn vec(&self) -> DVec3 {
+        DVec3::new(self.0[0], self.0[1], self.0[2])
+    }
+}
+
+/// A table of image shifts by code, padded.
+pub fn image_shifts(shifts: &[DVec3; 32]) -> [ImageShift; 32] {
+    shifts.map(|s| ImageShift([s.x, s.y, s.z, 0.0]))
 }
 
 /// What four lanes share: the scanning sphere's position and velocity at `now`, the
@@ -84,7 +93,7 @@ pub struct Shift4([std::arch::x86_64::__m256d; 3]);
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-pub unsafe fn shift4(table: &[LaneShift; 32], images: [usize; 4]) -> Shift4 {
+pub unsafe fn shift4(table: &[ImageShift; 32], images: [usize; 4]) -> Shift4 {
     use std::arch::x86_64::*;
     // SAFETY: each entry is 32-byte aligned and 32 bytes long.
     let load = |k: usize| unsafe { _mm256_load_pd(table[images[k] & 31].0.as_ptr()) };
@@ -328,7 +337,7 @@ mod tests {
                 p
             });
             let records = [&ps[0], &ps[1], &ps[2], &ps[3]];
-            let table = lane_shifts(&shifts);
+            let table = image_shifts(&shifts);
             // SAFETY: `enabled` says the processor has AVX.
             let (gathered, same) = unsafe {
                 (shift4(&table, images), same_image4())

@@ -868,9 +868,9 @@ impl<Q: EventQueue> World<Q> {
                 let (j, image) = shell_lists::unpack(e);
                 // Each pair once.
                 if j > i {
-                    let dist = (self.store.position_at(flight, j, t) + self.nbhd.shifts[image]
-                        - ri)
-                        .length();
+                    let dist =
+                        (self.store.position_at(flight, j, t) + self.nbhd.shifts[image].vec() - ri)
+                            .length();
                     let depth = (d - dist) / d;
                     // NaN compares false: a NaN distance is the finiteness check's to name.
                     if depth > worst.0 {

@@ -10,7 +10,7 @@ use glam::DVec3;
 use super::Geometry;
 use super::cells::CellGrid;
 use super::error::EngineError;
-use super::lanes::{self, LaneShift};
+use super::lanes::{self, ImageShift};
 use super::shell_lists::{self, NeighbourLists, PartnerMarks};
 
 /// What a rebuild of particle `i` does to a partner's list.
@@ -94,11 +94,9 @@ pub struct Neighbourhood {
     /// cell rows for neighbour searches; `apply_rebuild` updates both.
     pub(crate) centres: Vec<DVec3>,
     pub(crate) half_width: f64,
-    /// Image shifts by code, padded to 32 so that any 5-bit code indexes without a
-    /// bounds check in the list scan.
-    pub(crate) shifts: [DVec3; 32],
-    /// The same shifts as the prediction lanes load them.
-    pub(crate) lane_shifts: [LaneShift; 32],
+    /// Image shifts by code, padded to 32 codes so that any 5-bit code indexes without
+    /// a bounds check in the list scan, each shift padded to 32 bytes for the lanes.
+    pub(crate) shifts: [ImageShift; 32],
     /// Whether any axis is periodic (else every image shift is zero).
     pub(crate) periodic: bool,
     /// The largest contact distance (shells touch within it).
@@ -164,14 +162,14 @@ impl Neighbourhood {
             });
         }
         let image_shifts = cells.image_shifts();
-        let shifts = std::array::from_fn(|k| image_shifts.get(k).copied().unwrap_or_default());
+        let shifts: [DVec3; 32] =
+            std::array::from_fn(|k| image_shifts.get(k).copied().unwrap_or_default());
         Neighbourhood {
             cells,
             lists,
             centres,
             half_width,
-            shifts,
-            lane_shifts: lanes::lane_shifts(&shifts),
+            shifts: lanes::image_shifts(&shifts),
             periodic: shifts.iter().any(|s| *s != DVec3::ZERO),
             contact,
         }

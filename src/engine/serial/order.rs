@@ -44,13 +44,20 @@ pub struct OrderWatch {
 
 impl OrderWatch {
     /// A watch for a world of `n` particles whose spread is `fresh` after `events`
-    /// events; none below [`RENUMBER_ABOVE`].
-    pub fn new(n: usize, fresh: f64, events: u64) -> Option<Self> {
-        (n >= RENUMBER_ABOVE).then_some(OrderWatch {
+    /// events.
+    pub fn new(n: usize, fresh: f64, events: u64) -> Self {
+        let mut w = OrderWatch {
             fresh,
-            next_look: events + CHECK_EVERY * n as u64,
+            next_look: 0,
             renumbered: 0,
-        })
+        };
+        w.looked(n, events);
+        w
+    }
+
+    /// Set the next look, [`CHECK_EVERY`] events per particle after `events`.
+    pub fn looked(&mut self, n: usize, events: u64) {
+        self.next_look = events + CHECK_EVERY * n as u64;
     }
 }
 

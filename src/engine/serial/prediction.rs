@@ -7,7 +7,7 @@ use glam::DVec3;
 use super::event::ParticleId;
 use super::event::{Candidate, Cause, Event, NO_PARTNER};
 use super::flight::FreeFlight;
-use super::lanes::{self, LaneShift};
+use super::lanes::{self, ImageShift};
 use super::neighbourhood::Neighbourhood;
 use super::pair_law::PairLaw;
 use super::shell_lists;
@@ -93,7 +93,6 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized, const L
     let scan = Scan {
         records,
         shifts: &nbhd.shifts,
-        lane_shifts: &nbhd.lane_shifts,
         flight: k.flight,
         law: k.law,
         now,
@@ -171,8 +170,7 @@ pub fn prefetch_partners(particles: &[Particle], list: &[u32]) {
 /// One particle's neighbour-list scan: what it reads, at the time `now`.
 struct Scan<'a, F, P, R: ?Sized> {
     records: &'a R,
-    shifts: &'a [DVec3; 32],
-    lane_shifts: &'a [LaneShift; 32],
+    shifts: &'a [ImageShift; 32],
     flight: F,
     law: P,
     now: f64,
@@ -256,7 +254,7 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
                     >> shell_lists::INDEX_BITS
                     != 0
             {
-                unsafe { lanes::shift4(self.lane_shifts, [p[0].1, p[1].1, p[2].1, p[3].1]) }
+                unsafe { lanes::shift4(self.shifts, [p[0].1, p[1].1, p[2].1, p[3].1]) }
             } else {
                 unsafe { lanes::same_image4() }
             };
@@ -292,7 +290,7 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
         let dtj = now - pj.time;
         let at = self.flight.position(pj.pos, pj.vel, dtj);
         let dr = if PERIODIC {
-            at + self.shifts[image] - pos
+            at + self.shifts[image].vec() - pos
         } else {
             at - pos
         };
