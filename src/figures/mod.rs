@@ -16,12 +16,14 @@
 
 mod bottom_map;
 mod omega_curves;
+mod order_decay;
 mod phase_diagram;
 mod quiver;
 mod scaling;
 mod waves;
 
 pub use omega_curves::fig3_frequencies;
+use order_decay::draw_order_decay;
 pub use phase_diagram::model_fit_of;
 use scaling::draw_scaling;
 
@@ -76,6 +78,54 @@ pub(super) fn both(stem: &Path, fig: &impl Figure) -> Result<Vec<PathBuf>> {
         root.present().map_err(|e| anyhow!("{e}"))?;
     }
     Ok(vec![png, svg])
+}
+
+/// A line through `points` with a dot on each, labelled for the legend.
+pub(super) fn marked_line<'a, DB: DrawingBackend + 'a, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    points: Vec<(f64, f64)>,
+    style: ShapeStyle,
+    dot: i32,
+    label: &str,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
+    chart
+        .draw_series(points.iter().map(|&p| Circle::new(p, dot, style.filled())))
+        .map_err(err)?;
+    chart
+        .draw_series(LineSeries::new(points, style))
+        .map_err(err)?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    Ok(())
+}
+
+/// The rows of a small comma-separated table of `perf/` (a header line, no quoting),
+/// each read by `row` from its fields; a row it refuses (`None`) is an error that names
+/// the file and line, and so is a table without rows.
+pub(super) fn table_rows<T>(
+    path: &Path,
+    what: &str,
+    row: impl Fn(&[&str]) -> Option<T>,
+) -> Result<Vec<T>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut rows = Vec::new();
+    for (k, line) in text.lines().enumerate().skip(1) {
+        let fields: Vec<&str> = line.split(',').collect();
+        let r = row(&fields)
+            .ok_or_else(|| anyhow!("{}:{}: not {what}: {line}", path.display(), k + 1))?;
+        rows.push(r);
+    }
+    if rows.is_empty() {
+        anyhow::bail!("{} has no rows", path.display());
+    }
+    Ok(rows)
 }
 
 /// The series legend every figure uses: a framed, nearly opaque box.
@@ -234,7 +284,8 @@ fn draw_run_figures(dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
 
 /// Figures of a folder: a sweep's (it has `points/`, or only its `phase.csv`; with a bisection search's
 /// `boundary.csv` over it when given), a bisection search's (it has `boundary.csv`), the
-/// scaling table of `perf/` (it has `scaling.csv`), or a single run's. The images go to
+/// tables of `perf/` (it has `scaling.csv` or `order_decay.csv`: each one's figure), or
+/// a single run's. The images go to
 /// `out` (default `dir/figures`), so that drawing from a tracked table (`perf/`,
 /// `docs/data`) into `target/` overwrites nothing; copying them back is a deliberate step.
 pub fn draw(dir: &Path, boundary: Option<&Path>, out: Option<&Path>) -> Result<Vec<PathBuf>> {
@@ -244,8 +295,15 @@ pub fn draw(dir: &Path, boundary: Option<&Path>, out: Option<&Path>) -> Result<V
         draw_sweep_figures(dir, boundary, &out)
     } else if dir.join("boundary.csv").is_file() {
         draw_boundary_figures(dir, &out)
-    } else if dir.join("scaling.csv").is_file() {
-        draw_scaling(dir, &out)
+    } else if dir.join("scaling.csv").is_file() || dir.join("order_decay.csv").is_file() {
+        let mut written = Vec::new();
+        if dir.join("scaling.csv").is_file() {
+            written.extend(draw_scaling(dir, &out)?);
+        }
+        if dir.join("order_decay.csv").is_file() {
+            written.extend(draw_order_decay(dir, &out)?);
+        }
+        Ok(written)
     } else {
         draw_run_figures(dir, &out)
     }
@@ -345,6 +403,49 @@ fn draw_boundary_figures(dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `perf/`'s tables: each draws its PNG and SVG (both, when both are in the folder),
+    /// and a row that does not parse is named by file and line.
+    #[test]
+    fn perf_tables_draw_and_bad_rows_are_named() {
+        let tables = [
+            (
+                "scaling.csv",
+                "system,n,engine,events,cpu_seconds,ns_per_event,engine_bytes,bytes_per_particle",
+                "box,1000,lazy,20000,0.01,465,439216,439\nbox,1000,reference,21000,0.03,1550,439216,439\n\
+                 box,100000,lazy,2000000,3.9,1946,46029614,460\nbox,100000,reference,1200,0.29,239457,46029614,460\n",
+                "box,many,lazy,1,1,1,1,1\n",
+            ),
+            (
+                "order_decay.csv",
+                "sitting,mode,events,ns_per_event,spread,renumberings",
+                "1,on,10000000,1097.5,10787,0\n1,on,20000000,1177.2,11147,0\n\
+                 1,off,10000000,1105.0,10787,0\n1,off,20000000,1236.1,11147,0\n",
+                "1,on,many,1,1,0\n",
+            ),
+        ];
+        let tmp = tempfile::Builder::new()
+            .prefix("panflow-perf-")
+            .tempdir()
+            .unwrap();
+        let dir = tmp.path();
+        for (k, (file, header, rows, _)) in tables.iter().enumerate() {
+            std::fs::write(dir.join(file), format!("{header}\n{rows}")).unwrap();
+            let written = draw(dir, None, None).unwrap();
+            assert_eq!(written.len(), 2 * (k + 1));
+            assert!(
+                written
+                    .iter()
+                    .all(|p| std::fs::metadata(p).unwrap().len() > 1000)
+            );
+        }
+        for (file, header, rows, bad) in tables {
+            std::fs::write(dir.join(file), format!("{header}\n{bad}")).unwrap();
+            let e = draw(dir, None, None).unwrap_err().to_string();
+            assert!(e.contains(&format!("{file}:2")), "{e}");
+            std::fs::write(dir.join(file), format!("{header}\n{rows}")).unwrap();
+        }
+    }
 
     #[test]
     fn a_boundary_table_draws_with_eq16_fitted_to_its_onsets() {

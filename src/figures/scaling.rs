@@ -1,11 +1,11 @@
 //! `perf/`'s figure: the cost per event against N, lazy and reference engines, box and pan.
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Result, anyhow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{Figure, both, legend};
+use super::{Figure, both, legend, marked_line, table_rows};
 
 /// One line of `perf/scaling.csv` (written by `perf/scaling.sh`).
 struct ScalingRow {
@@ -69,14 +69,7 @@ impl Figure for Scaling {
             } else {
                 ShapeStyle::from(&colour.mix(0.6)).stroke_width(2)
             };
-            chart
-                .draw_series(LineSeries::new(pts.clone(), style))
-                .map_err(err)?
-                .label(label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-            chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, style.filled())))
-                .map_err(err)?;
+            marked_line(&mut chart, pts, style, 4, label)?;
         }
         legend(
             &mut chart,
@@ -89,58 +82,14 @@ impl Figure for Scaling {
 
 /// `out/scaling.png` and `.svg` from `dir/scaling.csv`.
 pub(super) fn draw_scaling(dir: &Path, out: &Path) -> Result<Vec<PathBuf>> {
-    let path = dir.join("scaling.csv");
-    let text =
-        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let mut rows = Vec::new();
-    for (k, line) in text.lines().enumerate().skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        let bad = || anyhow!("{}:{}: not a scaling row: {line}", path.display(), k + 1);
-        if f.len() < 6 {
-            return Err(bad());
-        }
-        rows.push(ScalingRow {
+    let rows = table_rows(&dir.join("scaling.csv"), "a scaling row", |f| {
+        (f.len() >= 6).then_some(())?;
+        Some(ScalingRow {
             system: f[0].to_string(),
-            n: f[1].parse().map_err(|_| bad())?,
+            n: f[1].parse().ok()?,
             engine: f[2].to_string(),
-            ns_per_event: f[5].parse().map_err(|_| bad())?,
-        });
-    }
-    if rows.is_empty() {
-        anyhow::bail!("{} has no rows", path.display());
-    }
+            ns_per_event: f[5].parse().ok()?,
+        })
+    })?;
     both(&out.join("scaling"), &Scaling(rows))
-}
-
-#[cfg(test)]
-mod tests {
-    use crate::figures::draw;
-
-    #[test]
-    fn scaling_table_draws_and_bad_rows_are_named() {
-        let tmp = tempfile::Builder::new()
-            .prefix("panflow-scaling-")
-            .tempdir()
-            .unwrap();
-        let dir = tmp.path();
-        let header =
-            "system,n,engine,events,cpu_seconds,ns_per_event,engine_bytes,bytes_per_particle\n";
-        let rows = "box,1000,lazy,20000,0.01,465,439216,439\nbox,1000,reference,21000,0.03,1550,439216,439\n\
-                    box,100000,lazy,2000000,3.9,1946,46029614,460\nbox,100000,reference,1200,0.29,239457,46029614,460\n";
-        std::fs::write(dir.join("scaling.csv"), format!("{header}{rows}")).unwrap();
-        let written = draw(dir, None, None).unwrap();
-        assert_eq!(written.len(), 2);
-        assert!(
-            written
-                .iter()
-                .all(|p| std::fs::metadata(p).unwrap().len() > 1000)
-        );
-        std::fs::write(
-            dir.join("scaling.csv"),
-            format!("{header}box,many,lazy,1,1,1,1,1\n"),
-        )
-        .unwrap();
-        let e = draw(dir, None, None).unwrap_err().to_string();
-        assert!(e.contains("scaling.csv:2"), "{e}");
-    }
 }
