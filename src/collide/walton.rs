@@ -70,7 +70,7 @@ pub struct PairImpulse {
 /// results are per unit mass), each given as (velocity, spin). `n` is the unit vector
 /// from `i` to `j`; `e` is the normal
 /// restitution already evaluated at the approach speed.
-#[inline]
+#[inline(always)]
 pub fn walton_pair(
     n: DVec3,
     (vi, wi): (DVec3, DVec3),

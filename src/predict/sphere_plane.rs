@@ -16,7 +16,7 @@ use super::motion::WallMotion;
 use super::root::{RootSearch, earliest_root_windowed};
 
 /// Signed distance function of the sphere centre and its time derivative.
-#[inline]
+#[inline(always)]
 pub fn plane_gap(m: &impl WallMotion, r: DVec3, v: DVec3, t: f64, side: f64, h: f64) -> (f64, f64) {
     let ((n, dn), (p, dp)) = m.pose(t);
     let d = r - p;

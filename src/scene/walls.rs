@@ -358,6 +358,7 @@ impl PanWalls {
 }
 
 impl Walls for PanWalls {
+    #[inline(always)]
     fn predict(
         &self,
         p: &Particle,

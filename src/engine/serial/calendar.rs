@@ -11,6 +11,10 @@
 //! At each year boundary the width is re-tuned from the event rate of the year just
 //! finished (`events_per_bucket` per bucket); nothing is in the buckets then, so re-tuning
 //! is free.
+//!
+//! What the event loop calls per event (peek, pop, schedule and the heap's moves) is
+//! `#[inline(always)]`: LLVM kept them as calls, and inlined, as a profile-guided build
+//! also inlines them, the pan runs 5% fewer instructions per event (`perf/README.md`).
 
 const NIL: u32 = u32::MAX;
 /// Location codes for `loc[id]` besides a bucket index.
@@ -137,6 +141,7 @@ impl Calendar {
     }
 
     /// Schedule `id` at `t` with ties broken by `rank`, replacing its previous entry.
+    #[inline(always)]
     pub fn schedule_ranked(&mut self, id: u32, t: f64, rank: u64) {
         self.remove(id);
         self.nodes[id as usize].rank = rank;
@@ -176,11 +181,13 @@ impl Calendar {
     }
 
     /// Schedule `id` at `t`, replacing its previous entry.
+    #[inline(always)]
     pub fn schedule(&mut self, id: u32, t: f64) {
         self.remove(id);
         self.insert(id, t);
     }
 
+    #[inline(always)]
     fn insert(&mut self, id: u32, t: f64) {
         debug_assert!(!t.is_nan());
         let i = id as usize;
@@ -203,6 +210,7 @@ impl Calendar {
     }
 
     /// Remove `id` if scheduled.
+    #[inline(always)]
     pub fn remove(&mut self, id: u32) {
         let i = id as usize;
         match self.nodes[i].loc {
@@ -225,6 +233,7 @@ impl Calendar {
     }
 
     /// The earliest entry, without removing it; `None` when no finite time is scheduled.
+    #[inline(always)]
     pub fn peek(&mut self) -> Option<(u32, f64)> {
         if self.finite == 0 {
             return None;
@@ -282,6 +291,7 @@ impl Calendar {
     }
 
     /// Remove and return the earliest entry.
+    #[inline(always)]
     pub fn pop(&mut self) -> Option<(u32, f64)> {
         let (id, t) = self.peek()?;
         // The heap's root: `remove` without asking where the entry lives.
@@ -392,6 +402,7 @@ impl Calendar {
         }
     }
 
+    #[inline(always)]
     fn heap_push(&mut self, id: u32, t: f64) {
         self.nodes[id as usize].loc = IN_HEAP;
         let rank = self.nodes[id as usize].rank;
@@ -402,6 +413,7 @@ impl Calendar {
         self.stats.max_heap_len = self.stats.max_heap_len.max(self.heap.len());
     }
 
+    #[inline(always)]
     fn heap_remove(&mut self, id: u32) {
         let k = self.nodes[id as usize].heap_pos as usize;
         let last = self.heap.len() - 1;
@@ -422,6 +434,7 @@ impl Calendar {
         (a.key < b.key) | ((a.key == b.key) & (a.rank < b.rank))
     }
 
+    #[inline(always)]
     fn sift_up(&mut self, mut k: usize) {
         let item = self.heap[k];
         while k > 0 {
@@ -437,6 +450,7 @@ impl Calendar {
         self.nodes[item.id as usize].heap_pos = k as u32;
     }
 
+    #[inline(always)]
     fn sift_down(&mut self, mut k: usize) {
         let n = self.heap.len();
         let item = self.heap[k];

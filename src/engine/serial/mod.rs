@@ -664,6 +664,7 @@ impl<Q: EventQueue> World<Q> {
         self.tallies.counters.shell += 1;
     }
 
+    #[inline(always)]
     fn collide_pair<F, P, W, O>(
         &mut self,
         k: &Kernels<F, P, W>,
@@ -751,7 +752,7 @@ impl<Q: EventQueue> World<Q> {
     }
 
     /// `i`'s earliest event from now (see `prediction::predict`).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn predict<F: FreeFlight, P: PairLaw, W: Walls>(
         &mut self,
         k: &Kernels<F, P, W>,
