@@ -136,6 +136,12 @@ impl CellGrid {
         self.members.fullest()
     }
 
+    /// The most members the 27 cells around any cell can hold (room for a scan of them).
+    #[inline(always)]
+    pub fn neighbourhood_capacity(&self) -> usize {
+        27 * self.members.row_capacity()
+    }
+
     pub fn cell_width(&self) -> DVec3 {
         self.width
     }

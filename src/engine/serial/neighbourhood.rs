@@ -8,7 +8,7 @@
 use glam::DVec3;
 
 use super::Geometry;
-use super::cells::CellGrid;
+use super::cells::{CellGrid, Member};
 use super::error::EngineError;
 use super::lanes::{self, ImageShift};
 use super::shell_lists::{self, NeighbourLists, PartnerMarks};
@@ -314,7 +314,10 @@ impl Neighbourhood {
     ///
     /// Branch-free compaction: every candidate is written, and the count advances only
     /// for touching shells (about one in four, at random: a branch there mispredicted
-    /// often). The buffer keeps its length as capacity; entries past `k` are junk.
+    /// often). The buffer keeps its length as capacity, room for the 27 cells' most
+    /// members, so no member checks it; entries past `k` are junk. `i` itself is left out
+    /// by slicing `was`'s row around it, the one row that holds it, rather than by a test
+    /// of every member: 35 → 26 instructions a member (callgrind, the pan).
     /// `PERIODIC = false` skips the image shifts (all zero).
     #[inline(always)]
     fn touching_shells<const PERIODIC: bool>(
@@ -325,47 +328,162 @@ impl Neighbourhood {
         pos: DVec3,
         found: &mut Vec<u32>,
     ) -> usize {
-        let d = self.contact;
+        let reach2 = shell_lists::shell_reach2(self.contact);
         let two_h = 2.0 * self.half_width;
-        let mut k = 0;
-        let mut visit = |m: &super::cells::Member, shift: DVec3, code: u8| {
-            if k == found.len() {
-                found.push(0);
-            }
-            let (dx, code) = if PERIODIC {
-                (m.centre + shift - pos, code)
-            } else {
-                (m.centre - pos, shell_lists::SAME_IMAGE)
-            };
-            found[k] = shell_lists::pack(m.id, code);
-            let touch = shell_lists::shells_touch(dx, two_h, d);
-            k += ((m.id != i) & touch) as usize;
-        };
-        if was == c {
-            self.cells.for_each_neighbour(c, visit);
-        } else {
-            // The old cell's row after a swap-remove of `i`; `i`'s append to its new
-            // cell is not listed anyway.
-            self.cells
-                .for_each_neighbour_row_of(c, |cell, row, shift, code| {
-                    if cell != was {
-                        for m in row {
-                            visit(m, shift, code);
-                        }
-                        return;
-                    }
-                    let Some(slot) = row.iter().position(|m| m.id == i) else {
-                        for m in row {
-                            visit(m, shift, code);
-                        }
-                        return;
-                    };
-                    let last = row.len() - 1;
-                    for (k, m) in row[..last].iter().enumerate() {
-                        visit(if k == slot { &row[last] } else { m }, shift, code);
-                    }
-                });
+        let room = self.cells.neighbourhood_capacity();
+        if found.len() < room {
+            found.resize(room, 0);
         }
+        let mut k = 0;
+        let mut visit = |run: &[Member], shift: DVec3, code: u8| {
+            k = touching_in::<PERIODIC>(run, shift, code, pos, two_h, reach2, found, k);
+        };
+        self.cells
+            .for_each_neighbour_row_of(c, |cell, row, shift, code| {
+                let slot = if cell == was {
+                    row.iter().position(|m| m.id == i)
+                } else {
+                    None
+                };
+                let Some(slot) = slot else {
+                    return visit(row, shift, code);
+                };
+                visit(&row[..slot], shift, code);
+                if was == c {
+                    // `i` stays in its cell: its row without it.
+                    visit(&row[slot + 1..], shift, code);
+                } else {
+                    // `i` leaves: the row after a swap-remove, its last member in `i`'s
+                    // slot; `i`'s append to its new cell is not listed anyway.
+                    let last = row.len() - 1;
+                    if slot < last {
+                        visit(&row[last..], shift, code);
+                        visit(&row[slot + 1..last], shift, code);
+                    }
+                }
+            });
         k
+    }
+}
+
+/// One run of cell members into `found` from `k` (room for all of them there): each
+/// written, the count advanced for those whose shells touch; returns the new count. Its
+/// own function, with the count and the constants as locals, so that the loop keeps them
+/// in registers (as a closure's captures they were reloaded for every member).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn touching_in<const PERIODIC: bool>(
+    run: &[Member],
+    shift: DVec3,
+    code: u8,
+    pos: DVec3,
+    two_h: f64,
+    reach2: f64,
+    found: &mut [u32],
+    mut k: usize,
+) -> usize {
+    for m in run {
+        let (dx, code) = if PERIODIC {
+            (m.centre + shift - pos, code)
+        } else {
+            (m.centre - pos, shell_lists::SAME_IMAGE)
+        };
+        found[k] = shell_lists::pack(m.id, code);
+        k += shell_lists::shells_within(dx, two_h, reach2) as usize;
+    }
+    k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Every entry whose shell touches `i`'s, found by trying the images of every other
+    /// particle (at most one image of a partner can touch: a period holds three cells).
+    fn touching_by_brute_force(nb: &Neighbourhood, g: &Geometry, i: u32) -> Vec<u32> {
+        let n = nb.centres.len() as u32;
+        let xi = nb.centre(i);
+        let mut out = vec![];
+        for j in (0..n).filter(|&j| j != i) {
+            for code in 0..27u8 {
+                let o = [code % 3, (code / 3) % 3, code / 9].map(|k| k as f64 - 1.0);
+                if (0..3).any(|a| o[a] != 0.0 && !g.periodic[a]) {
+                    continue;
+                }
+                let shift = DVec3::from(o) * g.extent;
+                let dx = nb.centre(j) + shift - xi;
+                if shell_lists::shells_touch(dx, 2.0 * nb.half_width, nb.contact) {
+                    out.push(shell_lists::pack(j, code));
+                }
+            }
+        }
+        out.sort_unstable();
+        out
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(40))]
+
+        /// Shell exits, each a move by at most the shell's half-width per axis, rebuilt
+        /// one at a time: the mover's list is the touching shells found by brute force,
+        /// each partner lists the mover back with the mirrored image, and no one else
+        /// lists it. Seen failing with `i`'s own slot visited in a row it stays in (a
+        /// list naming itself) and with the swap-removed member left out.
+        #[test]
+        fn rebuilds_list_exactly_the_touching_shells(
+            seed in any::<u64>(),
+            periodic_z in any::<bool>(),
+        ) {
+            use rand_core::{Rng, SeedableRng};
+            let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(seed);
+            let mut unit = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+            let g = Geometry {
+                origin: DVec3::new(-1.0, 0.5, -2.0),
+                extent: DVec3::new(5.0, 4.7, 4.4),
+                periodic: [true, true, periodic_z],
+            };
+            let (contact, shell) = (1.0, 0.2);
+            let n = 60;
+            let grid = Neighbourhood::grid(g, contact, shell).unwrap();
+            let centres: Vec<DVec3> = (0..n)
+                .map(|_| g.origin + DVec3::new(unit(), unit(), unit()) * g.extent)
+                .collect();
+            let mut cell: Vec<u32> = centres.iter().map(|&x| grid.cell_of(x)).collect();
+            let mut nb = Neighbourhood::build(g, contact, shell, centres, &cell).unwrap();
+            let mut scratch = RebuildScratch::new(n);
+            let h = nb.half_width;
+            for _ in 0..300 {
+                let i = (unit() * n as f64) as u32 % n as u32;
+                let step = DVec3::new(unit(), unit(), unit()) * (2.0 * h) - DVec3::splat(h);
+                let mut to = nb.centre(i) + step;
+                if !periodic_z {
+                    to.z = to.z.clamp(g.origin.z, g.origin.z + g.extent.z);
+                }
+                let r = nb.plan_rebuild(i, to, cell[i as usize], false, &mut scratch);
+                nb.apply_rebuild(i, r, &scratch);
+                cell[i as usize] = r.to;
+                let mut listed = nb.list(i).to_vec();
+                listed.sort_unstable();
+                prop_assert_eq!(&listed, &touching_by_brute_force(&nb, &g, i));
+                for j in (0..n as u32).filter(|&j| j != i) {
+                    let back: Vec<u32> = nb
+                        .list(j)
+                        .iter()
+                        .copied()
+                        .filter(|&e| shell_lists::unpack(e).0 == i)
+                        .collect();
+                    let mine = listed.iter().find(|&&e| shell_lists::unpack(e).0 == j);
+                    let want: Vec<u32> = mine
+                        .map(|&e| {
+                            let image = shell_lists::unpack(e).1 as u8;
+                            shell_lists::pack(i, shell_lists::mirror(image))
+                        })
+                        .into_iter()
+                        .collect();
+                    prop_assert_eq!(back, want, "partner {} of {}", j, i);
+                }
+            }
+        }
     }
 }

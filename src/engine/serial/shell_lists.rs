@@ -44,9 +44,21 @@ pub const SHELL_MARGIN: f64 = 1e-9;
 /// axis-aligned boxes.
 #[inline(always)]
 pub fn shells_touch(dx: glam::DVec3, two_h: f64, d: f64) -> bool {
-    let g = (dx.abs() - glam::DVec3::splat(two_h)).max(glam::DVec3::ZERO);
+    shells_within(dx, two_h, shell_reach2(d))
+}
+
+/// The square of the distance within which shells touch, for contact distance `d`.
+#[inline(always)]
+pub fn shell_reach2(d: f64) -> f64 {
     let reach = d * (1.0 + SHELL_MARGIN);
-    g.length_squared() <= reach * reach
+    reach * reach
+}
+
+/// [`shells_touch`] with the squared reach given (`shell_reach2`), for loops that hoist it.
+#[inline(always)]
+pub fn shells_within(dx: glam::DVec3, two_h: f64, reach2: f64) -> bool {
+    let g = (dx.abs() - glam::DVec3::splat(two_h)).max(glam::DVec3::ZERO);
+    g.length_squared() <= reach2
 }
 
 /// Every particle's neighbour entries, one row each.

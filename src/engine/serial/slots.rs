@@ -31,6 +31,12 @@ impl<T: Copy + Default> SlotTable<T> {
         self.len.len()
     }
 
+    /// The most entries a row holds before the table grows.
+    #[inline(always)]
+    pub fn row_capacity(&self) -> usize {
+        self.cap
+    }
+
     pub fn bytes(&self) -> usize {
         self.entries.len() * std::mem::size_of::<T>() + self.len.len() * 2
     }
