@@ -13,8 +13,9 @@
 //! is free.
 //!
 //! What the event loop calls per event (peek, pop, schedule and the heap's moves) is
-//! `#[inline(always)]`: LLVM kept them as calls, and inlined, as a profile-guided build
-//! also inlines them, the pan runs 5% fewer instructions per event (`perf/README.md`).
+//! `#[inline(always)]`: LLVM kept them as calls. Inlined, as a profile-guided build also
+//! inlines them, they and the pan's wall prediction and `World::predict` cost the pan
+//! 5.4% fewer instructions per event (`perf/README.md`).
 
 const NIL: u32 = u32::MAX;
 /// Location codes for `loc[id]` besides a bucket index.
