@@ -15,8 +15,6 @@ use glam::DVec3;
 
 use super::slots::SlotTable;
 
-const NONE: u32 = u32::MAX;
-
 /// A particle listed in a cell: its id and its shell centre.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Member {
@@ -24,13 +22,30 @@ pub struct Member {
     pub id: u32,
 }
 
-/// A neighbour along one axis: cell coordinate and the image shift to add to its members.
-#[derive(Clone, Copy, Debug)]
-struct AxisNeighbour {
-    index: u32,
+/// A neighbour along one axis, as the cell scan adds it up: its part of the linear cell
+/// index (coordinate times the axis's stride), of the image code (`(offset + 1)` times
+/// 1, 3 or 9) and of the image shift.
+#[derive(Clone, Copy, Debug, Default)]
+struct AxisStep {
+    offset: u32,
+    code: u8,
     shift: f64,
-    /// Image offset −1, 0, +1 (in periods) of the neighbour's members.
-    image: i8,
+}
+
+/// The neighbours of one coordinate along an axis, in the order −1, 0, +1, those that
+/// exist first (a bounded axis's outermost cells have two): the scan visits them without
+/// a test for a missing one.
+#[derive(Clone, Copy, Debug, Default)]
+struct AxisSteps {
+    steps: [AxisStep; 3],
+    len: usize,
+}
+
+impl AxisSteps {
+    #[inline(always)]
+    fn as_slice(&self) -> &[AxisStep] {
+        &self.steps[..self.len]
+    }
 }
 
 /// A grid of cells over the whole region, numbered x fastest, with each cell's 27
@@ -44,7 +59,7 @@ pub struct CellGrid {
     periodic: [bool; 3],
     period: DVec3,
     members: SlotTable<Member>,
-    nbr: [Vec<[AxisNeighbour; 3]>; 3],
+    nbr: [Vec<AxisSteps>; 3],
 }
 
 impl CellGrid {
@@ -71,16 +86,13 @@ impl CellGrid {
             dims[a] = n;
             width[a] = extent[a] / n as f64;
         }
+        let strides = [1, dims[0], dims[0] * dims[1]];
         let nbr = std::array::from_fn(|a| {
             let n = dims[a] as i64;
             (0..n)
                 .map(|k| {
-                    let mut out = [AxisNeighbour {
-                        index: NONE,
-                        shift: 0.0,
-                        image: 0,
-                    }; 3];
-                    for (slot, d) in [-1i64, 0, 1].into_iter().enumerate() {
+                    let mut out = AxisSteps::default();
+                    for d in [-1i64, 0, 1] {
                         // The neighbour's coordinate, and whether reaching it crosses the
                         // periodic seam (its members then carry the shift).
                         let j = k + d;
@@ -88,20 +100,13 @@ impl CellGrid {
                         if crosses && !periodic[a] {
                             continue;
                         }
-                        let index = j.rem_euclid(n) as u32;
-                        out[slot] = if crosses {
-                            AxisNeighbour {
-                                index,
-                                shift: d as f64 * extent[a],
-                                image: d as i8,
-                            }
-                        } else {
-                            AxisNeighbour {
-                                index,
-                                shift: 0.0,
-                                image: 0,
-                            }
+                        let image = if crosses { d } else { 0 };
+                        out.steps[out.len] = AxisStep {
+                            offset: j.rem_euclid(n) as u32 * strides[a],
+                            code: ((image + 1) * [1, 3, 9][a]) as u8,
+                            shift: image as f64 * extent[a],
                         };
+                        out.len += 1;
                     }
                     out
                 })
@@ -239,7 +244,11 @@ impl CellGrid {
     /// not in cache: the rows are then loaded together rather than one after another).
     #[inline(always)]
     pub fn prefetch_neighbourhood(&self, c: u32) {
-        self.for_each_neighbour_row(c, |row, _, _| super::prefetch(row.as_ptr()));
+        // The rows and their lengths, which the scan reads first.
+        self.for_each_neighbour_cell(c, |cell, _, _| {
+            super::prefetch(self.members.row_start(cell));
+            super::prefetch(self.members.len_at(cell));
+        });
     }
 
     /// The 27 cells' member rows, with each cell's image shift and code.
@@ -251,26 +260,34 @@ impl CellGrid {
     /// The same with each cell's index: `f(cell, row, shift, code)`.
     #[inline(always)]
     pub fn for_each_neighbour_row_of(&self, c: u32, mut f: impl FnMut(u32, &[Member], DVec3, u8)) {
+        self.for_each_neighbour_cell(c, |cell, shift, code| {
+            // SAFETY: `for_each_neighbour_cell` names cells of the grid only.
+            let members = unsafe { self.members.row_unchecked(cell) };
+            f(cell, members, shift, code)
+        });
+    }
+
+    /// The 27 cells around `c` (fewer at a bounded axis's end), each with its image shift
+    /// and code, in the order x fastest and −1, 0, +1 along each axis: `f(cell, shift,
+    /// code)`. Every cell named is one of the grid's: `c` indexes the tables (checked),
+    /// and their steps are coordinates below their axis's count.
+    #[inline(always)]
+    fn for_each_neighbour_cell(&self, c: u32, mut f: impl FnMut(u32, DVec3, u8)) {
         let k = self.coords(c);
-        let nx = self.dims[0];
-        let nxy = nx * self.dims[1];
-        for z in &self.nbr[2][k[2] as usize] {
-            if z.index == NONE {
-                continue;
-            }
-            for y in &self.nbr[1][k[1] as usize] {
-                if y.index == NONE {
-                    continue;
-                }
-                let row = z.index * nxy + y.index * nx;
-                for x in &self.nbr[0][k[0] as usize] {
-                    if x.index == NONE {
-                        continue;
-                    }
-                    let shift = DVec3::new(x.shift, y.shift, z.shift);
-                    let code = ((x.image + 1) + 3 * (y.image + 1) + 9 * (z.image + 1)) as u8;
-                    let cell = row + x.index;
-                    f(cell, self.members(cell), shift, code);
+        let (xs, ys, zs) = (
+            self.nbr[0][k[0] as usize].as_slice(),
+            self.nbr[1][k[1] as usize].as_slice(),
+            self.nbr[2][k[2] as usize].as_slice(),
+        );
+        for z in zs {
+            for y in ys {
+                let (row, code_yz) = (z.offset + y.offset, z.code + y.code);
+                for x in xs {
+                    f(
+                        row + x.offset,
+                        DVec3::new(x.shift, y.shift, z.shift),
+                        code_yz + x.code,
+                    );
                 }
             }
         }

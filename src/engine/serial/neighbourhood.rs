@@ -382,13 +382,20 @@ fn touching_in<const PERIODIC: bool>(
     found: &mut [u32],
     mut k: usize,
 ) -> usize {
+    // Checked once per run instead of at every write: the count advances at most once a
+    // member, so every write below lands before `k + run.len()`.
+    assert!(
+        k + run.len() <= found.len(),
+        "room for the 27 cells' members"
+    );
     for m in run {
         let (dx, code) = if PERIODIC {
             (m.centre + shift - pos, code)
         } else {
             (m.centre - pos, shell_lists::SAME_IMAGE)
         };
-        found[k] = shell_lists::pack(m.id, code);
+        // SAFETY: `k` is below the checked end (above).
+        unsafe { *found.get_unchecked_mut(k) = shell_lists::pack(m.id, code) };
         k += shell_lists::shells_within(dx, two_h, reach2) as usize;
     }
     k

@@ -47,6 +47,34 @@ impl<T: Copy + Default> SlotTable<T> {
         &self.entries[base..base + self.len[r as usize] as usize]
     }
 
+    /// Row `r` without the bounds checks of [`Self::row`] (the cell scan's 27 rows).
+    ///
+    /// # Safety
+    /// `r` must be a row of the table (`r < self.rows()`).
+    #[inline(always)]
+    pub unsafe fn row_unchecked(&self, r: u32) -> &[T] {
+        debug_assert!((r as usize) < self.len.len());
+        // SAFETY: row `r` exists (the caller's), and its `len[r]` entries from `r·cap`
+        // lie inside `entries`, whose length is `rows · cap`.
+        unsafe {
+            let len = *self.len.get_unchecked(r as usize) as usize;
+            std::slice::from_raw_parts(self.entries.as_ptr().add(r as usize * self.cap), len)
+        }
+    }
+
+    /// Where row `r` starts, for a prefetch (not to be read: the row may be empty, and
+    /// `r` is not checked).
+    #[inline(always)]
+    pub fn row_start(&self, r: u32) -> *const T {
+        self.entries.as_ptr().wrapping_add(r as usize * self.cap)
+    }
+
+    /// Where row `r`'s length is kept, for a prefetch (`r` is not checked).
+    #[inline(always)]
+    pub fn len_at(&self, r: u32) -> *const u16 {
+        self.len.as_ptr().wrapping_add(r as usize)
+    }
+
     pub fn push(&mut self, r: u32, e: T) {
         if self.len[r as usize] as usize == self.cap {
             self.grow();
