@@ -13,4 +13,4 @@ pub mod sphere_sphere;
 pub mod trig;
 
 pub use cell_exit::{CellExit, exit_gravity, exit_linear, exit_vertical};
-pub use sphere_sphere::{pair_hits_within, pair_time, pair_time_growing};
+pub use sphere_sphere::{PairQuadratic, pair_hits_within, pair_time, pair_time_growing};

@@ -12,25 +12,55 @@
 
 use glam::DVec3;
 
+/// The contact quadratic `v² t² + 2 b t + c` of a pair and its discriminant `b² − v²c`,
+/// from `dr = r_j − r_i`, `dv = v_j − v_i` and the squared contact distance `d2`. Both
+/// the sieve and the contact time read it; the prediction lanes compute the same values
+/// four pairs at a time, in the same order, and hand a passing pair's over.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairQuadratic {
+    pub b: f64,
+    pub c: f64,
+    pub v2: f64,
+    pub disc: f64,
+}
+
+impl PairQuadratic {
+    #[inline(always)]
+    pub fn of(dr: DVec3, dv: DVec3, d2: f64) -> Self {
+        let b = dr.dot(dv);
+        let c = dr.length_squared() - d2;
+        let v2 = dv.length_squared();
+        PairQuadratic {
+            b,
+            c,
+            v2,
+            disc: b * b - v2 * c,
+        }
+    }
+
+    /// The offset to contact (see [`pair_time`]).
+    #[inline(always)]
+    pub fn contact_time(&self) -> Option<f64> {
+        let PairQuadratic { b, c, disc, .. } = *self;
+        if b >= 0.0 {
+            return None;
+        }
+        if c <= 0.0 {
+            return Some(0.0);
+        }
+        if disc < 0.0 {
+            return None;
+        }
+        Some(c / (-b + disc.sqrt()))
+    }
+}
+
 /// Offset to contact of two spheres at centre distance `d`, or `None` if they never touch.
 ///
 /// `dr = r_j − r_i`, `dv = v_j − v_i`, both at the same time origin.
 #[inline(always)]
 pub fn pair_time(dr: DVec3, dv: DVec3, d2: f64) -> Option<f64> {
-    let b = dr.dot(dv);
-    if b >= 0.0 {
-        return None;
-    }
-    let c = dr.length_squared() - d2;
-    if c <= 0.0 {
-        return Some(0.0);
-    }
-    let v2 = dv.length_squared();
-    let disc = b * b - v2 * c;
-    if disc < 0.0 {
-        return None;
-    }
-    Some(c / (-b + disc.sqrt()))
+    PairQuadratic::of(dr, dv, d2).contact_time()
 }
 
 /// Whether the pair touches within `[0, horizon]`: the sieve that spares most
@@ -44,11 +74,8 @@ pub fn pair_time(dr: DVec3, dv: DVec3, d2: f64) -> Option<f64> {
 /// ulps of `T`, where either order of the two events is equally correct.
 #[inline(always)]
 pub fn pair_hits_within(dr: DVec3, dv: DVec3, d2: f64, horizon: f64) -> bool {
-    let b = dr.dot(dv);
-    let c = dr.length_squared() - d2;
-    let v2 = dv.length_squared();
+    let PairQuadratic { b, c, v2, disc } = PairQuadratic::of(dr, dv, d2);
     let q_t = (v2 * horizon + 2.0 * b) * horizon + c;
-    let disc = b * b - v2 * c;
     // Sign bits, not comparisons: LLVM turned `(b < 0) & …` on bools into an early branch
     // on `b`, which half the neighbours take at random (cachegrind: ~14 mispredicts per
     // event in the list scan). Each test is a sign bit of a value shifted by the smallest

@@ -24,6 +24,7 @@ use glam::DVec3;
 #[cfg(test)]
 use super::flight::{FreeFlight, Gravity, Straight};
 use super::store::Particle;
+use crate::predict::PairQuadratic;
 
 /// Whether the lanes run: asked once per process.
 #[inline(always)]
@@ -148,6 +149,48 @@ pub unsafe fn sieve4<const PERIODIC: bool>(
     shift: &Shift4,
     horizon: f64,
 ) -> u32 {
+    // SAFETY: the caller's.
+    unsafe { sieve4_quadratic::<PERIODIC>(s, records, shift, horizon).0 }
+}
+
+/// The four partners' contact quadratics with the scanning sphere (`b`, `c`, `v2`,
+/// `disc` of `PairQuadratic`), a coefficient per register, as the sieve computed them:
+/// lane `k` is bit for bit `PairQuadratic::of` the scalar scan's `dr` and `dv` of
+/// partner `k`, so a partner that passes gets its contact time from them instead of being
+/// extrapolated again.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub struct Quadratic4([std::arch::x86_64::__m256d; 4]);
+
+#[cfg(target_arch = "x86_64")]
+impl Quadratic4 {
+    /// Lane `k`'s quadratic.
+    #[inline(always)]
+    pub fn lane(&self, k: usize) -> PairQuadratic {
+        // SAFETY: an `__m256d` is four f64.
+        let c: [[f64; 4]; 4] = unsafe { std::mem::transmute(self.0) };
+        PairQuadratic {
+            b: c[0][k],
+            c: c[1][k],
+            v2: c[2][k],
+            disc: c[3][k],
+        }
+    }
+}
+
+/// [`sieve4`]'s verdicts with the partners' contact quadratics.
+///
+/// # Safety
+/// The processor must have AVX ([`enabled`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+pub unsafe fn sieve4_quadratic<const PERIODIC: bool>(
+    s: &Sieve,
+    records: [&Particle; 4],
+    shift: &Shift4,
+    horizon: f64,
+) -> (u32, Quadratic4) {
     use std::arch::x86_64::*;
     // Each record's first and second 32 bytes, [x, y, z, vx] and [vy, vz, time, ids]:
     // transposed, a component of the four partners per register.
@@ -212,7 +255,8 @@ pub unsafe fn sieve4<const PERIODIC: bool>(
     let neg = |x: __m256d| _mm256_movemask_pd(sub(x, all(f64::MIN_POSITIVE))) as u32;
     let approaching = _mm256_movemask_pd(b) as u32;
     let vertex_before = neg(minus(add(b, mul(v2, h))));
-    approaching & (neg(c) | neg(q_t) | (vertex_before & neg(minus(disc))))
+    let pass = approaching & (neg(c) | neg(q_t) | (vertex_before & neg(minus(disc))));
+    (pass, Quadratic4([b, c, v2, disc]))
 }
 
 #[cfg(test)]
@@ -223,6 +267,12 @@ mod tests {
 
     /// The scalar sieve of one partner, as the scalar scan computes it.
     fn scalar(s: &Sieve, p: &Particle, shift: Option<DVec3>, horizon: f64) -> bool {
+        let (dr, dv) = scalar_relative(s, p, shift);
+        pair_hits_within(dr, dv, s.d2, horizon)
+    }
+
+    /// One partner's `dr` and `dv`, as the scalar scan computes them.
+    fn scalar_relative(s: &Sieve, p: &Particle, shift: Option<DVec3>) -> (DVec3, DVec3) {
         let dt = s.now - p.time;
         let (at, v) = match s.gravity {
             Some(g) => (
@@ -238,7 +288,13 @@ mod tests {
             Some(shift) => at + shift - s.pos,
             None => at - s.pos,
         };
-        pair_hits_within(dr, v - s.vel, s.d2, horizon)
+        (dr, v - s.vel)
+    }
+
+    /// Lane `k`'s quadratic is the scalar one of the same `dr`, `dv`, bit for bit.
+    fn same_quadratic(lane: PairQuadratic, s: &Sieve, (dr, dv): (DVec3, DVec3)) -> bool {
+        let bits = |q: PairQuadratic| [q.b, q.c, q.v2, q.disc].map(f64::to_bits);
+        bits(lane) == bits(PairQuadratic::of(dr, dv, s.d2))
     }
 
     /// The image shifts of a periodic box of side `l` by code, as the grid numbers them
@@ -305,9 +361,11 @@ mod tests {
             let ps = ps.map(|p| place(p, &s, d));
             let records = [&ps[0], &ps[1], &ps[2], &ps[3]];
             // SAFETY: `enabled` says the processor has AVX.
-            let bits = unsafe { sieve4::<false>(&s, records, &same_image4(), horizon) };
+            let (bits, q) =
+                unsafe { sieve4_quadratic::<false>(&s, records, &same_image4(), horizon) };
             for (k, p) in ps.iter().enumerate() {
                 prop_assert_eq!(bits >> k & 1 == 1, scalar(&s, p, None, horizon), "lane {}", k);
+                prop_assert!(same_quadratic(q.lane(k), &s, scalar_relative(&s, p, None)), "lane {}", k);
             }
         }
 
@@ -342,10 +400,12 @@ mod tests {
             let (gathered, same) = unsafe {
                 (shift4(&table, images), same_image4())
             };
-            let bits = unsafe { sieve4::<true>(&s, records, &gathered, horizon) };
+            let (bits, q) = unsafe { sieve4_quadratic::<true>(&s, records, &gathered, horizon) };
             for (k, p) in ps.iter().enumerate() {
-                let scalar = scalar(&s, p, Some(shifts[images[k]]), horizon);
+                let shift = Some(shifts[images[k]]);
+                let scalar = scalar(&s, p, shift, horizon);
                 prop_assert_eq!(bits >> k & 1 == 1, scalar, "lane {} image {}", k, images[k]);
+                prop_assert!(same_quadratic(q.lane(k), &s, scalar_relative(&s, p, shift)), "lane {}", k);
             }
             if images.iter().all(|&c| c == 13) {
                 let bits = unsafe { sieve4::<true>(&s, records, &same, horizon) };

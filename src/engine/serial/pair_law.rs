@@ -15,9 +15,10 @@ use crate::predict::{pair_hits_within, pair_time, pair_time_growing};
 pub trait PairLaw: Copy + Send + Sync + 'static {
     /// Whether collisions read and change spins.
     const SPIN: bool;
-    /// Whether the law sieves with the default `may_hit_within` (hard spheres of fixed
-    /// diameter), which the prediction lanes compute four at a time; a law that
-    /// overrides the sieve must say `false`.
+    /// Whether the law sieves and predicts with the defaults `may_hit_within` and
+    /// `predict` (hard spheres of fixed diameter), which the prediction lanes compute
+    /// four at a time from one `PairQuadratic`; a law that overrides either must say
+    /// `false`.
     const FIXED_SIEVE: bool = true;
     /// The fixed contact distance of hard spheres (the largest one, for growing laws).
     fn diameter(&self) -> f64;

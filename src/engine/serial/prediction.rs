@@ -7,9 +7,13 @@ use glam::DVec3;
 use super::event::ParticleId;
 use super::event::{Candidate, Cause, Event, NO_PARTNER};
 use super::flight::FreeFlight;
+#[cfg(test)]
+use super::flight::{Gravity, Straight};
 use super::lanes::{self, ImageShift};
 use super::neighbourhood::Neighbourhood;
 use super::pair_law::PairLaw;
+#[cfg(test)]
+use super::pair_law::{Elastic, Smooth};
 use super::shell_lists;
 use super::store::Particle;
 use super::tallies::WallTally;
@@ -258,12 +262,18 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
             } else {
                 unsafe { lanes::same_image4() }
             };
-            let mut pass = unsafe { lanes::sieve4::<PERIODIC>(&sieve, records, &shift, t2) };
+            let (mut pass, quadratics) =
+                unsafe { lanes::sieve4_quadratic::<PERIODIC>(&sieve, records, &shift, t2) };
             while pass != 0 {
                 let k = pass.trailing_zeros();
                 let before = t2;
-                if let Some((dt, j)) = self.candidate::<PERIODIC>(group[k as usize], t2) {
-                    (t1, j1, t2, j2) = second_best(dt, j, (t1, j1));
+                // The lane's verdict is `may_hit_within` against `t2`, and its quadratic
+                // the one `predict` would form (a `FIXED_SIEVE` law's): `candidate`'s
+                // result, from the lanes.
+                if let Some(dt) = quadratics.lane(k as usize).contact_time()
+                    && dt < t2
+                {
+                    (t1, j1, t2, j2) = second_best(dt, p[k as usize].0, (t1, j1));
                 }
                 pass &= !((2u32 << k) - 1);
                 if t2 != before && pass != 0 {
@@ -302,5 +312,132 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
             return Some((dt, j));
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn v3(r: f64) -> impl Strategy<Value = DVec3> {
+        (-r..r, -r..r, -r..r).prop_map(|(x, y, z)| DVec3::new(x, y, z))
+    }
+
+    /// A partner of the scanner at `pos`, `vel` (time `now`): its record's offset,
+    /// velocity and age, its image code, and its kind: at random, touching the scanner
+    /// and approaching, touching and grazing, or a copy of the partner before it (an
+    /// exact tie of times).
+    type Partner = (DVec3, DVec3, f64, usize, u8);
+
+    fn place(
+        p: Partner,
+        pos: DVec3,
+        vel: DVec3,
+        now: f64,
+        d: f64,
+        before: Option<Particle>,
+    ) -> Particle {
+        let (offset, v, age, _, kind) = p;
+        let n = if offset.length() < 1e-3 {
+            DVec3::X
+        } else {
+            offset.normalize()
+        };
+        match (kind, before) {
+            (3, Some(b)) => b,
+            (1, _) => Particle::new(pos + n * d, vel - n * v.length(), now),
+            (2, _) => Particle::new(pos + n * d, vel + (v - n * v.dot(n)), now),
+            _ => Particle::new(pos + offset, v, now - age),
+        }
+    }
+
+    /// Both scans of one list, as `((t1, j1), (t2, j2))` in bits.
+    fn both<F: FreeFlight>(
+        scan: &Scan<F, Smooth<Elastic>, [Particle]>,
+        periodic: bool,
+        list: &[u32],
+        horizon: f64,
+    ) -> [(u64, u32, u64, u32); 2] {
+        let bits =
+            |((t1, j1), (t2, j2)): ((f64, u32), (f64, u32))| (t1.to_bits(), j1, t2.to_bits(), j2);
+        // SAFETY (lanes): the caller checked `lanes::enabled`.
+        if periodic {
+            [
+                bits(scan.two_earliest::<true>(list, horizon)),
+                bits(unsafe { scan.two_earliest_lanes::<true>(list, horizon) }),
+            ]
+        } else {
+            [
+                bits(scan.two_earliest::<false>(list, horizon)),
+                bits(unsafe { scan.two_earliest_lanes::<false>(list, horizon) }),
+            ]
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+        /// The lanes' scan names the scalar scan's two earliest partners at the same
+        /// times, bit for bit, for lists of any length (whole groups of four and a tail),
+        /// touching, grazing and tied partners, with and without gravity and images.
+        #[test]
+        fn the_lane_scan_is_the_scalar_scan(
+            pos in v3(3.0),
+            vel in v3(2.0),
+            now in 0.5..2.0f64,
+            g in prop_oneof![Just(None), (0.1..20.0f64).prop_map(Some)],
+            periodic in any::<bool>(),
+            horizon in prop_oneof![Just(f64::INFINITY), 0.0..2.0f64],
+            partners in proptest::collection::vec(
+                (v3(2.0), v3(2.0), 0.0..0.5f64, prop_oneof![Just(13usize), 0..27usize], 0..4u8),
+                0..24,
+            ),
+        ) {
+            if !lanes::enabled() {
+                return Ok(());
+            }
+            let l = 7.0;
+            let table: [DVec3; 32] = std::array::from_fn(|k| {
+                if k < 27 && periodic {
+                    let o = |a: usize| (a as f64 - 1.0) * l;
+                    DVec3::new(o(k % 3), o(k / 3 % 3), o(k / 9))
+                } else {
+                    DVec3::ZERO
+                }
+            });
+            let shifts = lanes::image_shifts(&table);
+            let mut records: Vec<Particle> = vec![];
+            let mut list = vec![];
+            for &p in &partners {
+                let copy = p.4 == 3 && !records.is_empty();
+                let image = match (copy, list.last()) {
+                    // A copy is seen through its original's image.
+                    (true, Some(&e)) => shell_lists::unpack(e).1,
+                    _ if periodic => p.3,
+                    _ => shell_lists::SAME_IMAGE as usize,
+                };
+                let mut r = place(p, pos, vel, now, 1.0, records.last().copied());
+                if !copy {
+                    // The record sits one shift away from where the scanner sees it.
+                    r.pos -= table[image];
+                }
+                list.push(shell_lists::pack(records.len() as u32, image as u8));
+                records.push(r);
+            }
+            let law = Smooth { sigma: 1.0, restitution: Elastic };
+            let records = &records[..];
+            let shifts = &shifts;
+            let [scalar, lanes] = match g {
+                None => {
+                    let scan = Scan { records, shifts, flight: Straight, law, now, pos, vel };
+                    both(&scan, periodic, &list, horizon)
+                }
+                Some(g) => {
+                    let scan = Scan { records, shifts, flight: Gravity { g }, law, now, pos, vel };
+                    both(&scan, periodic, &list, horizon)
+                }
+            };
+            prop_assert_eq!(scalar, lanes);
+        }
     }
 }
