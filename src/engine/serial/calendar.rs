@@ -288,7 +288,7 @@ impl Calendar {
     /// Hint that `id`'s entry will be touched soon.
     #[inline(always)]
     pub fn prefetch_entry(&self, id: u32) {
-        super::prefetch(&self.nodes[id as usize]);
+        super::prefetch_at(&self.nodes, id as usize);
     }
 
     /// Remove and return the earliest entry.
@@ -306,7 +306,7 @@ impl Calendar {
             && let Some(&h) = self.heads.get(self.current + 1)
             && h != NIL
         {
-            super::prefetch(&self.nodes[h as usize]);
+            super::prefetch_at(&self.nodes, h as usize);
         }
         Some((id, t))
     }
@@ -422,8 +422,12 @@ impl Calendar {
         self.heap.pop();
         if k < self.heap.len() {
             self.nodes[self.heap[k].id as usize].heap_pos = k as u32;
-            self.sift_down(k);
-            self.sift_up(k);
+            // The last entry, put in the hole, belongs either below it or above it: when
+            // it sank, the child that rose in its place is already above its parent (and
+            // the root has none).
+            if !self.sift_down(k) && k > 0 {
+                self.sift_up(k);
+            }
         }
     }
 
@@ -451,9 +455,11 @@ impl Calendar {
         self.nodes[item.id as usize].heap_pos = k as u32;
     }
 
+    /// Sink the entry at `k` to its place; returns whether it moved.
     #[inline(always)]
-    fn sift_down(&mut self, mut k: usize) {
+    fn sift_down(&mut self, mut k: usize) -> bool {
         let n = self.heap.len();
+        let start = k;
         let item = self.heap[k];
         loop {
             let l = 2 * k + 1;
@@ -475,6 +481,7 @@ impl Calendar {
         }
         self.heap[k] = item;
         self.nodes[item.id as usize].heap_pos = k as u32;
+        k != start
     }
 }
 

@@ -122,6 +122,13 @@ pub(crate) fn prefetch<T>(p: *const T) {
     let _ = p;
 }
 
+/// Hint that `items[k]` will be read soon: the address without a bounds check (a hint
+/// never faults, and `k` is a valid index wherever it is asked).
+#[inline(always)]
+pub(crate) fn prefetch_at<T>(items: &[T], k: usize) {
+    prefetch(items.as_ptr().wrapping_add(k));
+}
+
 /// What a [`World`] is built with besides its states: the calendar's tuning, the
 /// neighbour shell's half-width (contact diameters) and the TC model's contact duration
 /// (0: off).
@@ -427,7 +434,7 @@ impl<Q: EventQueue> World<Q> {
                     self.prefetch_records_of(j);
                 }
                 if runner_up != NO_PARTNER {
-                    prefetch(&self.store.particles[runner_up as usize]);
+                    prefetch_at(&self.store.particles, runner_up as usize);
                 }
             }
             done += 1;
@@ -783,11 +790,11 @@ impl<Q: EventQueue> World<Q> {
     #[inline(always)]
     fn prefetch_records_of(&self, i: ParticleId) {
         let iu = i as usize;
-        prefetch(&self.store.particles[iu]);
-        prefetch(&self.store.events[iu]);
-        prefetch(self.nbhd.lists.of(i).as_ptr());
+        prefetch_at(&self.store.particles, iu);
+        prefetch_at(&self.store.events, iu);
+        prefetch(self.nbhd.lists.start_of(i));
         if self.prefetch_partners {
-            prefetch(&self.nbhd.centres[iu]);
+            prefetch_at(&self.nbhd.centres, iu);
             self.queue.prefetch_entry(i);
         }
     }

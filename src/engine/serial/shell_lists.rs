@@ -101,6 +101,12 @@ impl NeighbourLists {
         self.0.row(i)
     }
 
+    /// Where `i`'s list starts, for a prefetch (`i` is not checked).
+    #[inline(always)]
+    pub fn start_of(&self, i: u32) -> *const u32 {
+        self.0.row_start(i)
+    }
+
     pub fn push(&mut self, i: u32, e: u32) {
         self.0.push(i, e);
     }
