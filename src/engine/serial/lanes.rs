@@ -133,26 +133,6 @@ fn transpose(r: [std::arch::x86_64::__m256d; 4]) -> [std::arch::x86_64::__m256d;
     ]
 }
 
-/// The sieve's verdicts for four partners: bit k set when partner k may touch the
-/// scanning sphere within `horizon` of `now`, as `pair_hits_within` says for it.
-/// `PERIODIC`: each partner's position is shifted to its image by `shift` first, as
-/// the scalar scan's `at + shift − pos` (else `at − pos`, and `shift` is not read).
-///
-/// # Safety
-/// The processor must have AVX ([`enabled`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-#[inline]
-pub unsafe fn sieve4<const PERIODIC: bool>(
-    s: &Sieve,
-    records: [&Particle; 4],
-    shift: &Shift4,
-    horizon: f64,
-) -> u32 {
-    // SAFETY: the caller's.
-    unsafe { sieve4_quadratic::<PERIODIC>(s, records, shift, horizon).0 }
-}
-
 /// The four partners' contact quadratics with the scanning sphere (`b`, `c`, `v2`,
 /// `disc` of `PairQuadratic`), a coefficient per register, as the sieve computed them:
 /// lane `k` is bit for bit `PairQuadratic::of` the scalar scan's `dr` and `dv` of
@@ -164,6 +144,28 @@ pub struct Quadratic4([std::arch::x86_64::__m256d; 4]);
 
 #[cfg(target_arch = "x86_64")]
 impl Quadratic4 {
+    /// The verdicts of `pair_hits_within` against `horizon`, lane by lane (bit k: lane
+    /// k may touch within it), from the quadratics alone: the sieve's own, and a second
+    /// judgement once the horizon has dropped, without recomputing the partners.
+    ///
+    /// # Safety
+    /// The processor must have AVX ([`enabled`]).
+    #[target_feature(enable = "avx")]
+    #[inline]
+    pub unsafe fn within(&self, horizon: f64) -> u32 {
+        use std::arch::x86_64::*;
+        let [b, c, v2, disc] = self.0;
+        let all = _mm256_set1_pd;
+        let (add, sub, mul) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd);
+        let h = all(horizon);
+        let q_t = add(mul(add(mul(v2, h), mul(all(2.0), b)), h), c);
+        let minus = |x: __m256d| _mm256_xor_pd(x, all(-0.0));
+        let neg = |x: __m256d| _mm256_movemask_pd(sub(x, all(f64::MIN_POSITIVE))) as u32;
+        let approaching = _mm256_movemask_pd(b) as u32;
+        let vertex_before = neg(minus(add(b, mul(v2, h))));
+        approaching & (neg(c) | neg(q_t) | (vertex_before & neg(minus(disc))))
+    }
+
     /// Lane `k`'s quadratic.
     #[inline(always)]
     pub fn lane(&self, k: usize) -> PairQuadratic {
@@ -178,14 +180,19 @@ impl Quadratic4 {
     }
 }
 
-/// [`sieve4`]'s verdicts with the partners' contact quadratics.
+/// The sieve's verdicts for four partners: bit k set when partner k may touch the
+/// scanning sphere within `horizon` of `now`, as `pair_hits_within` says for it; and the
+/// four quadratics they were judged by, for the partners that pass and for judging them
+/// again against a lower horizon ([`Quadratic4::within`]). `PERIODIC`: each partner's
+/// position is shifted to its image by `shift` first, as the scalar scan's
+/// `at + shift − pos` (else `at − pos`, and `shift` is not read).
 ///
 /// # Safety
 /// The processor must have AVX ([`enabled`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-pub unsafe fn sieve4_quadratic<const PERIODIC: bool>(
+pub unsafe fn sieve4<const PERIODIC: bool>(
     s: &Sieve,
     records: [&Particle; 4],
     shift: &Shift4,
@@ -248,15 +255,10 @@ pub unsafe fn sieve4_quadratic<const PERIODIC: bool>(
     let b = dot(dr, dv);
     let c = sub(dot(dr, dr), all(s.d2));
     let v2 = dot(dv, dv);
-    let h = all(horizon);
-    let q_t = add(mul(add(mul(v2, h), mul(all(2.0), b)), h), c);
     let disc = sub(mul(b, b), mul(v2, c));
-    let minus = |x: __m256d| _mm256_xor_pd(x, all(-0.0));
-    let neg = |x: __m256d| _mm256_movemask_pd(sub(x, all(f64::MIN_POSITIVE))) as u32;
-    let approaching = _mm256_movemask_pd(b) as u32;
-    let vertex_before = neg(minus(add(b, mul(v2, h))));
-    let pass = approaching & (neg(c) | neg(q_t) | (vertex_before & neg(minus(disc))));
-    (pass, Quadratic4([b, c, v2, disc]))
+    let q = Quadratic4([b, c, v2, disc]);
+    // SAFETY: the caller's.
+    (unsafe { q.within(horizon) }, q)
 }
 
 #[cfg(test)]
@@ -362,7 +364,7 @@ mod tests {
             let records = [&ps[0], &ps[1], &ps[2], &ps[3]];
             // SAFETY: `enabled` says the processor has AVX.
             let (bits, q) =
-                unsafe { sieve4_quadratic::<false>(&s, records, &same_image4(), horizon) };
+                unsafe { sieve4::<false>(&s, records, &same_image4(), horizon) };
             for (k, p) in ps.iter().enumerate() {
                 prop_assert_eq!(bits >> k & 1 == 1, scalar(&s, p, None, horizon), "lane {}", k);
                 prop_assert!(same_quadratic(q.lane(k), &s, scalar_relative(&s, p, None)), "lane {}", k);
@@ -400,7 +402,7 @@ mod tests {
             let (gathered, same) = unsafe {
                 (shift4(&table, images), same_image4())
             };
-            let (bits, q) = unsafe { sieve4_quadratic::<true>(&s, records, &gathered, horizon) };
+            let (bits, q) = unsafe { sieve4::<true>(&s, records, &gathered, horizon) };
             for (k, p) in ps.iter().enumerate() {
                 let shift = Some(shifts[images[k]]);
                 let scalar = scalar(&s, p, shift, horizon);
@@ -408,7 +410,7 @@ mod tests {
                 prop_assert!(same_quadratic(q.lane(k), &s, scalar_relative(&s, p, shift)), "lane {}", k);
             }
             if images.iter().all(|&c| c == 13) {
-                let bits = unsafe { sieve4::<true>(&s, records, &same, horizon) };
+                let (bits, _) = unsafe { sieve4::<true>(&s, records, &same, horizon) };
                 for (k, p) in ps.iter().enumerate() {
                     prop_assert_eq!(bits >> k & 1 == 1, scalar(&s, p, Some(DVec3::ZERO), horizon));
                 }

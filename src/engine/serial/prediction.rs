@@ -218,9 +218,10 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
     /// [`Self::two_earliest`] with the sieve in four lanes (`lanes::sieve4`, each lane
     /// the scalar sieve's verdict): the partners that pass are visited in list order as
     /// the scalar scan visits them, and once one lowers the horizon the rest of its four
-    /// are sieved again against the new one, so the result is the scalar scan's. In a
-    /// periodic box (`PERIODIC`) a group whose four partners are all in the same image
-    /// adds the zero shift; only a group across a face gathers its shifts.
+    /// are sieved again against the new one (from the quadratics already formed), so the
+    /// result is the scalar scan's. In a periodic box (`PERIODIC`) a group whose four
+    /// partners are all in the same image adds the zero shift; only a group across a face
+    /// gathers its shifts.
     ///
     /// # Safety
     /// The processor must have AVX.
@@ -263,7 +264,7 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
                 unsafe { lanes::same_image4() }
             };
             let (mut pass, quadratics) =
-                unsafe { lanes::sieve4_quadratic::<PERIODIC>(&sieve, records, &shift, t2) };
+                unsafe { lanes::sieve4::<PERIODIC>(&sieve, records, &shift, t2) };
             while pass != 0 {
                 let k = pass.trailing_zeros();
                 let before = t2;
@@ -278,7 +279,7 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
                 pass &= !((2u32 << k) - 1);
                 if t2 != before && pass != 0 {
                     // SAFETY: the caller's.
-                    pass &= unsafe { lanes::sieve4::<PERIODIC>(&sieve, records, &shift, t2) };
+                    pass &= unsafe { quadratics.within(t2) };
                 }
             }
         }
