@@ -13,17 +13,21 @@ usage: perf/ab.py ROUNDS METRIC BIN_A BIN_B -- ARGS...
   ARGS    the panflow arguments both share (`--out` is added)
   env     A_ARGS / B_ARGS: extra arguments for one side (A/B of a setting);
           SLICE: seconds per turn (0.02); CORE: the core both run on (0); WORK: scratch
+          (kept; without it a temporary folder, removed at the end)
 example (from the repository root):
   perf/ab.py 8 collisions_per_cpu_second /tmp/old target/release/panflow -- \\
       run configs/box.toml --set init.kind=file --set init.file=START \\
       --set run.equilibrate=0 --set run.duration=2
 """
+import contextlib
 import json
 import os
+import shutil
 import signal
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 
@@ -58,14 +62,34 @@ def run_sliced(cmds, slice_s=0.02, core="0", stdouts=None, cwds=None):
     return [done[p.pid] for p in procs]
 
 
+@contextlib.contextmanager
+def scratch(prefix):
+    """The runs' folder: `WORK` from the environment, kept for inspection; else a fresh
+    temporary folder, removed when the measurement ends (or fails)."""
+    if "WORK" in os.environ:
+        work = os.path.abspath(os.environ["WORK"])
+        os.makedirs(work, exist_ok=True)
+        yield work
+        return
+    work = tempfile.mkdtemp(prefix=prefix)
+    try:
+        yield work
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def main():
+    with scratch("panflow-ab-") as work:
+        measure(work)
+
+
+def measure(work):
     if "--" not in sys.argv or len(sys.argv) < 6:
         sys.exit(__doc__)
     rounds, metric, bin_a, bin_b = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
     shared = sys.argv[sys.argv.index("--") + 1 :]
     slice_s = float(os.environ.get("SLICE", "0.02"))
     core = os.environ.get("CORE", "0")
-    work = os.environ.get("WORK", "/tmp/panflow-ab")
     sides = {
         "a": (bin_a, os.environ.get("A_ARGS", "").split()),
         "b": (bin_b, os.environ.get("B_ARGS", "").split()),

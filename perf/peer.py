@@ -27,7 +27,8 @@ collisions per unit time than the fluid the benchmark is about.
 usage: perf/peer.py PEER_CHECKOUT [--bin target/release/panflow] [--n 32000] [--eta 0.5]
                     [--t1 2] [--t2 10] [--rounds 5] [--equilibrate 2] [--start FILE]
   PEER_CHECKOUT  a checkout of https://github.com/FSmallenburg/EDMD
-  env  WORK: scratch (/tmp/panflow-peer); SLICE, CORE as in perf/ab.py
+  env  WORK: scratch (kept; without it a temporary folder, removed at the end);
+       SLICE, CORE as in perf/ab.py
 """
 import argparse
 import json
@@ -39,7 +40,7 @@ import subprocess
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from ab import run_sliced  # noqa: E402
+from ab import run_sliced, scratch  # noqa: E402
 
 
 def build_peer(checkout, work, t_end):
@@ -115,10 +116,13 @@ def main():
     for t in (a.t1, a.t2):
         if t != int(t):
             sys.exit("--t1 and --t2 must be whole time units (the peer reports once per unit)")
-    work = os.path.abspath(os.environ.get("WORK", "/tmp/panflow-peer"))
+    with scratch("panflow-peer-") as work:
+        compare(a, work)
+
+
+def compare(a, work):
     slice_s = float(os.environ.get("SLICE", "0.02"))
     core = os.environ.get("CORE", "0")
-    os.makedirs(work, exist_ok=True)
     panflow = os.path.abspath(a.bin)
     box = ["run", os.path.abspath("configs/box.toml"), "--set", f"particles.n={a.n}",
            "--set", f"box.packing_fraction={a.eta}"]
