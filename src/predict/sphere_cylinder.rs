@@ -9,7 +9,7 @@
 
 use glam::DVec3;
 
-use super::motion::WallMotion;
+use super::motion::{Anchored, WallMotion};
 use super::root::{RootSearch, earliest_root_windowed};
 
 #[inline]
@@ -32,6 +32,8 @@ pub fn sphere_cylinder_time(
     tol: f64,
 ) -> RootSearch {
     let span = horizon.min(window);
+    // The first evaluation is at `t0 + 0.0`, which is `t0` but at `t0 = −0`.
+    let m = &Anchored::at(m, t0 + 0.0);
     let b = m.bounds();
     let vh = v.truncate().length();
     let (p0, _) = m.point(t0);

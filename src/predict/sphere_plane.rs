@@ -12,7 +12,7 @@
 
 use glam::DVec3;
 
-use super::motion::WallMotion;
+use super::motion::{Anchored, WallMotion};
 use super::root::{RootSearch, earliest_root_windowed};
 
 /// Signed distance function of the sphere centre and its time derivative.
@@ -39,6 +39,8 @@ pub fn sphere_plane_time(
     tol: f64,
 ) -> RootSearch {
     let span = horizon.min(window);
+    // The first evaluation is at `t0 + 0.0`, which is `t0` but at `t0 = −0`.
+    let m = &Anchored::at(m, t0 + 0.0);
     let b = m.bounds();
     let speed = v.length();
     let (p0, _) = m.point(t0);

@@ -219,9 +219,10 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
     /// the scalar sieve's verdict): the partners that pass are visited in list order as
     /// the scalar scan visits them, and once one lowers the horizon the rest of its four
     /// are sieved again against the new one (from the quadratics already formed), so the
-    /// result is the scalar scan's. In a periodic box (`PERIODIC`) a group whose four
-    /// partners are all in the same image adds the zero shift; only a group across a face
-    /// gathers its shifts.
+    /// result is the scalar scan's. A tail of two or three partners is one more group with
+    /// its spare lanes masked off; a tail of one takes the scalar step. In a periodic box
+    /// (`PERIODIC`) a group whose four partners are all in the same image adds the zero
+    /// shift; only a group across a face gathers its shifts.
     ///
     /// # Safety
     /// The processor must have AVX.
@@ -240,55 +241,80 @@ impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
             d2: d * d,
             gravity: self.flight.gravity(),
         };
-        const SAME: u32 = (shell_lists::SAME_IMAGE as u32) << shell_lists::INDEX_BITS;
-        let (mut t1, mut j1, mut t2, mut j2) = (horizon, NO_PARTNER, horizon, NO_PARTNER);
+        let mut best = (horizon, NO_PARTNER, horizon, NO_PARTNER);
         let groups = list.chunks_exact(4);
         let tail = groups.remainder();
-        for group in groups {
-            let p = [
-                shell_lists::unpack(group[0]),
-                shell_lists::unpack(group[1]),
-                shell_lists::unpack(group[2]),
-                shell_lists::unpack(group[3]),
-            ];
-            let r = |k: usize| self.records.record(p[k].0);
-            let records = [r(0), r(1), r(2), r(3)];
-            // SAFETY (all three): the caller's.
-            let shift = if PERIODIC
-                && ((group[0] ^ SAME) | (group[1] ^ SAME) | (group[2] ^ SAME) | (group[3] ^ SAME))
-                    >> shell_lists::INDEX_BITS
-                    != 0
-            {
-                unsafe { lanes::shift4(self.shifts, [p[0].1, p[1].1, p[2].1, p[3].1]) }
-            } else {
-                unsafe { lanes::same_image4() }
-            };
-            let (mut pass, quadratics) =
-                unsafe { lanes::sieve4::<PERIODIC>(&sieve, records, &shift, t2) };
-            while pass != 0 {
-                let k = pass.trailing_zeros();
-                let before = t2;
-                // The lane's verdict is `may_hit_within` against `t2`, and its quadratic
-                // the one `predict` would form (a `FIXED_SIEVE` law's): `candidate`'s
-                // result, from the lanes.
-                if let Some(dt) = quadratics.lane(k as usize).contact_time()
-                    && dt < t2
-                {
-                    (t1, j1, t2, j2) = second_best(dt, p[k as usize].0, (t1, j1));
-                }
-                pass &= !((2u32 << k) - 1);
-                if t2 != before && pass != 0 {
-                    // SAFETY: the caller's.
-                    pass &= unsafe { quadratics.within(t2) };
+        for g in groups {
+            // SAFETY: the caller's.
+            unsafe { self.group::<PERIODIC>(&sieve, [g[0], g[1], g[2], g[3]], 0b1111, &mut best) };
+        }
+        // A tail of two or three is one more group whose spare lanes repeat its last
+        // partner and are masked off (a lane's verdict is its own partner's alone); one
+        // alone takes the scalar step, which costs less than a group.
+        match *tail {
+            [e] => {
+                let (t1, j1, t2, _) = best;
+                if let Some((dt, j)) = self.candidate::<PERIODIC>(e, t2) {
+                    best = second_best(dt, j, (t1, j1));
                 }
             }
+            // SAFETY (both): the caller's.
+            [a, b] => unsafe { self.group::<PERIODIC>(&sieve, [a, b, b, b], 0b0011, &mut best) },
+            [a, b, c] => unsafe { self.group::<PERIODIC>(&sieve, [a, b, c, c], 0b0111, &mut best) },
+            _ => {}
         }
-        for &e in tail {
-            if let Some((dt, j)) = self.candidate::<PERIODIC>(e, t2) {
-                (t1, j1, t2, j2) = second_best(dt, j, (t1, j1));
-            }
-        }
+        let (t1, j1, t2, j2) = best;
         ((t1, j1), (t2, j2))
+    }
+
+    /// Four partners of [`Self::two_earliest_lanes`], of which the `lanes` set are real,
+    /// folded into `best` (`t1, j1, t2, j2`) in list order.
+    ///
+    /// # Safety
+    /// The processor must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn group<const PERIODIC: bool>(
+        &self,
+        sieve: &lanes::Sieve,
+        group: [u32; 4],
+        lanes: u32,
+        best: &mut (f64, u32, f64, u32),
+    ) {
+        const SAME: u32 = (shell_lists::SAME_IMAGE as u32) << shell_lists::INDEX_BITS;
+        let (mut t1, mut j1, mut t2, mut j2) = *best;
+        let p = group.map(shell_lists::unpack);
+        let r = |k: usize| self.records.record(p[k].0);
+        let records = [r(0), r(1), r(2), r(3)];
+        // SAFETY (all four): the caller's.
+        let shift = if PERIODIC
+            && ((group[0] ^ SAME) | (group[1] ^ SAME) | (group[2] ^ SAME) | (group[3] ^ SAME))
+                >> shell_lists::INDEX_BITS
+                != 0
+        {
+            unsafe { lanes::shift4(self.shifts, [p[0].1, p[1].1, p[2].1, p[3].1]) }
+        } else {
+            unsafe { lanes::same_image4() }
+        };
+        let (pass, quadratics) = unsafe { lanes::sieve4::<PERIODIC>(sieve, records, &shift, t2) };
+        let mut pass = pass & lanes;
+        while pass != 0 {
+            let k = pass.trailing_zeros();
+            let before = t2;
+            // The lane's verdict is `may_hit_within` against `t2`, and its quadratic the
+            // one `predict` would form (a `FIXED_SIEVE` law's): `candidate`'s result,
+            // from the lanes.
+            if let Some(dt) = quadratics.lane(k as usize).contact_time()
+                && dt < t2
+            {
+                (t1, j1, t2, j2) = second_best(dt, p[k as usize].0, (t1, j1));
+            }
+            pass &= !((2u32 << k) - 1);
+            if t2 != before && pass != 0 {
+                pass &= unsafe { quadratics.within(t2) };
+            }
+        }
+        *best = (t1, j1, t2, j2);
     }
 
     /// One partner of the scan: its contact time from `now` and its index where it
