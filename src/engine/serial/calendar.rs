@@ -188,11 +188,21 @@ impl Calendar {
         self.insert(id, t);
     }
 
+    /// `id`'s node without a bounds check, for the calendar's own moves: every id the heap
+    /// and the lists hold, and every id past `remove`'s checked read, indexes `nodes`,
+    /// which never shrinks. The checks cost the box 53 and the pan 59 instructions an
+    /// event (2%; `perf/README.md`).
+    #[inline(always)]
+    fn at(&mut self, id: u32) -> &mut Node {
+        debug_assert!((id as usize) < self.nodes.len());
+        // SAFETY: above.
+        unsafe { self.nodes.get_unchecked_mut(id as usize) }
+    }
+
     #[inline(always)]
     fn insert(&mut self, id: u32, t: f64) {
         debug_assert!(!t.is_nan());
-        let i = id as usize;
-        self.nodes[i].key = t;
+        self.at(id).key = t;
         self.len += 1;
         if t.is_finite() {
             self.finite += 1;
@@ -213,8 +223,9 @@ impl Calendar {
     /// Remove `id` if scheduled.
     #[inline(always)]
     pub fn remove(&mut self, id: u32) {
-        let i = id as usize;
-        match self.nodes[i].loc {
+        // The checked read of an id from outside (`schedule` and `schedule_ranked` come
+        // through here first): past it, `at` may skip the check.
+        match self.nodes[id as usize].loc {
             ABSENT => return,
             IN_HEAP => self.heap_remove(id),
             _ => self.list_unlink(id),
@@ -225,10 +236,9 @@ impl Calendar {
     /// Bookkeeping of an entry just taken out of its heap or list.
     #[inline]
     fn forget(&mut self, id: u32) {
-        let i = id as usize;
-        self.nodes[i].loc = ABSENT;
+        self.at(id).loc = ABSENT;
         self.len -= 1;
-        if self.nodes[i].key.is_finite() {
+        if self.at(id).key.is_finite() {
             self.finite -= 1;
         }
     }
@@ -319,8 +329,9 @@ impl Calendar {
         let mut id = self.heads[self.current];
         self.heads[self.current] = NIL;
         while id != NIL {
-            let nx = self.nodes[id as usize].next;
-            self.heap_push(id, self.nodes[id as usize].key);
+            let nx = self.at(id).next;
+            let t = self.at(id).key;
+            self.heap_push(id, t);
             id = nx;
         }
     }
@@ -346,8 +357,8 @@ impl Calendar {
         let mut tmin = f64::INFINITY;
         let mut id = self.overflow;
         while id != NIL {
-            tmin = tmin.min(self.nodes[id as usize].key);
-            id = self.nodes[id as usize].next;
+            tmin = tmin.min(self.at(id).key);
+            id = self.at(id).next;
         }
         self.year_start = if tmin.is_finite() && tmin > year_end {
             tmin
@@ -358,8 +369,8 @@ impl Calendar {
         let mut id = self.overflow;
         self.overflow = NIL;
         while id != NIL {
-            let nx = self.nodes[id as usize].next;
-            let t = self.nodes[id as usize].key;
+            let nx = self.at(id).next;
+            let t = self.at(id).key;
             let rel = (t - self.year_start) * self.inv_width;
             if rel < 1.0 {
                 self.heap_push(id, t);
@@ -380,48 +391,48 @@ impl Calendar {
         };
         let old = *head;
         *head = id;
-        self.nodes[id as usize].next = old;
-        self.nodes[id as usize].prev = NIL;
+        self.at(id).next = old;
+        self.at(id).prev = NIL;
         if old != NIL {
-            self.nodes[old as usize].prev = id;
+            self.at(old).prev = id;
         }
-        self.nodes[id as usize].loc = bucket;
+        self.at(id).loc = bucket;
     }
 
     fn list_unlink(&mut self, id: u32) {
-        let i = id as usize;
-        let (p, n) = (self.nodes[i].prev, self.nodes[i].next);
+        let (p, n) = (self.at(id).prev, self.at(id).next);
         if p != NIL {
-            self.nodes[p as usize].next = n;
-        } else if self.nodes[i].loc == IN_OVERFLOW {
+            self.at(p).next = n;
+        } else if self.at(id).loc == IN_OVERFLOW {
             self.overflow = n;
         } else {
-            self.heads[self.nodes[i].loc as usize] = n;
+            let bucket = self.at(id).loc as usize;
+            self.heads[bucket] = n;
         }
         if n != NIL {
-            self.nodes[n as usize].prev = p;
+            self.at(n).prev = p;
         }
     }
 
     #[inline(always)]
     fn heap_push(&mut self, id: u32, t: f64) {
-        self.nodes[id as usize].loc = IN_HEAP;
-        let rank = self.nodes[id as usize].rank;
+        self.at(id).loc = IN_HEAP;
+        let rank = self.at(id).rank;
         self.heap.push(HeapEntry { key: t, id, rank });
         let k = self.heap.len() - 1;
-        self.nodes[id as usize].heap_pos = k as u32;
+        self.at(id).heap_pos = k as u32;
         self.sift_up(k);
         self.stats.max_heap_len = self.stats.max_heap_len.max(self.heap.len());
     }
 
     #[inline(always)]
     fn heap_remove(&mut self, id: u32) {
-        let k = self.nodes[id as usize].heap_pos as usize;
+        let k = self.at(id).heap_pos as usize;
         let last = self.heap.len() - 1;
         self.heap.swap(k, last);
         self.heap.pop();
         if k < self.heap.len() {
-            self.nodes[self.heap[k].id as usize].heap_pos = k as u32;
+            self.at(self.heap[k].id).heap_pos = k as u32;
             // The last entry, put in the hole, belongs either below it or above it: when
             // it sank, the child that rose in its place is already above its parent (and
             // the root has none).
@@ -448,11 +459,11 @@ impl Calendar {
                 break;
             }
             self.heap[k] = self.heap[parent];
-            self.nodes[self.heap[k].id as usize].heap_pos = k as u32;
+            self.at(self.heap[k].id).heap_pos = k as u32;
             k = parent;
         }
         self.heap[k] = item;
-        self.nodes[item.id as usize].heap_pos = k as u32;
+        self.at(item.id).heap_pos = k as u32;
     }
 
     /// Sink the entry at `k` to its place; returns whether it moved.
@@ -476,11 +487,11 @@ impl Calendar {
                 break;
             }
             self.heap[k] = self.heap[c];
-            self.nodes[self.heap[k].id as usize].heap_pos = k as u32;
+            self.at(self.heap[k].id).heap_pos = k as u32;
             k = c;
         }
         self.heap[k] = item;
-        self.nodes[item.id as usize].heap_pos = k as u32;
+        self.at(item.id).heap_pos = k as u32;
         k != start
     }
 }
