@@ -29,6 +29,9 @@ pub trait WallMotion {
     }
 }
 
+/// `((n, n'), (p, p'))`, as [`WallMotion::pose`] gives it.
+type Pose = ((DVec3, DVec3), (DVec3, DVec3));
+
 /// A motion whose pose at one time, the start of a wall search, is computed once: the
 /// search reads it for its derivative bound's reference point and again for its first
 /// evaluation, and the pan's pose costs a `sin_cos` and a dozen products. Any other time
@@ -36,7 +39,7 @@ pub trait WallMotion {
 pub struct Anchored<'a, M> {
     motion: &'a M,
     t0: u64,
-    pose: ((DVec3, DVec3), (DVec3, DVec3)),
+    pose: Pose,
 }
 
 impl<'a, M: WallMotion> Anchored<'a, M> {
@@ -50,35 +53,29 @@ impl<'a, M: WallMotion> Anchored<'a, M> {
             pose: motion.pose(t0),
         }
     }
+
+    /// The kept pose, if `t` is its time.
+    #[inline(always)]
+    fn kept(&self, t: f64) -> Option<&Pose> {
+        (t.to_bits() == self.t0).then_some(&self.pose)
+    }
 }
 
 impl<M: WallMotion> WallMotion for Anchored<'_, M> {
     #[inline(always)]
     fn normal(&self, t: f64) -> (DVec3, DVec3) {
-        if t.to_bits() == self.t0 {
-            self.pose.0
-        } else {
-            self.motion.normal(t)
-        }
+        self.kept(t).map_or_else(|| self.motion.normal(t), |p| p.0)
     }
     #[inline(always)]
     fn point(&self, t: f64) -> (DVec3, DVec3) {
-        if t.to_bits() == self.t0 {
-            self.pose.1
-        } else {
-            self.motion.point(t)
-        }
+        self.kept(t).map_or_else(|| self.motion.point(t), |p| p.1)
     }
     fn bounds(&self) -> MotionBounds {
         self.motion.bounds()
     }
     #[inline(always)]
-    fn pose(&self, t: f64) -> ((DVec3, DVec3), (DVec3, DVec3)) {
-        if t.to_bits() == self.t0 {
-            self.pose
-        } else {
-            self.motion.pose(t)
-        }
+    fn pose(&self, t: f64) -> Pose {
+        self.kept(t).map_or_else(|| self.motion.pose(t), |p| *p)
     }
 }
 
