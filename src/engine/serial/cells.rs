@@ -15,12 +15,18 @@ use glam::DVec3;
 
 use super::slots::SlotTable;
 
-/// A particle listed in a cell: its id and its shell centre.
+/// A particle listed in a cell: its id and its shell centre. Laid out as four 8-byte
+/// words, `[x, y, z, id]` (the id in the low half of the last), so that the rebuild's
+/// lanes (`cell_lanes`) load a member as one 32-byte row.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
 pub struct Member {
     pub centre: DVec3,
     pub id: u32,
 }
+
+const _: () =
+    assert!(std::mem::size_of::<Member>() == 32 && std::mem::offset_of!(Member, id) == 24);
 
 /// A neighbour along one axis, as the cell scan adds it up: its part of the linear cell
 /// index (coordinate times the axis's stride), of the image code (`(offset + 1)` times
@@ -60,6 +66,9 @@ pub struct CellGrid {
     period: DVec3,
     members: SlotTable<Member>,
     nbr: [Vec<AxisSteps>; 3],
+    /// Per cell: whether its 27 neighbours all lie in the same image (none across a
+    /// periodic seam), so every list entry of a shell there has the same-image code.
+    seamless: Vec<bool>,
 }
 
 impl CellGrid {
@@ -87,7 +96,7 @@ impl CellGrid {
             width[a] = extent[a] / n as f64;
         }
         let strides = [1, dims[0], dims[0] * dims[1]];
-        let nbr = std::array::from_fn(|a| {
+        let nbr: [Vec<AxisSteps>; 3] = std::array::from_fn(|a| {
             let n = dims[a] as i64;
             (0..n)
                 .map(|k| {
@@ -113,19 +122,41 @@ impl CellGrid {
                 .collect()
         });
         let ncell = dims.iter().map(|&d| d as usize).product::<usize>();
+        let within =
+            |a: usize, k: u32| nbr[a][k as usize].as_slice().iter().all(|s| s.shift == 0.0);
+        let seamless = (0..ncell as u32)
+            .map(|c| {
+                let k = [
+                    c % dims[0],
+                    (c / dims[0]) % dims[1],
+                    c / (dims[0] * dims[1]),
+                ];
+                (0..3).all(|a| within(a, k[a]))
+            })
+            .collect();
         Ok(CellGrid {
             dims,
             origin,
             width,
             periodic,
             period: extent,
+            // Whole groups of four: the rebuild's lanes read a row's room in fours.
             members: SlotTable::new(ncell, 4),
             nbr,
+            seamless,
         })
     }
 
     pub fn dims(&self) -> [u32; 3] {
         self.dims
+    }
+
+    /// Whether cell `c`'s 27 neighbours all lie in the same image: a shell centred there
+    /// lists every partner with the same-image code (`shell_lists::SAME_IMAGE`), and its
+    /// partners list it so (they are reached from it without a seam, and it from them).
+    #[inline(always)]
+    pub fn seamless(&self, c: u32) -> bool {
+        self.seamless[c as usize]
     }
 
     pub fn n_cells(&self) -> usize {
@@ -264,6 +295,22 @@ impl CellGrid {
             // SAFETY: `for_each_neighbour_cell` names cells of the grid only.
             let members = unsafe { self.members.row_unchecked(cell) };
             f(cell, members, shift, code)
+        });
+    }
+
+    /// The same with each row's whole room and its length, `f(cell, room, len, shift,
+    /// code)`: for scans that read a row in whole groups of four. A row's room is a
+    /// multiple of four members (four at first, doubled as it grows).
+    #[inline(always)]
+    pub fn for_each_neighbour_room_of(
+        &self,
+        c: u32,
+        mut f: impl FnMut(u32, &[Member], usize, DVec3, u8),
+    ) {
+        self.for_each_neighbour_cell(c, |cell, shift, code| {
+            // SAFETY: `for_each_neighbour_cell` names cells of the grid only.
+            let (room, len) = unsafe { self.members.room_unchecked(cell) };
+            f(cell, room, len, shift, code)
         });
     }
 

@@ -15,7 +15,8 @@
 //!
 //! Chosen at run time: AVX where the processor has it (`is_x86_feature_detected`), the
 //! scalar scan elsewhere, or everywhere with `PANFLOW_SCALAR=1` in the environment (for
-//! measuring one against the other in one binary).
+//! measuring one against the other in one binary). The same switch chooses the shell
+//! rebuild's lanes (`cell_lanes`).
 
 use std::sync::OnceLock;
 
@@ -119,7 +120,7 @@ pub unsafe fn same_image4() -> Shift4 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-fn transpose(r: [std::arch::x86_64::__m256d; 4]) -> [std::arch::x86_64::__m256d; 4] {
+pub(crate) fn transpose(r: [std::arch::x86_64::__m256d; 4]) -> [std::arch::x86_64::__m256d; 4] {
     use std::arch::x86_64::*;
     let t0 = _mm256_unpacklo_pd(r[0], r[1]);
     let t1 = _mm256_unpackhi_pd(r[0], r[1]);

@@ -16,6 +16,7 @@
 //! checks that nothing here names the sector engine or the engine above it).
 
 pub mod calendar;
+pub mod cell_lanes;
 pub mod cells;
 pub mod error;
 pub mod event;

@@ -8,6 +8,8 @@
 use glam::DVec3;
 
 use super::Geometry;
+#[cfg(target_arch = "x86_64")]
+use super::cell_lanes;
 use super::cells::{CellGrid, Member};
 use super::error::EngineError;
 use super::lanes::{self, ImageShift};
@@ -75,6 +77,16 @@ impl RebuildScratch {
     pub fn changes(&self) -> &[ListChange] {
         &self.changes
     }
+}
+
+/// The particle a rebuild scans for: `i`, its new shell centre `pos` in cell `c`, and
+/// the cell `was` it leaves (`c` itself if it stays).
+#[derive(Clone, Copy)]
+struct Mover {
+    i: u32,
+    c: u32,
+    was: u32,
+    pos: DVec3,
 }
 
 /// A planned rebuild: where the particle's shell goes.
@@ -179,6 +191,17 @@ impl Neighbourhood {
         &self.cells
     }
 
+    /// Whether a shell centred in cell `c` may list partners in another periodic image.
+    /// Where not, its lists' images are all the same one, and the scans that read or
+    /// write them take the path without shifts: adding the zero shift changes at most
+    /// the sign of a zero, which no test or contact time there can see (`|Δ|` in the
+    /// rebuild; in a prediction only `b = Δr·Δv` could become −0 for +0, and
+    /// `b ≥ 0` is then no approach either way).
+    #[inline(always)]
+    pub fn across_seams(&self, c: u32) -> bool {
+        self.periodic && !self.cells.seamless(c)
+    }
+
     #[inline(always)]
     pub fn list(&self, i: u32) -> &[u32] {
         self.lists.of(i)
@@ -255,11 +278,13 @@ impl Neighbourhood {
         }
         s.old.clear();
         s.old.extend_from_slice(self.lists.of(i));
-        s.len = if self.periodic {
-            self.touching_shells::<true>(i, to, was, centre, &mut s.found)
-        } else {
-            self.touching_shells::<false>(i, to, was, centre, &mut s.found)
+        let mover = Mover {
+            i,
+            c: to,
+            was,
+            pos: centre,
         };
+        s.len = self.touching_shells(mover, &mut s.found);
         // Each new entry finds its old one by mark: unchanged partners need no edit of
         // their own lists (the costly part: each is a cache miss).
         s.marks.mark(&s.old);
@@ -308,9 +333,49 @@ impl Neighbourhood {
         self.lists.set(i, s.list());
     }
 
-    /// The list entries of every particle other than `i` whose shell touches a shell
-    /// centred at `pos` in cell `c`, written to `found[..k]`; returns `k`. The rows are
-    /// read as if `i` had moved from `was` to `c` (see [`Neighbourhood::plan_rebuild`]).
+    /// The list entries of every particle other than `m.i` whose shell touches a shell
+    /// centred at `m.pos` in cell `m.c`, written to `found[..k]`; returns `k`. The rows are
+    /// read as if `i` had moved from `m.was` to `m.c` (see [`Neighbourhood::plan_rebuild`]).
+    /// Where the processor has AVX (`lanes::enabled`), the rows other than `was`'s are
+    /// tested four members at a time (`cell_lanes`), with the same entries in the same
+    /// order. A seamless cell's scan adds no image shifts (`across_seams`).
+    #[inline(always)]
+    fn touching_shells(&self, m: Mover, found: &mut Vec<u32>) -> usize {
+        let periodic = self.across_seams(m.c);
+        #[cfg(target_arch = "x86_64")]
+        if lanes::enabled() {
+            // SAFETY: the processor has AVX.
+            return unsafe {
+                if periodic {
+                    self.touching_shells_avx::<true>(m, found)
+                } else {
+                    self.touching_shells_avx::<false>(m, found)
+                }
+            };
+        }
+        if periodic {
+            self.touching_shells_in::<true, false>(m, found)
+        } else {
+            self.touching_shells_in::<false, false>(m, found)
+        }
+    }
+
+    /// [`Self::touching_shells`] compiled for AVX, with the lanes.
+    ///
+    /// # Safety
+    /// The processor must have AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn touching_shells_avx<const PERIODIC: bool>(
+        &self,
+        m: Mover,
+        found: &mut Vec<u32>,
+    ) -> usize {
+        self.touching_shells_in::<PERIODIC, true>(m, found)
+    }
+
+    /// The scan of [`Self::touching_shells`]; `LANES`: the rows other than `was`'s go
+    /// through `cell_lanes` (the caller has checked AVX).
     ///
     /// Branch-free compaction: every candidate is written, and the count advances only
     /// for touching shells (about one in four, at random: a branch there mispredicted
@@ -320,45 +385,59 @@ impl Neighbourhood {
     /// of every member: 35 → 26 instructions a member (callgrind, the pan).
     /// `PERIODIC = false` skips the image shifts (all zero).
     #[inline(always)]
-    fn touching_shells<const PERIODIC: bool>(
+    fn touching_shells_in<const PERIODIC: bool, const LANES: bool>(
         &self,
-        i: u32,
-        c: u32,
-        was: u32,
-        pos: DVec3,
+        m: Mover,
         found: &mut Vec<u32>,
     ) -> usize {
+        let Mover { i, c, was, pos } = m;
         let reach2 = shell_lists::shell_reach2(self.contact);
         let two_h = 2.0 * self.half_width;
         let room = self.cells.neighbourhood_capacity();
         if found.len() < room {
             found.resize(room, 0);
         }
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `LANES` only where the processor has AVX (the caller's).
+        let reach = LANES.then(|| unsafe { cell_lanes::Reach::new(pos, two_h, reach2) });
         let mut k = 0;
-        let mut visit = |run: &[Member], shift: DVec3, code: u8| {
-            k = touching_in::<PERIODIC>(run, shift, code, pos, two_h, reach2, found, k);
+        // A run of members, or (`whole`) a row's room and length for the lanes.
+        let mut visit = |run: &[Member], len: usize, shift: DVec3, code: u8, whole: bool| {
+            #[cfg(target_arch = "x86_64")]
+            if whole && let Some(r) = &reach {
+                // SAFETY: as `reach`.
+                k = unsafe {
+                    cell_lanes::touching_row::<PERIODIC>(r, run, len, shift, code, found, k)
+                };
+                return;
+            }
+            let _ = whole;
+            k = touching_in::<PERIODIC>(&run[..len], shift, code, pos, two_h, reach2, found, k);
         };
         self.cells
-            .for_each_neighbour_row_of(c, |cell, row, shift, code| {
+            .for_each_neighbour_room_of(c, |cell, slots, len, shift, code| {
+                // SAFETY: a row's length is within its room.
+                let row = unsafe { slots.get_unchecked(..len) };
                 let slot = if cell == was {
                     row.iter().position(|m| m.id == i)
                 } else {
                     None
                 };
                 let Some(slot) = slot else {
-                    return visit(row, shift, code);
+                    return visit(if LANES { slots } else { row }, len, shift, code, true);
                 };
-                visit(&row[..slot], shift, code);
+                let mut visit = |run: &[Member]| visit(run, run.len(), shift, code, false);
+                visit(&row[..slot]);
                 if was == c {
                     // `i` stays in its cell: its row without it.
-                    visit(&row[slot + 1..], shift, code);
+                    visit(&row[slot + 1..]);
                 } else {
                     // `i` leaves: the row after a swap-remove, its last member in `i`'s
                     // slot; `i`'s append to its new cell is not listed anyway.
                     let last = row.len() - 1;
                     if slot < last {
-                        visit(&row[last..], shift, code);
-                        visit(&row[slot + 1..last], shift, code);
+                        visit(&row[last..]);
+                        visit(&row[slot + 1..last]);
                     }
                 }
             });
@@ -372,7 +451,7 @@ impl Neighbourhood {
 /// in registers (as a closure's captures they were reloaded for every member).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn touching_in<const PERIODIC: bool>(
+pub(crate) fn touching_in<const PERIODIC: bool>(
     run: &[Member],
     shift: DVec3,
     code: u8,
@@ -427,6 +506,76 @@ mod tests {
         }
         out.sort_unstable();
         out
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    fn member() -> impl Strategy<Value = (DVec3, u32)> {
+        let c = -2.0..2.0f64;
+        ((c.clone(), c.clone(), c), 0..shell_lists::INDEX_MASK)
+            .prop_map(|((x, y, z), id)| (DVec3::new(x, y, z), id))
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+
+        /// The lanes list a row's touching members as the scalar loop does, entry for
+        /// entry: random members, members exactly at the reach along an axis and in a
+        /// corner (touching, to the last bit of the test), stale members past the row's
+        /// end, rows of every length up to two groups, in an image and in none.
+        #[test]
+        fn the_lane_row_test_is_the_scalar_loop(
+            members in proptest::collection::vec(member(), 8),
+            len in 0..=8usize,
+            at_reach in proptest::collection::vec(0..4u8, 8),
+            pos in (-0.5..0.5f64, -0.5..0.5f64, -0.5..0.5f64),
+            shift in 0..27u8,
+            k in 0..4usize,
+        ) {
+            prop_assume!(std::is_x86_feature_detected!("avx"));
+            let (contact, two_h) = (1.0, 0.4);
+            let reach2 = shell_lists::shell_reach2(contact);
+            let pos = DVec3::new(pos.0, pos.1, pos.2);
+            let image = DVec3::new(
+                (shift % 3) as f64 - 1.0,
+                ((shift / 3) % 3) as f64 - 1.0,
+                (shift / 9) as f64 - 1.0,
+            ) * 4.0;
+            let room: Vec<Member> = members
+                .iter()
+                .zip(&at_reach)
+                .map(|(&(centre, id), &how)| {
+                    // A gap of exactly the reach: along x, or split over a corner.
+                    let reach = contact * (1.0 + shell_lists::SHELL_MARGIN) + two_h;
+                    let off = match how {
+                        0 => DVec3::new(reach, 0.0, 0.0),
+                        1 => DVec3::splat(two_h + (reach - two_h) / 3f64.sqrt()),
+                        _ => centre,
+                    };
+                    let centre = if how < 2 { pos + off - image } else { centre };
+                    Member { centre, id }
+                })
+                .collect();
+            for periodic in [false, true] {
+                let mut want = vec![0u32; 16];
+                let mut got = vec![0u32; 16];
+                let n = if periodic {
+                    touching_in::<true>(&room[..len], image, shift, pos, two_h, reach2, &mut want, k)
+                } else {
+                    touching_in::<false>(&room[..len], image, shift, pos, two_h, reach2, &mut want, k)
+                };
+                let m = unsafe {
+                    let r = cell_lanes::Reach::new(pos, two_h, reach2);
+                    if periodic {
+                        cell_lanes::touching_row::<true>(&r, &room, len, image, shift, &mut got, k)
+                    } else {
+                        cell_lanes::touching_row::<false>(&r, &room, len, image, shift, &mut got, k)
+                    }
+                };
+                prop_assert_eq!(m, n);
+                prop_assert_eq!(&got[k..m], &want[k..n]);
+            }
+        }
     }
 
     proptest! {
@@ -489,6 +638,18 @@ mod tests {
                         .into_iter()
                         .collect();
                     prop_assert_eq!(back, want, "partner {} of {}", j, i);
+                }
+                // A shell in a seamless cell lists every partner in the same image, so
+                // its scans may skip the shifts (`across_seams`).
+                for j in 0..n as u32 {
+                    if !nb.across_seams(cell[j as usize]) {
+                        let images: Vec<usize> =
+                            nb.list(j).iter().map(|&e| shell_lists::unpack(e).1).collect();
+                        prop_assert!(
+                            images.iter().all(|&m| m == shell_lists::SAME_IMAGE as usize),
+                            "{} in cell {} lists images {:?}", j, cell[j as usize], images
+                        );
+                    }
                 }
             }
         }

@@ -108,11 +108,14 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized, const L
     if prefetch {
         prefetch_partners(records.base(), list);
     }
+    // `i`'s shell lies in its record's cell.
+    debug_assert_eq!(pi.cell, nbhd.cells().cell_of(centre));
+    let periodic = nbhd.across_seams(pi.cell);
     let ((t1, j1), (t2, j2)) = if LANES {
         // SAFETY: the caller asked `lanes::use_for`, which says the processor has AVX.
         #[cfg(target_arch = "x86_64")]
         unsafe {
-            if nbhd.periodic {
+            if periodic {
                 scan.two_earliest_lanes::<true>(list, unpaired_dt)
             } else {
                 scan.two_earliest_lanes::<false>(list, unpaired_dt)
@@ -120,7 +123,7 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized, const L
         }
         #[cfg(not(target_arch = "x86_64"))]
         unreachable!("lanes only on x86_64")
-    } else if nbhd.periodic {
+    } else if periodic {
         scan.two_earliest::<true>(list, unpaired_dt)
     } else {
         scan.two_earliest::<false>(list, unpaired_dt)
@@ -197,8 +200,9 @@ fn second_best(dt: f64, j: u32, (t1, j1): (f64, u32)) -> (f64, u32, f64, u32) {
 impl<F: FreeFlight, P: PairLaw, R: Records + ?Sized> Scan<'_, F, P, R> {
     /// The two earliest partners of the list before `horizon` (strict `<`, so of equal
     /// times the earlier entry wins), as `((t1, j1), (t2, j2))` offsets from `now`;
-    /// `NO_PARTNER` where none. `PERIODIC = false` (no periodic axis, as in the pan)
-    /// skips the image shifts, which are all zero there.
+    /// `NO_PARTNER` where none. `PERIODIC = false` (no periodic axis, as in the pan, or a
+    /// shell in a seamless cell: `Neighbourhood::across_seams`) skips the image shifts,
+    /// which are all zero there.
     #[inline(always)]
     fn two_earliest<const PERIODIC: bool>(
         &self,

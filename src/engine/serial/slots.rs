@@ -53,12 +53,29 @@ impl<T: Copy + Default> SlotTable<T> {
     /// `r` must be a row of the table (`r < self.rows()`).
     #[inline(always)]
     pub unsafe fn row_unchecked(&self, r: u32) -> &[T] {
+        // SAFETY: the caller's.
+        let (room, len) = unsafe { self.room_unchecked(r) };
+        // SAFETY: a row's length never exceeds its room (`push` grows first).
+        unsafe { room.get_unchecked(..len) }
+    }
+
+    /// Row `r`'s whole room, `cap` entries of which the first `len` are its own (the rest
+    /// stale or default), and `len`: for scans that read whole groups past the end.
+    ///
+    /// # Safety
+    /// `r` must be a row of the table (`r < self.rows()`).
+    #[inline(always)]
+    pub unsafe fn room_unchecked(&self, r: u32) -> (&[T], usize) {
         debug_assert!((r as usize) < self.len.len());
-        // SAFETY: row `r` exists (the caller's), and its `len[r]` entries from `r·cap`
-        // lie inside `entries`, whose length is `rows · cap`.
+        // SAFETY: row `r` exists (the caller's), and its `cap` entries from `r·cap` lie
+        // inside `entries`, whose length is `rows · cap`.
         unsafe {
             let len = *self.len.get_unchecked(r as usize) as usize;
-            std::slice::from_raw_parts(self.entries.as_ptr().add(r as usize * self.cap), len)
+            let room = std::slice::from_raw_parts(
+                self.entries.as_ptr().add(r as usize * self.cap),
+                self.cap,
+            );
+            (room, len)
         }
     }
 
