@@ -84,12 +84,14 @@ const LIVE: [usize; 5] = [0b0000, 0b0001, 0b0011, 0b0111, 0b1111];
 
 /// The first `len` members of `room` (a cell row's whole room) whose shells touch the
 /// shell at `r`, written as list entries of image `code` to `found` from `k`; returns
-/// the new count. `found[k..]` must have room for the row rounded up to four (checked);
-/// what lies past the count is junk, as in the scalar loop (`neighbourhood::touching_in`,
-/// whose entries and order these are). `PERIODIC = false`: no shift, the same image.
+/// the new count. What lies past the count is junk, as in the scalar loop
+/// (`neighbourhood::touching_in`, whose entries and order these are). `PERIODIC =
+/// false`: no shift, the same image. Nothing is checked here: this is the rebuild's
+/// innermost loop but one, run for each of the 27 rows.
 ///
 /// # Safety
-/// The processor must have AVX (`lanes::enabled`).
+/// The processor must have AVX (`lanes::enabled`); `room`'s length is a multiple of four
+/// and at least `len`; `found` has room for `k + len` rounded up to four.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
@@ -103,12 +105,8 @@ pub unsafe fn touching_row<const PERIODIC: bool>(
     found: &mut [u32],
     mut k: usize,
 ) -> usize {
-    let groups = room[..len.next_multiple_of(4)].chunks_exact(4);
-    // The count advances at most four a group: every store below lands before this end.
-    assert!(
-        k + 4 * groups.len() <= found.len(),
-        "room for the 27 cells' members"
-    );
+    debug_assert!(room.len().is_multiple_of(4) && len <= room.len());
+    debug_assert!(k + len.next_multiple_of(4) <= found.len());
     let (add, sub, mul, max) = (_mm256_add_pd, _mm256_sub_pd, _mm256_mul_pd, _mm256_max_pd);
     let all = _mm256_set1_pd;
     let (sx, sy, sz) = (all(shift.x), all(shift.y), all(shift.z));
@@ -120,16 +118,13 @@ pub unsafe fn touching_row<const PERIODIC: bool>(
     let image = _mm_set1_epi32(shell_lists::pack(0, code) as i32);
     let sign = all(-0.0);
     let zero = _mm256_setzero_pd();
+    let mut four = room.as_ptr();
     let mut left = len;
-    for four in groups {
-        // SAFETY: a member is 32 bytes, `[x, y, z, id]` (`cells::Member`).
-        let load = |m: &Member| unsafe { _mm256_loadu_pd(m as *const Member as *const f64) };
-        let [x, y, z, ids] = super::lanes::transpose([
-            load(&four[0]),
-            load(&four[1]),
-            load(&four[2]),
-            load(&four[3]),
-        ]);
+    while left > 0 {
+        // SAFETY: the group lies in the room (a multiple of four members, the caller's);
+        // a member is 32 bytes, `[x, y, z, id]` (`cells::Member`).
+        let load = |k: usize| unsafe { _mm256_loadu_pd(four.add(k) as *const f64) };
+        let [x, y, z, ids] = super::lanes::transpose([load(0), load(1), load(2), load(3)]);
         // `m.centre + shift − pos` (or `m.centre − pos`), then `shells_within`.
         let d = if PERIODIC {
             [
@@ -146,7 +141,6 @@ pub unsafe fn touching_row<const PERIODIC: bool>(
         let g2 = add(add(mul(gx, gx), mul(gy, gy)), mul(gz, gz));
         let within = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(g2, r.reach2)) as usize;
         let mask = within & LIVE[left.min(4)];
-        left = left.saturating_sub(4);
         // Each id is the low half of its lane's last word: the four side by side.
         let words = _mm256_castpd_ps(ids);
         let ids = _mm_shuffle_ps::<0b10_00_10_00>(
@@ -154,12 +148,15 @@ pub unsafe fn touching_row<const PERIODIC: bool>(
             _mm256_extractf128_ps::<1>(words),
         );
         let entries = _mm_or_ps(ids, _mm_castsi128_ps(image));
-        // SAFETY: `PACK` rows are 16 bytes; the store lands before the checked end.
+        // SAFETY: `PACK` rows are 16 bytes; the store lands in `found`'s room for this
+        // group (the caller's).
         unsafe {
             let control = _mm_loadu_si128(PACK[mask].as_ptr() as *const __m128i);
             let packed = _mm_permutevar_ps(entries, control);
             _mm_storeu_ps(found.as_mut_ptr().add(k) as *mut f32, packed);
+            four = four.add(4);
         }
+        left = left.saturating_sub(4);
         k += COUNT[mask] as usize;
     }
     k

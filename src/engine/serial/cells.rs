@@ -175,7 +175,13 @@ impl CellGrid {
     /// The most members the 27 cells around any cell can hold (room for a scan of them).
     #[inline(always)]
     pub fn neighbourhood_capacity(&self) -> usize {
-        27 * self.members.row_capacity()
+        27 * self.row_room()
+    }
+
+    /// The room of every row (`for_each_neighbour_room_of`).
+    #[inline(always)]
+    pub fn row_room(&self) -> usize {
+        self.members.row_capacity()
     }
 
     pub fn cell_width(&self) -> DVec3 {

@@ -397,6 +397,8 @@ impl Neighbourhood {
         if found.len() < room {
             found.resize(room, 0);
         }
+        // The lanes read rows in whole groups of four within their rooms.
+        assert!(!LANES || self.cells.row_room().is_multiple_of(4));
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `LANES` only where the processor has AVX (the caller's).
         let reach = LANES.then(|| unsafe { cell_lanes::Reach::new(pos, two_h, reach2) });
@@ -405,7 +407,10 @@ impl Neighbourhood {
         let mut visit = |run: &[Member], len: usize, shift: DVec3, code: u8, whole: bool| {
             #[cfg(target_arch = "x86_64")]
             if whole && let Some(r) = &reach {
-                // SAFETY: as `reach`.
+                // SAFETY: AVX as `reach`; `run` is a row's room, a multiple of four (checked
+                // above) holding its `len` members; `found` holds the 27 rows' rooms and
+                // the scan writes at most a row's room rounded to four a row, so `k` plus
+                // this row's fours stays within it.
                 k = unsafe {
                     cell_lanes::touching_row::<PERIODIC>(r, run, len, shift, code, found, k)
                 };
