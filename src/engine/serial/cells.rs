@@ -13,6 +13,8 @@
 
 use glam::DVec3;
 
+#[cfg(test)]
+use super::shell_lists;
 use super::slots::SlotTable;
 
 /// A particle listed in a cell: its id and its shell centre. Laid out as four 8-byte
@@ -23,6 +25,14 @@ use super::slots::SlotTable;
 pub struct Member {
     pub centre: DVec3,
     pub id: u32,
+    /// Zero: the lanes load the whole last word, and padding bytes would be undefined.
+    pad: u32,
+}
+
+impl Member {
+    pub fn new(centre: DVec3, id: u32) -> Member {
+        Member { centre, id, pad: 0 }
+    }
 }
 
 const _: () =
@@ -243,7 +253,7 @@ impl CellGrid {
     }
 
     pub fn insert(&mut self, c: u32, id: u32, centre: DVec3) {
-        self.members.push(c, Member { centre, id });
+        self.members.push(c, Member::new(centre, id));
     }
 
     pub fn remove(&mut self, c: u32, id: u32) {
@@ -261,7 +271,7 @@ impl CellGrid {
         self.members.replace_where(
             c,
             |m| m.id == id,
-            Member { centre, id },
+            Member::new(centre, id),
             "particle not in its cell",
         );
     }
@@ -464,6 +474,35 @@ mod tests {
         assert!(seen.windows(2).all(|w| w[0].0 != w[1].0));
         // Cell 2 is at x-index 2, reached from cell 0 across the −x seam: shift −3.5.
         assert_eq!(seen[2].1, DVec3::new(-3.5, 0.0, 0.0));
+    }
+
+    /// A cell is seamless exactly when no neighbour of it carries a shift: on periodic
+    /// axes its index is neither first nor last, bounded axes have no seam. So a grid
+    /// has Π (nₐ − 2) over its periodic axes times Π nₐ over its bounded ones.
+    #[test]
+    fn seamless_cells_are_those_off_every_periodic_face() {
+        for periodic in [[true; 3], [true, true, false], [false; 3]] {
+            let mut g =
+                CellGrid::new(DVec3::ZERO, DVec3::new(4.5, 6.5, 3.5), 1.0, periodic).unwrap();
+            assert_eq!(g.dims(), [4, 6, 3]);
+            let n = g.n_cells() as u32;
+            for c in 0..n {
+                g.insert(c, c, DVec3::ZERO);
+            }
+            let mut count = 0;
+            for c in 0..n {
+                let mut shifted = false;
+                g.for_each_neighbour(c, |_, s, code| {
+                    shifted |= s != DVec3::ZERO || code != shell_lists::SAME_IMAGE;
+                });
+                assert_eq!(g.seamless(c), !shifted, "cell {c} of {periodic:?}");
+                count += g.seamless(c) as usize;
+            }
+            let want: usize = (0..3)
+                .map(|a| g.dims()[a] as usize - if periodic[a] { 2 } else { 0 })
+                .product();
+            assert_eq!(count, want, "{periodic:?}");
+        }
     }
 
     #[test]

@@ -194,9 +194,11 @@ impl Neighbourhood {
     /// Whether a shell centred in cell `c` may list partners in another periodic image.
     /// Where not, its lists' images are all the same one, and the scans that read or
     /// write them take the path without shifts: adding the zero shift changes at most
-    /// the sign of a zero, which no test or contact time there can see (`|Δ|` in the
-    /// rebuild; in a prediction only `b = Δr·Δv` could become −0 for +0, and
-    /// `b ≥ 0` is then no approach either way).
+    /// the sign of a zero, which no list or contact time can show. In the rebuild `|Δ|`
+    /// hides it. In a prediction only `b = Δr·Δv` can turn −0 for +0 (squares lose the
+    /// sign): the sieve reads `b`'s sign bit and may then pass a partner the other path
+    /// fails, but the contact time's `b ≥ 0` gives no contact for either zero, so the
+    /// horizon, the partners and the times are the same bits.
     #[inline(always)]
     pub fn across_seams(&self, c: u32) -> bool {
         self.periodic && !self.cells.seamless(c)
@@ -537,7 +539,9 @@ mod tests {
             shift in 0..27u8,
             k in 0..4usize,
         ) {
-            prop_assume!(std::is_x86_feature_detected!("avx"));
+            if !lanes::enabled() {
+                return Ok(());
+            }
             let (contact, two_h) = (1.0, 0.4);
             let reach2 = shell_lists::shell_reach2(contact);
             let pos = DVec3::new(pos.0, pos.1, pos.2);
@@ -558,7 +562,7 @@ mod tests {
                         _ => centre,
                     };
                     let centre = if how < 2 { pos + off - image } else { centre };
-                    Member { centre, id }
+                    Member::new(centre, id)
                 })
                 .collect();
             for periodic in [false, true] {

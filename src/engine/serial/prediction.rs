@@ -357,8 +357,8 @@ mod tests {
 
     /// A partner of the scanner at `pos`, `vel` (time `now`): its record's offset,
     /// velocity and age, its image code, and its kind: at random, touching the scanner
-    /// and approaching, touching and grazing, or a copy of the partner before it (an
-    /// exact tie of times).
+    /// and approaching, touching and grazing, a copy of the partner before it (an
+    /// exact tie of times), or at the scanner itself with a zero's other sign.
     type Partner = (DVec3, DVec3, f64, usize, u8);
 
     fn place(
@@ -377,10 +377,26 @@ mod tests {
         };
         match (kind, before) {
             (3, Some(b)) => b,
+            // At the scanner, with −0 where its coordinate is 0 (`the_lane_scan_is_the_scalar_scan`
+            // puts the scanner at x = 0): Δr is all zeros, their signs by the path.
+            (4, _) => Particle::new(pos.map(|x| if x == 0.0 { -0.0 } else { x }), v, now),
             (1, _) => Particle::new(pos + n * d, vel - n * v.length(), now),
             (2, _) => Particle::new(pos + n * d, vel + (v - n * v.dot(n)), now),
             _ => Particle::new(pos + offset, v, now - age),
         }
+    }
+
+    /// Both scans of one list and the scalar scan without shifts, as
+    /// `((t1, j1), (t2, j2))` in bits.
+    fn three<F: FreeFlight>(
+        scan: &Scan<F, Smooth<Elastic>, [Particle]>,
+        periodic: bool,
+        list: &[u32],
+        horizon: f64,
+    ) -> [(u64, u32, u64, u32); 3] {
+        let [scalar, lanes] = both(scan, periodic, list, horizon);
+        let [unshifted, _] = both(scan, false, list, horizon);
+        [scalar, lanes, unshifted]
     }
 
     /// Both scans of one list, as `((t1, j1), (t2, j2))` in bits.
@@ -420,13 +436,25 @@ mod tests {
             periodic in any::<bool>(),
             horizon in prop_oneof![Just(f64::INFINITY), 0.0..2.0f64],
             partners in proptest::collection::vec(
-                (v3(2.0), v3(2.0), 0.0..0.5f64, prop_oneof![Just(13usize), 0..27usize], 0..4u8),
+                (v3(2.0), v3(2.0), 0.0..0.5f64, prop_oneof![Just(13usize), 0..27usize], 0..5u8),
                 0..24,
             ),
+            seamless in any::<bool>(),
         ) {
             if !lanes::enabled() {
                 return Ok(());
             }
+            // `seamless`: every partner in the scanner's own image, as a shell in a
+            // seamless cell lists them.
+            let partners: Vec<Partner> = partners
+                .into_iter()
+                .map(|p| if seamless { (p.0, p.1, p.2, 13, p.4) } else { p })
+                .collect();
+            let pos = if partners.iter().any(|p| p.4 == 4) {
+                DVec3::new(0.0, pos.y, pos.z)
+            } else {
+                pos
+            };
             let l = 7.0;
             let table: [DVec3; 32] = std::array::from_fn(|k| {
                 if k < 27 && periodic {
@@ -458,17 +486,22 @@ mod tests {
             let law = Smooth { sigma: 1.0, restitution: Elastic };
             let records = &records[..];
             let shifts = &shifts;
-            let [scalar, lanes] = match g {
+            let [scalar, lanes, unshifted] = match g {
                 None => {
                     let scan = Scan { records, shifts, flight: Straight, law, now, pos, vel };
-                    both(&scan, periodic, &list, horizon)
+                    three(&scan, periodic, &list, horizon)
                 }
                 Some(g) => {
                     let scan = Scan { records, shifts, flight: Gravity { g }, law, now, pos, vel };
-                    both(&scan, periodic, &list, horizon)
+                    three(&scan, periodic, &list, horizon)
                 }
             };
             prop_assert_eq!(scalar, lanes);
+            // A list all in one image scans the same without the zero shift (the path of
+            // a seamless cell, `Neighbourhood::across_seams`).
+            if seamless {
+                prop_assert_eq!(scalar, unshifted);
+            }
         }
     }
 }
