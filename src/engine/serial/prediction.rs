@@ -386,38 +386,29 @@ mod tests {
         }
     }
 
-    /// Both scans of one list and the scalar scan without shifts, as
+    /// Both scans of one list, and the scalar scan without shifts, as
     /// `((t1, j1), (t2, j2))` in bits.
-    fn three<F: FreeFlight>(
-        scan: &Scan<F, Smooth<Elastic>, [Particle]>,
-        periodic: bool,
-        list: &[u32],
-        horizon: f64,
-    ) -> [(u64, u32, u64, u32); 3] {
-        let [scalar, lanes] = both(scan, periodic, list, horizon);
-        let [unshifted, _] = both(scan, false, list, horizon);
-        [scalar, lanes, unshifted]
-    }
-
-    /// Both scans of one list, as `((t1, j1), (t2, j2))` in bits.
     fn both<F: FreeFlight>(
         scan: &Scan<F, Smooth<Elastic>, [Particle]>,
         periodic: bool,
         list: &[u32],
         horizon: f64,
-    ) -> [(u64, u32, u64, u32); 2] {
+    ) -> [(u64, u32, u64, u32); 3] {
         let bits =
             |((t1, j1), (t2, j2)): ((f64, u32), (f64, u32))| (t1.to_bits(), j1, t2.to_bits(), j2);
+        let unshifted = bits(scan.two_earliest::<false>(list, horizon));
         // SAFETY (lanes): the caller checked `lanes::enabled`.
         if periodic {
             [
                 bits(scan.two_earliest::<true>(list, horizon)),
                 bits(unsafe { scan.two_earliest_lanes::<true>(list, horizon) }),
+                unshifted,
             ]
         } else {
             [
-                bits(scan.two_earliest::<false>(list, horizon)),
+                unshifted,
                 bits(unsafe { scan.two_earliest_lanes::<false>(list, horizon) }),
+                unshifted,
             ]
         }
     }
@@ -489,11 +480,11 @@ mod tests {
             let [scalar, lanes, unshifted] = match g {
                 None => {
                     let scan = Scan { records, shifts, flight: Straight, law, now, pos, vel };
-                    three(&scan, periodic, &list, horizon)
+                    both(&scan, periodic, &list, horizon)
                 }
                 Some(g) => {
                     let scan = Scan { records, shifts, flight: Gravity { g }, law, now, pos, vel };
-                    three(&scan, periodic, &list, horizon)
+                    both(&scan, periodic, &list, horizon)
                 }
             };
             prop_assert_eq!(scalar, lanes);
