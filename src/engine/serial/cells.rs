@@ -132,19 +132,7 @@ impl CellGrid {
                 .collect()
         });
         let ncell = dims.iter().map(|&d| d as usize).product::<usize>();
-        let within =
-            |a: usize, k: u32| nbr[a][k as usize].as_slice().iter().all(|s| s.shift == 0.0);
-        let seamless = (0..ncell as u32)
-            .map(|c| {
-                let k = [
-                    c % dims[0],
-                    (c / dims[0]) % dims[1],
-                    c / (dims[0] * dims[1]),
-                ];
-                (0..3).all(|a| within(a, k[a]))
-            })
-            .collect();
-        Ok(CellGrid {
+        let mut grid = CellGrid {
             dims,
             origin,
             width,
@@ -153,8 +141,20 @@ impl CellGrid {
             // Whole groups of four: the rebuild's lanes read a row's room in fours.
             members: SlotTable::new(ncell, 4),
             nbr,
-            seamless,
-        })
+            seamless: Vec::new(),
+        };
+        grid.seamless = (0..ncell as u32)
+            .map(|c| {
+                let k = grid.coords(c);
+                (0..3).all(|a| {
+                    grid.nbr[a][k[a] as usize]
+                        .as_slice()
+                        .iter()
+                        .all(|s| s.shift == 0.0)
+                })
+            })
+            .collect();
+        Ok(grid)
     }
 
     pub fn dims(&self) -> [u32; 3] {
@@ -307,26 +307,29 @@ impl CellGrid {
     /// The same with each cell's index: `f(cell, row, shift, code)`.
     #[inline(always)]
     pub fn for_each_neighbour_row_of(&self, c: u32, mut f: impl FnMut(u32, &[Member], DVec3, u8)) {
-        self.for_each_neighbour_cell(c, |cell, shift, code| {
-            // SAFETY: `for_each_neighbour_cell` names cells of the grid only.
-            let members = unsafe { self.members.row_unchecked(cell) };
-            f(cell, members, shift, code)
-        });
+        self.for_each_neighbour_room_of(c, |cell, row, _, shift, code| f(cell, row, shift, code));
     }
 
-    /// The same with each row's whole room and its length, `f(cell, room, len, shift,
-    /// code)`: for scans that read a row in whole groups of four. A row's room is a
-    /// multiple of four members (four at first, doubled as it grows).
+    /// The same with each row's whole room beside it, `f(cell, row, room, shift, code)`:
+    /// for scans that read a row in whole groups of four. A row's room is a multiple of
+    /// four members (four at first, doubled as it grows).
     #[inline(always)]
     pub fn for_each_neighbour_room_of(
         &self,
         c: u32,
-        mut f: impl FnMut(u32, &[Member], usize, DVec3, u8),
+        mut f: impl FnMut(u32, &[Member], &[Member], DVec3, u8),
     ) {
         self.for_each_neighbour_cell(c, |cell, shift, code| {
-            // SAFETY: `for_each_neighbour_cell` names cells of the grid only.
+            // SAFETY: `for_each_neighbour_cell` names cells of the grid only; a row's
+            // length is within its room (`push` grows first).
             let (room, len) = unsafe { self.members.room_unchecked(cell) };
-            f(cell, room, len, shift, code)
+            f(
+                cell,
+                unsafe { room.get_unchecked(..len) },
+                room,
+                shift,
+                code,
+            )
         });
     }
 

@@ -405,35 +405,33 @@ impl Neighbourhood {
         // SAFETY: `LANES` only where the processor has AVX (the caller's).
         let reach = LANES.then(|| unsafe { cell_lanes::Reach::new(pos, two_h, reach2) });
         let mut k = 0;
-        // A run of members, or (`whole`) a row's room and length for the lanes.
-        let mut visit = |run: &[Member], len: usize, shift: DVec3, code: u8, whole: bool| {
+        // A run of members; for a whole row, its room too (for the lanes).
+        let mut visit = |run: &[Member], room: Option<&[Member]>, shift: DVec3, code: u8| {
             #[cfg(target_arch = "x86_64")]
-            if whole && let Some(r) = &reach {
-                // SAFETY: AVX as `reach`; `run` is a row's room, a multiple of four (checked
-                // above) holding its `len` members; `found` holds the 27 rows' rooms and
-                // the scan writes at most a row's room rounded to four a row, so `k` plus
-                // this row's fours stays within it.
+            if let (Some(r), Some(room)) = (&reach, room) {
+                // SAFETY: AVX as `reach`; `room` is the row's, a multiple of four (checked
+                // above) holding its `run.len()` members; `found` holds the 27 rows' rooms
+                // and the scan writes at most a row's room rounded to four a row, so `k`
+                // plus this row's fours stays within it.
                 k = unsafe {
-                    cell_lanes::touching_row::<PERIODIC>(r, run, len, shift, code, found, k)
+                    cell_lanes::touching_row::<PERIODIC>(r, room, run.len(), shift, code, found, k)
                 };
                 return;
             }
-            let _ = whole;
-            k = touching_in::<PERIODIC>(&run[..len], shift, code, pos, two_h, reach2, found, k);
+            let _ = room;
+            k = touching_in::<PERIODIC>(run, shift, code, pos, two_h, reach2, found, k);
         };
         self.cells
-            .for_each_neighbour_room_of(c, |cell, slots, len, shift, code| {
-                // SAFETY: a row's length is within its room.
-                let row = unsafe { slots.get_unchecked(..len) };
+            .for_each_neighbour_room_of(c, |cell, row, room, shift, code| {
                 let slot = if cell == was {
                     row.iter().position(|m| m.id == i)
                 } else {
                     None
                 };
                 let Some(slot) = slot else {
-                    return visit(if LANES { slots } else { row }, len, shift, code, true);
+                    return visit(row, Some(room), shift, code);
                 };
-                let mut visit = |run: &[Member]| visit(run, run.len(), shift, code, false);
+                let mut visit = |run: &[Member]| visit(run, None, shift, code);
                 visit(&row[..slot]);
                 if was == c {
                     // `i` stays in its cell: its row without it.

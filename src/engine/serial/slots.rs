@@ -47,20 +47,9 @@ impl<T: Copy + Default> SlotTable<T> {
         &self.entries[base..base + self.len[r as usize] as usize]
     }
 
-    /// Row `r` without the bounds checks of [`Self::row`] (the cell scan's 27 rows).
-    ///
-    /// # Safety
-    /// `r` must be a row of the table (`r < self.rows()`).
-    #[inline(always)]
-    pub unsafe fn row_unchecked(&self, r: u32) -> &[T] {
-        // SAFETY: the caller's.
-        let (room, len) = unsafe { self.room_unchecked(r) };
-        // SAFETY: a row's length never exceeds its room (`push` grows first).
-        unsafe { room.get_unchecked(..len) }
-    }
-
     /// Row `r`'s whole room, `cap` entries of which the first `len` are its own (the rest
-    /// stale or default), and `len`: for scans that read whole groups past the end.
+    /// stale or default), and `len`, without the bounds checks of [`Self::row`] (the cell
+    /// scan's 27 rows, which the rebuild's lanes read in whole groups past the end).
     ///
     /// # Safety
     /// `r` must be a row of the table (`r < self.rows()`).
