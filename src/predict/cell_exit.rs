@@ -8,6 +8,8 @@
 
 use glam::DVec3;
 
+use super::pick;
+
 /// The earliest face crossing: offset, and direction code `2·axis + (1 if towards +)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CellExit {
@@ -15,38 +17,32 @@ pub struct CellExit {
     pub dir: u8,
 }
 
-/// Exit along one axis for linear motion. Returns `(offset, towards_plus)`.
+/// Exit along one axis for linear motion. Returns `(offset, towards_plus)`: through the
+/// face ahead, `((face − x) / v).max(0)`, or never for `v = 0` (or NaN). Written without
+/// branches (the signs are coin tosses; cachegrind counted 2.4 mispredicted branches an
+/// event in the cell exits, of about 30): the face is picked, the quotient formed
+/// whatever `v` (a quotient by zero is discarded), and the result picked; its bits are
+/// those of the branch taken.
 #[inline(always)]
 fn axis_exit(x: f64, v: f64, lo: f64, hi: f64) -> (f64, bool) {
-    if v > 0.0 {
-        (((hi - x) / v).max(0.0), true)
-    } else if v < 0.0 {
-        (((lo - x) / v).max(0.0), false)
-    } else {
-        (f64::INFINITY, false)
-    }
+    let plus = v > 0.0;
+    let moving = plus | (v < 0.0);
+    let t = ((pick(plus, hi, lo) - x) / v).max(0.0);
+    (pick(moving, t, f64::INFINITY), plus)
 }
 
-/// The earliest of the three axis exits, with its direction code.
+/// The earliest of the three axis exits, with its direction code (of equal times the
+/// first axis), by picks rather than branches.
 #[inline(always)]
 fn earliest_face(x: (f64, bool), y: (f64, bool), z: (f64, bool)) -> CellExit {
-    let mut best = CellExit {
-        dt: x.0,
-        dir: x.1 as u8,
-    };
-    if y.0 < best.dt {
-        best = CellExit {
-            dt: y.0,
-            dir: 2 + y.1 as u8,
-        };
+    let y_first = y.0 < x.0;
+    let dt = pick(y_first, y.0, x.0);
+    let dir = if y_first { 2 + y.1 as u8 } else { x.1 as u8 };
+    let z_first = z.0 < dt;
+    CellExit {
+        dt: pick(z_first, z.0, dt),
+        dir: if z_first { 4 + z.1 as u8 } else { dir },
     }
-    if z.0 < best.dt {
-        best = CellExit {
-            dt: z.0,
-            dir: 4 + z.1 as u8,
-        };
-    }
-    best
 }
 
 /// Exit of a cell under straight-line motion.
@@ -115,6 +111,112 @@ pub fn exit_gravity(pos: DVec3, vel: DVec3, g: f64, lo: DVec3, hi: DVec3) -> Cel
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// The exit along one axis by branches, as it was written before the picks: the
+    /// oracle of `the_picks_are_the_branches_bit_for_bit`.
+    fn axis_exit_branches(x: f64, v: f64, lo: f64, hi: f64) -> (f64, bool) {
+        if v > 0.0 {
+            (((hi - x) / v).max(0.0), true)
+        } else if v < 0.0 {
+            (((lo - x) / v).max(0.0), false)
+        } else {
+            (f64::INFINITY, false)
+        }
+    }
+
+    fn earliest_face_branches(x: (f64, bool), y: (f64, bool), z: (f64, bool)) -> CellExit {
+        let mut best = CellExit {
+            dt: x.0,
+            dir: x.1 as u8,
+        };
+        if y.0 < best.dt {
+            best = CellExit {
+                dt: y.0,
+                dir: 2 + y.1 as u8,
+            };
+        }
+        if z.0 < best.dt {
+            best = CellExit {
+                dt: z.0,
+                dir: 4 + z.1 as u8,
+            };
+        }
+        best
+    }
+
+    /// A velocity component: at random, or one of the cases a branch would tell apart
+    /// (both zeros, the smallest subnormal, a NaN, infinities).
+    fn speed() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            4 => -3.0..3.0f64,
+            1 => prop::sample::select(vec![
+                0.0,
+                -0.0,
+                f64::from_bits(1),
+                -f64::from_bits(1),
+                f64::NAN,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                1e300,
+            ]),
+        ]
+    }
+
+    /// A position in `[lo, hi)` of a unit cell, on a face, or a round-off outside it.
+    fn place() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            4 => 0.0..1.0f64,
+            1 => prop::sample::select(vec![0.0, -0.0, 1.0, 1.0 + 1e-16, -1e-300, 0.5]),
+        ]
+    }
+
+    /// A cell's bounds along an axis: the unit cell, or one face unbounded.
+    fn bounds() -> impl Strategy<Value = (f64, f64)> {
+        prop::sample::select(vec![
+            (0.0, 1.0),
+            (0.0, f64::INFINITY),
+            (f64::NEG_INFINITY, 1.0),
+            (f64::NEG_INFINITY, f64::INFINITY),
+        ])
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(4000))]
+
+        /// The exits by picks are the exits by branches, to the bit and the face: each
+        /// axis alone, and the earliest of three (whose ties go to the first axis; equal
+        /// times come from equal components).
+        #[test]
+        fn the_picks_are_the_branches_bit_for_bit(
+            x in prop::array::uniform3(place()),
+            v in prop::array::uniform3(speed()),
+            b in prop::array::uniform3(bounds()),
+            copy in 0..4usize,
+        ) {
+            let (mut x, mut v, mut b) = (x, v, b);
+            // Ties on purpose: an axis a copy of the one before it.
+            if copy > 0 && copy < 3 {
+                (x[copy], v[copy], b[copy]) = (x[copy - 1], v[copy - 1], b[copy - 1]);
+            }
+            let picks: Vec<(f64, bool)> =
+                (0..3).map(|k| axis_exit(x[k], v[k], b[k].0, b[k].1)).collect();
+            let branches: Vec<(f64, bool)> =
+                (0..3).map(|k| axis_exit_branches(x[k], v[k], b[k].0, b[k].1)).collect();
+            for (p, q) in picks.iter().zip(&branches) {
+                prop_assert_eq!((p.0.to_bits(), p.1), (q.0.to_bits(), q.1));
+            }
+            let e = earliest_face(branches[0], branches[1], branches[2]);
+            let f = earliest_face_branches(branches[0], branches[1], branches[2]);
+            prop_assert_eq!((e.dt.to_bits(), e.dir), (f.dt.to_bits(), f.dir));
+            let (lo, hi) = (
+                DVec3::new(b[0].0, b[1].0, b[2].0),
+                DVec3::new(b[0].1, b[1].1, b[2].1),
+            );
+            let e = exit_linear(DVec3::from_array(x), DVec3::from_array(v), lo, hi);
+            prop_assert_eq!((e.dt.to_bits(), e.dir), (f.dt.to_bits(), f.dir));
+        }
+    }
 
     #[test]
     fn picks_earliest_face() {

@@ -392,10 +392,11 @@ impl Calendar {
         let old = *head;
         *head = id;
         self.at(id).next = old;
+        // `old`'s back link is `id`; into an empty list (a coin toss at two entries a
+        // bucket), `id`'s own, put right below: a pick of the node, not a branch.
+        let back = if old != NIL { old } else { id };
+        self.at(back).prev = id;
         self.at(id).prev = NIL;
-        if old != NIL {
-            self.at(old).prev = id;
-        }
         self.at(id).loc = bucket;
     }
 
@@ -409,9 +410,9 @@ impl Calendar {
             let bucket = self.at(id).loc as usize;
             self.heads[bucket] = n;
         }
-        if n != NIL {
-            self.at(n).prev = p;
-        }
+        // `n`'s back link, or at the end of the list `id`'s own, which is `p` already.
+        let fwd = if n != NIL { n } else { id };
+        self.at(fwd).prev = p;
     }
 
     #[inline(always)]
@@ -477,12 +478,10 @@ impl Calendar {
             if l >= n {
                 break;
             }
+            // The smaller child by index arithmetic (which one is a coin toss); without a
+            // right child the left is compared with itself.
             let r = l + 1;
-            let c = if r < n && Self::less(self.heap[r], self.heap[l]) {
-                r
-            } else {
-                l
-            };
+            let c = l + ((r < n) & Self::less(self.heap[r.min(n - 1)], self.heap[l])) as usize;
             if !Self::less(self.heap[c], item) {
                 break;
             }

@@ -18,6 +18,7 @@ use super::shell_lists;
 use super::store::Particle;
 use super::tallies::WallTally;
 use super::walls::Walls;
+use crate::predict::pick;
 
 /// Particle records as a prediction reads them (the store's).
 pub trait Records {
@@ -138,29 +139,26 @@ pub fn predict<F: FreeFlight, P: PairLaw, W: Walls, R: Records + ?Sized, const L
         let c = records.record(j.min(last)).counter;
         if j == NO_PARTNER { 0 } else { c }
     };
-    let mut best = Event {
-        time: unpaired_dt + now,
-        partner: NO_PARTNER,
-        partner_counter: 0,
-        cause: unpaired_cause,
-        face_or_wall: unpaired_face_or_wall,
+    // Whether a partner was found is a coin toss: the event is assembled by picks
+    // (`cmov`s; LLVM keeps one short branch for the time's load), not in a block behind
+    // that test. Without a partner, `j1` is `NO_PARTNER` and its counter 0.
+    let paired = j1 != NO_PARTNER;
+    let unpaired_time = unpaired_dt + now;
+    Event {
+        time: pick(paired, t1 + now, unpaired_time),
+        partner: j1,
+        partner_counter: counter(j1),
+        cause: if paired { Cause::Pair } else { unpaired_cause },
+        face_or_wall: if paired { 0 } else { unpaired_face_or_wall },
         unpaired_cause,
         unpaired_face_or_wall,
-        unpaired_time: unpaired_dt + now,
+        unpaired_time,
         runner_up: Candidate {
             time: t2 + now,
             partner: j2,
             partner_counter: counter(j2),
         },
-    };
-    if j1 != NO_PARTNER {
-        best.time = t1 + now;
-        best.partner = j1;
-        best.partner_counter = counter(j1);
-        best.cause = Cause::Pair;
-        best.face_or_wall = 0;
     }
-    best
 }
 
 /// Hint that the records of the listed partners will be read soon.
