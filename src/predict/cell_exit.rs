@@ -192,11 +192,11 @@ mod tests {
             x in prop::array::uniform3(place()),
             v in prop::array::uniform3(speed()),
             b in prop::array::uniform3(bounds()),
-            copy in 0..4usize,
+            copy in 0..3usize,
         ) {
             let (mut x, mut v, mut b) = (x, v, b);
-            // Ties on purpose: an axis a copy of the one before it.
-            if copy > 0 && copy < 3 {
+            // Ties on purpose: an axis a copy of the one before it (0: none).
+            if copy > 0 {
                 (x[copy], v[copy], b[copy]) = (x[copy - 1], v[copy - 1], b[copy - 1]);
             }
             let picks: Vec<(f64, bool)> =
