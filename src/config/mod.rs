@@ -464,7 +464,7 @@ impl Default for EngineConfig {
             shell: 0.2,
             n_buckets: 0,
             bucket_width: 0.0,
-            events_per_bucket: 2.0,
+            events_per_bucket: 4.0,
             root_tolerance: 1e-12,
             threads: 0,
             sectors: 0,

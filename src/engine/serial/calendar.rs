@@ -23,6 +23,11 @@ const IN_HEAP: u32 = u32::MAX - 1;
 const IN_OVERFLOW: u32 = u32::MAX - 2;
 const ABSENT: u32 = u32::MAX - 3;
 
+/// Ids above which the calendar walks its next buckets' lists ahead (`Calendar::ahead`):
+/// below it the nodes (32 bytes each) stay in L2, and the walk would only cost the pops
+/// (the same bound as the event loop's prefetching, `PREFETCH_ABOVE_BYTES`).
+const WALK_AHEAD_ABOVE: usize = 1 << 14;
+
 /// Where inserts went; used to show the bucketed path carries the load.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CalendarStats {
@@ -68,6 +73,12 @@ pub struct Calendar {
     /// Per-id node, one struct so that touching an id costs one cache line.
     nodes: Vec<Node>,
     heap: Vec<HeapEntry>,
+    /// The lists of the next two buckets walked ahead of `advance_bucket`, one node of
+    /// each a pop: the node whose load was started last (`NIL`: none, or the list's end).
+    /// A bucket's walk starts two buckets early and goes on when it is next. A hint
+    /// only: a node moved meanwhile leads a walk astray, never out of `nodes` (links are
+    /// ids or `NIL`).
+    ahead: [u32; 2],
     len: usize,
     finite: usize,
     pops_this_year: u64,
@@ -99,6 +110,7 @@ impl Calendar {
                 n
             ],
             heap: Vec::with_capacity(64),
+            ahead: [NIL; 2],
             len: 0,
             finite: 0,
             pops_this_year: 0,
@@ -309,14 +321,17 @@ impl Calendar {
         self.heap_remove(id);
         self.forget(id);
         self.pops_this_year += 1;
-        // The current bucket is nearly used up: start loading the next bucket's first
-        // node, which `advance_bucket` reads first (a chase through random nodes, the
-        // calendar's one wait on memory in large systems).
-        if self.heap.len() <= 3
-            && let Some(&h) = self.heads.get(self.current + 1)
-            && h != NIL
-        {
-            super::prefetch_at(&self.nodes, h as usize);
+        // One step of each walk ahead through the next buckets' lists, whose node loads
+        // were `advance_bucket`'s chase through random nodes (the calendar's one wait on
+        // memory in large systems): the node named last was asked for a pop ago.
+        for w in 0..2 {
+            let a = self.ahead[w];
+            if a != NIL {
+                let next = self.at(a).next;
+                self.ahead[w] = next;
+                // At the list's end, the node just read (no prefetch outside `nodes`).
+                super::prefetch_at(&self.nodes, if next != NIL { next } else { a } as usize);
+            }
         }
         Some((id, t))
     }
@@ -333,6 +348,15 @@ impl Calendar {
             let t = self.at(id).key;
             self.heap_push(id, t);
             id = nx;
+        }
+        // The walk through the next bucket goes on; start one through the bucket after
+        // (`pop` takes their steps).
+        if self.nodes.len() > WALK_AHEAD_ABOVE {
+            self.ahead[0] = self.ahead[1];
+            self.ahead[1] = self.heads.get(self.current + 2).copied().unwrap_or(NIL);
+            if self.ahead[1] != NIL {
+                super::prefetch_at(&self.nodes, self.ahead[1] as usize);
+            }
         }
     }
 
@@ -574,6 +598,57 @@ mod tests {
             thirds > 5_000,
             "the third entry was named only {thirds} times"
         );
+    }
+
+    #[test]
+    fn the_walks_ahead_leave_the_order_alone_through_moved_nodes() {
+        // Past WALK_AHEAD_ABOVE ids the pops walk the next buckets' lists. Reschedules
+        // and removals of other ids move nodes under the walks, which must stay hints:
+        // every pop is the shadow's earliest (time, id), and a walk that wrote a link or
+        // strayed out of `nodes` (a debug assertion in `at`) would show.
+        let n = WALK_AHEAD_ABOVE + 1000;
+        // A year of about one time unit: the run turns it five times.
+        let mut cal = Calendar::new(n, 4096, 4.0 / n as f64, 0.0, 4.0);
+        let ts = times(600_000, 5);
+        let mut k = 0;
+        let mut draw = || {
+            k = (k + 1) % ts.len();
+            ts[k]
+        };
+        // Keyed by the times' bits, which order positive times as the times.
+        let mut shadow = std::collections::BTreeSet::<(u64, u32)>::new();
+        let mut at = vec![f64::INFINITY; n];
+        let mut put =
+            |cal: &mut Calendar, shadow: &mut std::collections::BTreeSet<_>, id, t: f64| {
+                shadow.remove(&(at[id as usize].to_bits(), id));
+                if t.is_finite() {
+                    cal.schedule(id, t);
+                    shadow.insert((t.to_bits(), id));
+                } else {
+                    cal.remove(id);
+                }
+                at[id as usize] = t;
+            };
+        for id in 0..n as u32 {
+            let t = 2.0 * draw();
+            put(&mut cal, &mut shadow, id, t);
+        }
+        for step in 0..150_000 {
+            let (id, t) = cal.pop().unwrap();
+            let &(bits, sid) = shadow.first().unwrap();
+            assert_eq!((id, t.to_bits()), (sid, bits), "pop {step}");
+            shadow.pop_first();
+            put(&mut cal, &mut shadow, id, t + 2.0 * draw() * draw());
+            let other = (draw() * n as f64) as u32;
+            let later = if step % 5 == 0 {
+                f64::INFINITY
+            } else {
+                t + 3.0 * draw()
+            };
+            put(&mut cal, &mut shadow, other, later);
+        }
+        assert_eq!(cal.len(), shadow.len());
+        assert!(cal.stats().years >= 3, "{:?}", cal.stats());
     }
 
     #[test]

@@ -67,10 +67,13 @@ impl Default for QueueParams {
     }
 }
 
-/// Events per calendar bucket, from the measurements in `perf/accuracy.md`: fewer mean
-/// smaller heaps (fewer instructions), and the calendar keeps two entries in its heap
-/// whatever the width, so the loop's guess of the next event holds at any setting.
-pub const DEFAULT_EVENTS_PER_BUCKET: f64 = 2.0;
+/// Events per calendar bucket, from the measurements in `perf/accuracy.md` and
+/// `perf/README.md`: fewer mean smaller heaps (fewer instructions), more mean fewer turns
+/// of the bucket and of the year; the calendar keeps two entries in its heap whatever
+/// the width, so the loop's guess of the next event holds at any setting. With the
+/// calendar's walk ahead through its lists, 4 beat 2 in large systems (the walks hide
+/// the misses of a longer list, not the work of more turns) and tied in the pan.
+pub const DEFAULT_EVENTS_PER_BUCKET: f64 = 4.0;
 
 /// The region the particles live in: a grid over `[origin, origin + extent)`, periodic
 /// or bounded per axis.
