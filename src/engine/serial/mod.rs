@@ -127,10 +127,24 @@ pub(crate) fn prefetch<T>(p: *const T) {
 }
 
 /// Hint that `items[k]` will be read soon: the address without a bounds check (a hint
-/// never faults, and `k` is a valid index wherever it is asked).
+/// never faults, and `k` is a valid index wherever it is asked). An item that may
+/// straddle two cache lines (not a power of two in size within its alignment: the
+/// 48-byte events, the 24-byte centres, the calendar's 32-byte nodes at 8-byte
+/// alignment) is asked for by its first and its last byte.
 #[inline(always)]
 pub(crate) fn prefetch_at<T>(items: &[T], k: usize) {
-    prefetch(items.as_ptr().wrapping_add(k));
+    let p = items.as_ptr().wrapping_add(k);
+    prefetch(p);
+    if may_straddle::<T>() {
+        prefetch((p as *const u8).wrapping_add(std::mem::size_of::<T>() - 1));
+    }
+}
+
+/// Whether an item of `T` in an array may lie across a cache line's end: unless its
+/// size is a power of two no larger than its alignment (a constant, folded).
+const fn may_straddle<T>() -> bool {
+    let (size, align) = (std::mem::size_of::<T>(), std::mem::align_of::<T>());
+    size > 1 && !(size.is_power_of_two() && size <= align)
 }
 
 /// What a [`World`] is built with besides its states: the calendar's tuning, the
@@ -995,4 +1009,20 @@ fn separate(vi: &mut DVec3, vj: &mut DVec3, dr: DVec3, n: DVec3) -> bool {
         kick *= 2.0;
     }
     false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn records_that_may_straddle_a_line_are_asked_for_by_both_ends() {
+        // One line each: the 64-byte aligned particles, the ids.
+        assert!(!may_straddle::<Particle>() && !may_straddle::<u32>() && !may_straddle::<u8>());
+        // The 48-byte events (every other one), the 24-byte centres (every third) and
+        // the calendar's 32-byte nodes at 8-byte alignment lie across a line's end.
+        assert!(may_straddle::<Event>() && may_straddle::<DVec3>() && may_straddle::<[u64; 4]>());
+        // The second of two events from a line's start ends past it.
+        assert!(2 * std::mem::size_of::<Event>() > 64 && std::mem::size_of::<Event>() < 64);
+    }
 }
