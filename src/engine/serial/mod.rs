@@ -543,12 +543,14 @@ impl<Q: EventQueue> World<Q> {
                     Processed::Stale(i)
                 } else {
                     self.collide_pair(k, obs, i, j, t);
-                    // Large systems: ask for both scans' partners before the first one,
-                    // so that `j`'s wait on memory overlaps `i`'s scan.
+                    // Large systems: ask for `j`'s partners once `i`'s scan is done. Its
+                    // list was asked for with its records only as this event began; read
+                    // before `i`'s scan, the list's load held up the event (the fluid box
+                    // 1.038x, perf/README.md).
+                    self.schedule(k, i);
                     if self.prefetch_partners {
                         prefetch_partners(&self.store.particles, self.nbhd.lists.of(j));
                     }
-                    self.schedule(k, i);
                     self.schedule(k, j);
                     Processed::Pair(i, j)
                 }
