@@ -17,16 +17,13 @@
 //! inlines them, they and the pan's wall prediction and `World::predict` cost the pan
 //! 5.4% fewer instructions per event (`perf/README.md`).
 
+use super::is_large;
+
 const NIL: u32 = u32::MAX;
 /// Location codes for `loc[id]` besides a bucket index.
 const IN_HEAP: u32 = u32::MAX - 1;
 const IN_OVERFLOW: u32 = u32::MAX - 2;
 const ABSENT: u32 = u32::MAX - 3;
-
-/// Ids above which the calendar walks its next buckets' lists ahead (`Calendar::ahead`):
-/// below it the nodes (32 bytes each) stay in L2, and the walk would only cost the pops
-/// (the same bound as the event loop's prefetching, `PREFETCH_ABOVE_BYTES`).
-const WALK_AHEAD_ABOVE: usize = 1 << 14;
 
 /// Where inserts went; used to show the bucketed path carries the load.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -351,7 +348,9 @@ impl Calendar {
         }
         // The walk through the next bucket goes on; start one through the bucket after
         // (`pop` takes their steps).
-        if self.nodes.len() > WALK_AHEAD_ABOVE {
+        // Only in large systems (`is_large`): in small ones the nodes stay in L2,
+        // and the walk would only cost the pops.
+        if is_large(self.nodes.len()) {
             self.ahead[0] = self.ahead[1];
             self.ahead[1] = self.heads.get(self.current + 2).copied().unwrap_or(NIL);
             if self.ahead[1] != NIL {
@@ -602,11 +601,12 @@ mod tests {
 
     #[test]
     fn the_walks_ahead_leave_the_order_alone_through_moved_nodes() {
-        // Past WALK_AHEAD_ABOVE ids the pops walk the next buckets' lists. Reschedules
+        // In a large system the pops walk the next buckets' lists. Reschedules
         // and removals of other ids move nodes under the walks, which must stay hints:
         // every pop is the shadow's earliest (time, id), and a walk that wrote a link or
         // strayed out of `nodes` (a debug assertion in `at`) would show.
-        let n = WALK_AHEAD_ABOVE + 1000;
+        let n = 17_384;
+        assert!(is_large(n));
         // A year of about one time unit: the run turns it five times.
         let mut cal = Calendar::new(n, 4096, 4.0 / n as f64, 0.0, 4.0);
         let ts = times(600_000, 5);

@@ -87,6 +87,14 @@ pub struct Geometry {
 /// Particle tables larger than this get their partners prefetched in `predict`.
 pub(crate) const PREFETCH_ABOVE_BYTES: usize = 1 << 20;
 
+/// Whether `n` particles make a large system, whose records do not stay in L2: the
+/// event loop prefetches partners (`World::prefetch_partners`) and the calendar walks
+/// its lists ahead (`Calendar::ahead`) only then.
+#[inline]
+pub(crate) fn is_large(n: usize) -> bool {
+    n * std::mem::size_of::<Particle>() > PREFETCH_ABOVE_BYTES
+}
+
 /// Why `run_until` returned.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stop {
@@ -275,7 +283,7 @@ impl<Q: EventQueue> World<Q> {
         let n = store.len();
         // Prefetching partners pays only when their records do not stay in L2 (2 MiB per
         // core here, shared with the lists and the calendar): measured in perf/pan.md.
-        let prefetch_partners = n * std::mem::size_of::<Particle>() > PREFETCH_ABOVE_BYTES;
+        let prefetch_partners = is_large(n);
         World {
             store,
             nbhd,
