@@ -76,8 +76,8 @@ enum Command {
         #[arg(long)]
         guard: bool,
         /// Instead of the workloads: the sector engine's guard on the N = 256000 box (two
-        /// sectors on one thread at least 0.85x the serial loop, every hash the serial
-        /// loop's; two threads reported).
+        /// sectors on one thread at least 0.9x the serial loop, the two taking turns on one
+        /// core; every hash the serial loop's; two threads reported).
         #[arg(long)]
         sector_guard: bool,
         /// Where the workloads' starts and runs are kept (starts are reused).
@@ -432,7 +432,10 @@ fn main() -> Result<()> {
             results,
         } => {
             if sector_guard {
-                println!("{}", panflow::bench::sector_guard(quick, rounds, &work)?);
+                println!(
+                    "{}",
+                    panflow::bench::sector_guard(&std::env::current_exe()?, quick, rounds, &work)?
+                );
                 return Ok(());
             }
             let r = panflow::bench::run(quick, rounds, &only, &work, &results, &progress)?;

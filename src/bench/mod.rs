@@ -4,6 +4,7 @@
 //! table's absolute rates are for orientation and the guard judges the ratio alone.
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
 
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
@@ -12,8 +13,10 @@ use serde_json::Value;
 use crate::config::Config;
 use crate::io::progress::Progress;
 
-const BOX_CONFIG: &str = include_str!("../configs/box.toml");
-const LARGE_CONFIG: &str = include_str!("../configs/large.toml");
+pub mod sliced;
+
+const BOX_CONFIG: &str = include_str!("../../configs/box.toml");
+const LARGE_CONFIG: &str = include_str!("../../configs/large.toml");
 
 /// The CI guard: the lazy engine must beat the reference by at least this factor on the
 /// N = 32000 box (issue 5).
@@ -228,14 +231,8 @@ fn timed(w: &Workload, start: &Path, engine: &str, out: &Path) -> Result<EngineR
     timed_with(w, start, engine, &[], out).map(|(r, _)| r)
 }
 
-/// A timed run with extra settings; also its wall seconds.
-fn timed_with(
-    w: &Workload,
-    start: &Path,
-    engine: &str,
-    extra: &[String],
-    out: &Path,
-) -> Result<(EngineRun, f64)> {
+/// The settings of a timed run: from the start, for the workload's events.
+fn timed_sets(w: &Workload, start: &Path, engine: &str, extra: &[String]) -> Vec<String> {
     let mut sets = vec![
         "init.kind=file".to_string(),
         format!("init.file={}", start.display()),
@@ -245,7 +242,18 @@ fn timed_with(
         format!("engine.kind={engine}"),
     ];
     sets.extend_from_slice(extra);
-    let cfg = Config::from_toml(w.config, &sets)?;
+    sets
+}
+
+/// A timed run with extra settings; also its wall seconds.
+fn timed_with(
+    w: &Workload,
+    start: &Path,
+    engine: &str,
+    extra: &[String],
+    out: &Path,
+) -> Result<(EngineRun, f64)> {
+    let cfg = Config::from_toml(w.config, &timed_sets(w, start, engine, extra))?;
     let s = crate::run::run(&cfg, out)?.summary;
     let u = |k: &str| s[k].as_u64().unwrap_or(0);
     let f = |k: &str| s[k].as_f64().unwrap_or(0.0);
@@ -361,20 +369,31 @@ pub fn guard(results: &[WorkloadResult]) -> Result<String> {
 }
 
 /// The sector engine's guard (issue 30): on the box N = 256 000, η = 0.45, two sectors
-/// on one thread must run at least this fraction of the serial loop's speed (the
-/// interior at the serial loop's cost), wall clock with set-up, median over rounds. The
-/// issue's target is 0.9; one sitting here measured 0.94 with rounds from 0.86 to 0.97
-/// (`perf/zones.md`), so the guard fails only below that sitting's noise.
-pub const SECTOR_GUARD_RATIO: f64 = 0.85;
+/// on one thread must run at least this fraction of the serial loop's events per
+/// CPU-second (the interior at the serial loop's cost), median over rounds: issue 30's
+/// target. The two take turns on one core in slices ([`sliced`]), so a loaded host slows
+/// both alike: the rounds of one sitting here ran 0.960–0.978 (`perf/zones.md`), where
+/// wall clocks timed one after the other ran 0.73–1.22.
+pub const SECTOR_GUARD_RATIO: f64 = 0.9;
 /// What two threads should reach on the same box (issue 30's target; not met on the
 /// machines measured so far, `perf/zones.md`): reported beside the guard, not judged.
 pub const SECTOR_TARGET_TWO_THREADS: f64 = 1.15;
 
-/// The sector engine's guard: the serial loop, two sectors on one thread and two sectors
-/// on two threads from one start for the same events, alternated over `rounds` rounds.
-/// `Err` when a run's hash or events differ from the serial loop's, or when one thread
-/// runs below [`SECTOR_GUARD_RATIO`] of the serial loop's speed.
-pub fn sector_guard(quick: bool, rounds: usize, work: &Path) -> Result<String> {
+/// One run of the sector guard: its hash and events (every run must give the serial
+/// loop's), and the seconds it is timed by.
+struct GuardRun {
+    hash: String,
+    events: u64,
+    seconds: f64,
+}
+
+/// The sector engine's guard, over `rounds` rounds from one start, each run for the same
+/// events. Judged: the serial loop and two sectors on one thread, as child processes of
+/// `bin` (this program) taking turns on one core, by the CPU seconds of their loops.
+/// Reported: two sectors on two threads against the serial loop, one after the other in
+/// this process, by wall clock. `Err` when a run's hash or events differ from the serial
+/// loop's, or when one thread runs below [`SECTOR_GUARD_RATIO`] of the serial loop's speed.
+pub fn sector_guard(bin: &Path, quick: bool, rounds: usize, work: &Path) -> Result<String> {
     let w = Workload {
         name: "box-256000-eta0.45",
         config: BOX_CONFIG,
@@ -390,58 +409,116 @@ pub fn sector_guard(quick: bool, rounds: usize, work: &Path) -> Result<String> {
     };
     let dir = work.join("sectors").join(w.name);
     let start = make_start(&w, &dir)?;
-    let cases: [(&str, [&str; 2]); 3] = [
-        ("serial", ["engine.sectors=1", "engine.threads=1"]),
-        ("1 thread", ["engine.sectors=2", "engine.threads=1"]),
-        ("2 threads", ["engine.sectors=2", "engine.threads=2"]),
-    ];
-    let mut walls = [vec![], vec![], vec![]];
-    let mut keys = Vec::new();
+    let config = dir.join("box.toml");
+    std::fs::write(&config, w.config)?;
+    let serial = ["engine.sectors=1", "engine.threads=1"];
+    let one = ["engine.sectors=2", "engine.threads=1"];
+    let two = ["engine.sectors=2", "engine.threads=2"];
+    let sets = |s: &[&str]| -> Vec<String> { s.iter().map(|x| x.to_string()).collect() };
+    let mut runs: Vec<(&str, GuardRun)> = Vec::new();
+    let (mut one_ratios, mut two_ratios) = (vec![], vec![]);
     for round in 0..rounds.max(1) {
-        for (k, (name, sets)) in cases.iter().enumerate() {
-            let out = dir.join(format!("{}-{round}", name.replace(' ', "-")));
-            let extra: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-            let (r, wall) = timed_with(&w, &start, "lazy", &extra, &out)?;
-            keys.push((k, r.final_state_hash, r.events));
-            walls[k].push(wall);
+        // Alternate who takes the first turn.
+        let mut pair = [("serial", &serial), ("1 thread", &one)];
+        if round % 2 == 1 {
+            pair.reverse();
         }
+        let outs: Vec<PathBuf> = pair
+            .iter()
+            .map(|(name, _)| dir.join(format!("{}-{round}", name.replace(' ', "-"))))
+            .collect();
+        let mut cmds: Vec<Command> = pair
+            .iter()
+            .zip(&outs)
+            .map(|((_, s), out)| {
+                let mut c = Command::new(bin);
+                c.arg("run").arg(&config);
+                for set in timed_sets(&w, &start, "lazy", &sets(&s[..])) {
+                    c.arg("--set").arg(set);
+                }
+                c.arg("--out").arg(out).arg("-q").stdout(Stdio::null());
+                c
+            })
+            .collect();
+        for ((name, _), status) in pair
+            .iter()
+            .zip(sliced::run_sliced(&mut cmds, sliced::SLICE)?)
+        {
+            if !status.success() {
+                bail!("sector guard: the {name} run failed ({status})");
+            }
+        }
+        let mut got: Vec<(&str, GuardRun)> = pair
+            .iter()
+            .zip(&outs)
+            .map(|((name, _), out)| Ok((*name, child_run(out)?)))
+            .collect::<Result<_>>()?;
+        got.sort_by_key(|(name, _)| *name != "serial");
+        one_ratios.push(got[0].1.seconds / got[1].1.seconds);
+        runs.extend(got);
+        for (name, s) in [("serial", &serial), ("2 threads", &two)] {
+            let out = dir.join(format!("{}-wall-{round}", name.replace(' ', "-")));
+            let (r, wall) = timed_with(&w, &start, "lazy", &sets(&s[..]), &out)?;
+            runs.push((
+                name,
+                GuardRun {
+                    hash: r.final_state_hash,
+                    events: r.events,
+                    seconds: wall,
+                },
+            ));
+        }
+        let k = runs.len();
+        two_ratios.push(runs[k - 2].1.seconds / runs[k - 1].1.seconds);
     }
-    let serial = &keys[0];
-    if let Some((k, hash, events)) = keys
+    let first = &runs[0].1;
+    if let Some((name, r)) = runs
         .iter()
-        .find(|(_, h, e)| (h, e) != (&serial.1, &serial.2))
+        .find(|(_, r)| (&r.hash, r.events) != (&first.hash, first.events))
     {
         bail!(
-            "sector guard FAILED: {} gave hash {hash} after {events} events, the serial loop \
-             {} after {}",
-            cases[*k].0,
-            serial.1,
-            serial.2
+            "sector guard FAILED: {name} gave hash {} after {} events, the serial loop {} \
+             after {}",
+            r.hash,
+            r.events,
+            first.hash,
+            first.events
         );
     }
-    let ratios = |k: usize| -> Vec<f64> {
-        walls[0]
-            .iter()
-            .zip(&walls[k])
-            .map(|(s, x)| (s / x * 100.0).round() / 100.0)
-            .collect()
-    };
-    let (one, two) = (ratios(1), ratios(2));
+    let rounded =
+        |x: &[f64]| -> Vec<f64> { x.iter().map(|r| (r * 100.0).round() / 100.0).collect() };
     let text = format!(
         "{}, {} events, the serial loop's hash in every run: two sectors on 1 thread \
-         {:.2}x the serial loop (rounds {one:?}), required >= {SECTOR_GUARD_RATIO}; on 2 \
-         threads {:.2}x (rounds {two:?}; issue 30's target {SECTOR_TARGET_TWO_THREADS} is \
-         not judged: perf/zones.md)",
+         {:.3}x the serial loop's events per CPU-second, the two taking turns on one core \
+         (rounds {:?}), required >= {SECTOR_GUARD_RATIO}; on 2 threads {:.2}x by wall \
+         clock, one after the other (rounds {:?}; issue 30's target \
+         {SECTOR_TARGET_TWO_THREADS} is not judged: perf/zones.md)",
         w.name,
         w.events,
-        median(&one),
-        median(&two)
+        median(&one_ratios),
+        rounded(&one_ratios),
+        median(&two_ratios),
+        rounded(&two_ratios),
     );
-    if median(&one) >= SECTOR_GUARD_RATIO {
+    if median(&one_ratios) >= SECTOR_GUARD_RATIO {
         Ok(format!("sector guard passed: {text}"))
     } else {
         bail!("sector guard FAILED: {text}")
     }
+}
+
+/// A guard run done by a child process, from the summary it wrote: timed by its loop's
+/// CPU seconds.
+fn child_run(out: &Path) -> Result<GuardRun> {
+    let path = out.join("summary.json");
+    let s: Value = serde_json::from_str(
+        &std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?,
+    )?;
+    Ok(GuardRun {
+        hash: s["final_state_hash"].as_str().unwrap_or("").to_string(),
+        events: s["events"].as_u64().unwrap_or(0),
+        seconds: s["cpu_seconds"].as_f64().unwrap_or(f64::NAN),
+    })
 }
 
 #[cfg(test)]
