@@ -349,7 +349,7 @@ pub struct EngineConfig {
     pub kind: EngineKind,
     /// Half-width of the neighbour shell, in particle diameters.
     pub shell: f64,
-    /// Calendar buckets per year (0: next power of two ≥ N).
+    /// Calendar buckets per year (0: next power of two ≥ N, ≥ 4·N in large systems).
     pub n_buckets: usize,
     /// Calendar bucket width (0: from the initial event rate).
     pub bucket_width: f64,

@@ -425,7 +425,7 @@ pub const FIELDS: &[Field] = &[
         name: "engine.n_buckets",
         unit: "buckets",
         allowed: int(0, 1 << 28),
-        doc: "Calendar buckets (0: the next power of two ≥ N).",
+        doc: "Calendar buckets (0: the next power of two ≥ N, ≥ 4·N when the particle records exceed 1 MiB).",
     },
     Field {
         name: "engine.bucket_width",

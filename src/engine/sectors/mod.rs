@@ -281,11 +281,7 @@ impl<Q: EventQueue> Zones<Q> {
             // Laid out for the entries it holds: the buckets for `own` entries and the
             // width for their rate (laid_out divides by the ids it is sized for).
             let p = QueueParams {
-                n_buckets: if params.n_buckets > 0 {
-                    params.n_buckets
-                } else {
-                    own.next_power_of_two().max(64)
-                },
+                n_buckets: params.buckets_for(own),
                 ..params
             };
             let mut q = Q::laid_out(n, p, world.time, mean * n as f64 / own as f64);

@@ -67,6 +67,32 @@ impl Default for QueueParams {
     }
 }
 
+impl QueueParams {
+    /// The buckets of a calendar for `entries` entries: `n_buckets`, or by default one
+    /// per entry, [`BUCKETS_PER_ENTRY_LARGE`] in large systems, rounded up to a power of
+    /// two.
+    pub fn buckets_for(&self, entries: usize) -> usize {
+        if self.n_buckets > 0 {
+            return self.n_buckets;
+        }
+        let per = if is_large(entries) {
+            BUCKETS_PER_ENTRY_LARGE
+        } else {
+            1
+        };
+        (per * entries).next_power_of_two().max(64)
+    }
+}
+
+/// Calendar buckets per entry in large systems (`is_large`). With the width set for
+/// [`DEFAULT_EVENTS_PER_BUCKET`], a year then spans 16 of a particle's mean times
+/// between events, and 4% of the inserts land past it in the overflow (19% at one
+/// bucket per entry), whose walk at each turn of the year reads one random node after
+/// another from main memory. The box N = 10^6 (η = 0.45, 4·10^7 events): 4 per entry
+/// ran 1.038x 1, and 8 ran 1.002x 4; the box N = 32 000 tied. The pan (N = 2 175, not
+/// large) keeps one: 4 cost it 4% more instructions and ran 0.992x (perf/README.md).
+pub const BUCKETS_PER_ENTRY_LARGE: usize = 4;
+
 /// Events per calendar bucket, from the measurements in `perf/accuracy.md` and
 /// `perf/README.md`: fewer mean smaller heaps (fewer instructions), more mean fewer turns
 /// of the bucket and of the year; the calendar keeps two entries in its heap whatever
@@ -88,8 +114,9 @@ pub struct Geometry {
 pub(crate) const PREFETCH_ABOVE_BYTES: usize = 1 << 20;
 
 /// Whether `n` particles make a large system, whose records do not stay in L2: the
-/// event loop prefetches partners (`World::prefetch_partners`) and the calendar walks
-/// its lists ahead (`Calendar::ahead`) only then.
+/// event loop prefetches partners (`World::prefetch_partners`), the calendar walks
+/// its lists ahead (`Calendar::ahead`) and has four buckets per entry
+/// (`QueueParams::buckets_for`) only then.
 #[inline]
 pub(crate) fn is_large(n: usize) -> bool {
     n * std::mem::size_of::<Particle>() > PREFETCH_ABOVE_BYTES

@@ -51,11 +51,7 @@ pub trait EventQueue: Send + Clone {
 
 impl EventQueue for Calendar {
     fn laid_out(n: usize, params: QueueParams, now: f64, mean: f64) -> Self {
-        let n_buckets = if params.n_buckets > 0 {
-            params.n_buckets
-        } else {
-            n.next_power_of_two().max(64)
-        };
+        let n_buckets = params.buckets_for(n);
         // One event per particle, each due after about `mean`: the event rate is n/mean.
         let width = if params.bucket_width > 0.0 {
             params.bucket_width
