@@ -840,8 +840,8 @@ impl<Q: EventQueue> World<Q> {
     }
 
     /// Hint that `i`'s own records will be read soon: its particle, event and list, and
-    /// in large systems its shell centre and queue entry, which its re-prediction and
-    /// rescheduling read.
+    /// in large systems its shell centre, queue entry and stable id, which its
+    /// re-prediction and rescheduling read.
     #[inline(always)]
     fn prefetch_records_of(&self, i: ParticleId) {
         let iu = i as usize;
@@ -851,6 +851,9 @@ impl<Q: EventQueue> World<Q> {
         if self.prefetch_partners {
             prefetch_at(&self.nbhd.centres, iu);
             self.queue.prefetch_entry(i);
+            // The stable id, which the rank of `i`'s next event reads: 4 bytes a
+            // particle, in no cache at N = 10^6 (1.012x there, 1.006x at N = 32 000).
+            prefetch_at(&self.store.ids, iu);
         }
     }
 
