@@ -17,7 +17,10 @@ over T2 of simulated time from the same start; a code's rate is
     (collisions(T2) - collisions(T1)) / (CPU(T2) - CPU(T1)),
 
 the CPU seconds being the kernel's account of each process, and the round's ratio is
-panflow's rate over the peer's. The start is panflow's own: a Lubachevsky-Stillinger
+panflow's rate over the peer's. With `--ours K` panflow's runs go to K·T1 and K·T2
+instead: at K near the ratio both runs of a pair end together, so that neither spends
+its last part alone on the core (a code that finishes first leaves the other the core
+and the caches to itself, and the machine's state then weighs on one code only). The start is panflow's own: a Lubachevsky-Stillinger
 compression to eta (the box's `init.kind = "random"`), equilibrated for `--equilibrate`
 time units (or --start FILE, a panflow final_state.xyz), written in the peer's .sph
 format (`a x y z radius` per sphere); the peer draws its own velocities at kT = 1. Not
@@ -26,6 +29,7 @@ collisions per unit time than the fluid the benchmark is about.
 
 usage: perf/peer.py PEER_CHECKOUT [--bin target/release/panflow] [--n 32000] [--eta 0.5]
                     [--t1 2] [--t2 10] [--rounds 5] [--equilibrate 2] [--start FILE]
+                    [--ours K]
   PEER_CHECKOUT  a checkout of https://github.com/FSmallenburg/EDMD
   env  WORK: scratch (kept; without it a temporary folder, removed at the end);
        SLICE, CORE as in perf/ab.py
@@ -112,6 +116,7 @@ def main():
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--equilibrate", type=float, default=2.0)
     ap.add_argument("--start")
+    ap.add_argument("--ours", type=float, default=1.0)
     a = ap.parse_args()
     for t in (a.t1, a.t2):
         if t != int(t):
@@ -145,7 +150,8 @@ def compare(a, work):
             os.makedirs(peer_dir, exist_ok=True)
             to_sph(start, f"{peer_dir}/init.sph")
             ours = [panflow] + box + ["--set", "init.kind=file", "--set", f"init.file={start}",
-                                      "--set", "run.equilibrate=0", "--set", f"run.duration={t}",
+                                      "--set", "run.equilibrate=0",
+                                      "--set", f"run.duration={a.ours * t}",
                                       "--out", f"{work}/panflow-{t:g}", "-q"]
             cmds = [ours, [peers[t]]]
             cwds = [work, peer_dir]
@@ -174,7 +180,7 @@ def compare(a, work):
         )
     med = statistics.median
     print(
-        f"N = {a.n}, eta = {a.eta}, span t = {a.t1:g}..{a.t2:g}: panflow {med(rates['panflow']) / 1e6:.3f} M, "
+        f"N = {a.n}, eta = {a.eta}, span t = {a.t1:g}..{a.t2:g} (panflow {a.ours * a.t1:g}..{a.ours * a.t2:g}): panflow {med(rates['panflow']) / 1e6:.3f} M, "
         f"peer {med(rates['peer']) / 1e6:.3f} M collisions per CPU-second; ratio median "
         f"{med(ratios):.3f} (min {min(ratios):.3f}, max {max(ratios):.3f}, n = {a.rounds})"
     )
