@@ -417,12 +417,8 @@ pub fn sector_guard(bin: &Path, quick: bool, rounds: usize, work: &Path) -> Resu
     let sets = |s: &[&str]| -> Vec<String> { s.iter().map(|x| x.to_string()).collect() };
     let mut runs: Vec<(&str, GuardRun)> = Vec::new();
     let (mut one_ratios, mut two_ratios) = (vec![], vec![]);
+    let pair = [("serial", &serial), ("1 thread", &one)];
     for round in 0..rounds.max(1) {
-        // Alternate who takes the first turn.
-        let mut pair = [("serial", &serial), ("1 thread", &one)];
-        if round % 2 == 1 {
-            pair.reverse();
-        }
         let outs: Vec<PathBuf> = pair
             .iter()
             .map(|(name, _)| dir.join(format!("{}-{round}", name.replace(' ', "-"))))
@@ -440,36 +436,38 @@ pub fn sector_guard(bin: &Path, quick: bool, rounds: usize, work: &Path) -> Resu
                 c
             })
             .collect();
-        for ((name, _), status) in pair
-            .iter()
-            .zip(sliced::run_sliced(&mut cmds, sliced::SLICE)?)
-        {
+        // Alternate who takes the first turn.
+        if round % 2 == 1 {
+            cmds.reverse();
+        }
+        let mut statuses = sliced::run_sliced(&mut cmds, sliced::SLICE)?;
+        if round % 2 == 1 {
+            statuses.reverse();
+        }
+        for ((name, _), status) in pair.iter().zip(statuses) {
             if !status.success() {
                 bail!("sector guard: the {name} run failed ({status})");
             }
         }
-        let mut got: Vec<(&str, GuardRun)> = pair
-            .iter()
-            .zip(&outs)
-            .map(|((name, _), out)| Ok((*name, child_run(out)?)))
-            .collect::<Result<_>>()?;
-        got.sort_by_key(|(name, _)| *name != "serial");
-        one_ratios.push(got[0].1.seconds / got[1].1.seconds);
-        runs.extend(got);
-        for (name, s) in [("serial", &serial), ("2 threads", &two)] {
+        let (s, o) = (child_run(&outs[0])?, child_run(&outs[1])?);
+        one_ratios.push(s.seconds / o.seconds);
+        runs.push(("serial", s));
+        runs.push(("1 thread", o));
+        let wall = |name: &str, set: &[&str]| -> Result<GuardRun> {
             let out = dir.join(format!("{}-wall-{round}", name.replace(' ', "-")));
-            let (r, wall) = timed_with(&w, &start, "lazy", &sets(&s[..]), &out)?;
-            runs.push((
-                name,
-                GuardRun {
-                    hash: r.final_state_hash,
-                    events: r.events,
-                    seconds: wall,
-                },
-            ));
-        }
-        let k = runs.len();
-        two_ratios.push(runs[k - 2].1.seconds / runs[k - 1].1.seconds);
+            let (r, wall) = timed_with(&w, &start, "lazy", &sets(set), &out)?;
+            Ok(GuardRun {
+                hash: r.final_state_hash,
+                events: r.events,
+                seconds: wall,
+            })
+        };
+        // The serial loop again, by wall clock beside two threads (the turns' runs are
+        // timed by CPU seconds).
+        let (s, t) = (wall("serial", &serial)?, wall("2 threads", &two)?);
+        two_ratios.push(s.seconds / t.seconds);
+        runs.push(("serial", s));
+        runs.push(("2 threads", t));
     }
     let first = &runs[0].1;
     if let Some((name, r)) = runs

@@ -39,7 +39,7 @@ pub fn run_sliced(cmds: &mut [Command], slice: Duration) -> Result<Vec<ExitStatu
         signal(pid, libc::SIGSTOP)?;
     }
     let mut statuses = vec![None; cmds.len()];
-    while statuses.iter().any(Option::is_none) {
+    while turns.pids.iter().any(Option::is_some) {
         for (k, status) in statuses.iter_mut().enumerate() {
             let Some(pid) = turns.pids[k] else { continue };
             signal(pid, libc::SIGCONT)?;
