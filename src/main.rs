@@ -76,7 +76,7 @@ enum Command {
         #[arg(long)]
         guard: bool,
         /// Instead of the workloads: the sector engine's guard on the N = 256000 box (two
-        /// sectors on one thread at least 0.9x the serial loop, the two taking turns on one
+        /// sectors on one thread at least 0.85x the serial loop, the two taking turns on one
         /// core; every hash the serial loop's; two threads reported).
         #[arg(long)]
         sector_guard: bool,
